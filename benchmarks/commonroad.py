@@ -30,7 +30,7 @@ _value, direction_changes, draw = _tpcap._value, _tpcap.direction_changes, _tpca
 plan_case, verify = _tpcap.plan_case, _tpcap.verify
 
 ROOT = Path(__file__).resolve().parents[1]
-BAY = ROOT.parent / "shared" / "benchmarks" / "commonroad" / "ZAM_Loading_Bay-1_1_T.xml"
+BAY = ROOT / "benchmarks" / "data" / "commonroad" / "ZAM_Loading_Bay-1_1_T.xml"
 
 SETTINGS: dict[str, Any] = {"reverse": True, "safety_margin_m": 0.1, "time_limit_s": 10.0,
                             "max_expansions": 400_000}

@@ -30,8 +30,8 @@ from hybrid_planner.planning.api import params_for, problem_from_scenario
 from hybrid_planner.scenario.generate import generate_scenarios
 
 ROOT = Path(__file__).resolve().parents[1]
-PEER = ROOT.parent / "shared" / "benchmarks" / "peer"
-# PythonRobotics' Hybrid A*, paper-like settings: (time s, length m), shared/benchmarks/README.md
+PEER = ROOT / "benchmarks" / "data" / "peer"
+# PythonRobotics' Hybrid A*, paper-like settings: (time s, length m), benchmarks/data/README.md
 PYTHON_ROBOTICS = {"b_center_rect": (0.042, 18.73), "c_parking_uturn": (0.097, 32.62),
                    "d_parking_slot": (0.055, 10.33)}
 WEIGHTS = (1.0, 1.2, 1.5, 2.0, 3.0, 5.0)

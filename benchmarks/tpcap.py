@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-TPCAP = ROOT.parent / "shared" / "benchmarks" / "tpcap"
+TPCAP = ROOT / "benchmarks" / "data" / "tpcap"
 
 #: Planner settings for the parking cases, on top of the scenario's own (reverse: true).
 #: time_limit_s is the issue's per-case cap; the rest is documented in docs/benchmarks.md.

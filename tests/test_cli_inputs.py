@@ -24,7 +24,7 @@ from hybrid_planner.commands._checks import safe_dirname
 from ._paths import ROOT
 
 FIG10 = ROOT / "examples" / "fig10_unstructured.yaml"
-# A TPCAP row (start, goal, one square obstacle): these tests must not depend on ../shared.
+# A TPCAP row (start, goal, one square obstacle), written inline.
 TPCAP_ROW = "0,0,0,10,0,0,1,4,4,3,6,3,6,5,4,5\n"
 
 

@@ -14,9 +14,9 @@ from hybrid_planner.cli import main
 from hybrid_planner.errors import InputError
 from hybrid_planner.scenario.io import load_scenario, write_scenario
 
-from ._paths import SHARED
+from ._paths import DATA
 
-CR = SHARED / "benchmarks" / "commonroad"
+CR = DATA / "commonroad"
 BAY = CR / "ZAM_Loading_Bay-1_1_T.xml"
 US101 = CR / "USA_US101-3_3_T-1.xml"
 

@@ -25,10 +25,11 @@ from hybrid_planner.convert.tpcap import (
 from hybrid_planner.errors import InputError
 from hybrid_planner.scenario.io import load_scenario, write_scenario
 
-from ._paths import SHARED
+from ._paths import DATA, data_files
 
-TPCAP = SHARED / "benchmarks" / "tpcap"
+TPCAP = DATA / "tpcap"
 CASES = [TPCAP / f"Case{i}.csv" for i in range(1, 21)]
+assert len(data_files("tpcap", "Case*.csv", at_least=20)) == 20
 
 
 def _raw(path: Path) -> list[float]:

@@ -25,9 +25,9 @@ from hybrid_planner.planning.primitives import primitive_table
 from hybrid_planner.planning.smoothing import max_curvature
 from hybrid_planner.vehicle import VehicleGeometry
 
-from ._paths import EXAMPLES, SHARED
+from ._paths import EXAMPLES, data_files
 
-PEER = sorted((SHARED / "benchmarks" / "peer").glob("[bcd]_*.yaml"))
+PEER = data_files("peer", "[bcd]_*.yaml", at_least=3)
 
 
 

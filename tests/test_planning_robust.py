@@ -28,7 +28,7 @@ from hybrid_planner.planning.dubins import dubins_length
 from hybrid_planner.planning.reeds_shepp import reeds_shepp_length
 from hybrid_planner.planning.smoothing import _cost_and_gradient
 
-from ._paths import EXAMPLES, SHARED
+from ._paths import EXAMPLES, data_file
 from .test_planning import assert_valid_path
 
 LANE = next(p for p in EXAMPLES if p.stem == "lane_obstacle")
@@ -57,7 +57,7 @@ def test_tpcap_case20_is_solved_by_the_fallback() -> None:
     # Regression: the start lies in a narrow pocket; every coarse successor collides.
     from hybrid_planner.convert.tpcap import convert_tpcap
 
-    scenario = convert_tpcap(SHARED / "benchmarks" / "tpcap" / "Case20.csv")
+    scenario = convert_tpcap(data_file("tpcap", "Case20.csv"))
     params = {"safety_margin_m": 0.1, "time_limit_s": 10.0, "max_expansions": 400_000}
     result = hp.plan(scenario, **params)
     assert result.found and result.fallback

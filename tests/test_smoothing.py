@@ -11,9 +11,9 @@ from hybrid_planner.planning.api import problem_from_scenario
 from hybrid_planner.planning.collision import FootprintChecker
 from hybrid_planner.planning.smoothing import smooth_path
 
-from ._paths import SHARED
+from ._paths import data_files
 
-PEER = sorted((SHARED / "benchmarks" / "peer").glob("[bc]_*.yaml"))
+PEER = data_files("peer", "[bc]_*.yaml", at_least=2)
 
 
 def _curvature_variation(pts: np.ndarray) -> float:
