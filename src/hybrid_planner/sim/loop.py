@@ -28,6 +28,8 @@ from ..scenario.model import Scenario
 from ..sensing import LidarParams, scan
 from ..traffic import EgoObservation, TrafficModel, model_from_scenario
 from ..vehicle import VehicleLimits, VehicleState, step
+from .recording import Frame as StepFrame
+from .recording import PlanFrame, Recorder, TrackView, track_view
 from .result import AgentTrack, Frame, PlanRecord, SimResult
 from .world import World
 
@@ -173,11 +175,13 @@ def _interp_trajectory(traj: FloatArray, t: float) -> tuple[float, float, float,
 
 
 def simulate(scenario: Scenario, seed: int = 0, params: SimParams | None = None,
-             planner_params: PlannerParams | None = None) -> SimResult:
+             planner_params: PlannerParams | None = None,
+             recorder: Recorder | None = None) -> SimResult:
     """Run the closed loop on ``scenario`` until the goal, a collision, a standstill without a
     path (``stopped``) or ``duration_s`` (``timeout``). Deterministic for (scenario, seed),
-    wall times aside."""
-    return ClosedLoop(scenario, seed, params, planner_params).run()
+    wall times aside. ``recorder`` (e.g. :class:`~hybrid_planner.sim.recording.Recording`)
+    is handed every step and every plan (sim/recording.py); it does not change the drive."""
+    return ClosedLoop(scenario, seed, params, planner_params, recorder).run()
 
 
 class ClosedLoop:
@@ -186,10 +190,14 @@ class ClosedLoop:
     :meth:`steer`, :meth:`move_traffic_and_ego` and :meth:`judge` (ground truth)."""
 
     def __init__(self, scenario: Scenario, seed: int = 0, params: SimParams | None = None,
-                 planner_params: PlannerParams | None = None) -> None:
+                 planner_params: PlannerParams | None = None,
+                 recorder: Recorder | None = None) -> None:
         if int(seed) != seed or seed < 0:
             raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
         p = self.p = params or SimParams()
+        self.recorder = recorder  # sim/recording.py: sees every step and plan, changes nothing
+        self.dets: tuple[FloatArray, ...] = ()  # corners of the last sweep's boxes
+        self.track_views: tuple[TrackView, ...] = ()
         self.scenario, self.seed = scenario, int(seed)
         warm_up()  # a once-per-process load of compiled kernels: neither wall nor plan time
         self.wall0 = time.perf_counter()
@@ -326,18 +334,26 @@ class ClosedLoop:
                                      (start.x, start.y, start.yaw),
                                      (goal_pose.x, goal_pose.y, goal_pose.yaw),
                                      res.tree, res.closed))
+        if self.recorder is not None:
+            self.recorder.on_plan(PlanFrame(t, reason, res.status.name, total,
+                                            res.expanded_nodes, self.plans[-1].start,
+                                            self.plans[-1].goal,
+                                            np.asarray(res.path) if res.found else None, res.tree))
         return np.asarray(res.path) if res.found else None
 
     # ---------------------------------------------------------------- one step
     def run(self) -> SimResult:
         """Step to the goal, a collision, a standstill without a path, or the time limit."""
         for k in range(1, self.n_steps + 1):
-            if (k - 1) % self.sense_every == 0:
+            sensed = (k - 1) % self.sense_every == 0
+            if sensed:
                 self.sense()
             self.locate()
             if (k - 1) % self.plan_every == 0:
                 self.decide()
             accel, steer = self.steer()
+            if self.recorder is not None:
+                self.record(sensed, accel, steer)
             self.move_traffic_and_ego(k, accel, steer)
             if self.judge():
                 break
@@ -360,6 +376,18 @@ class ClosedLoop:
         dets = detect(pts, self.det_params, origin=sc.origin)
         self.tracks = _confirm_motion(self.tracker.update(dets, self.t), self.first_seen,
                                       p.moving_confirm_m)
+        if self.recorder is not None:
+            self.dets = tuple(d.box.corners() for d in dets)
+
+    def record(self, sensed: bool, accel: float, steer: float) -> None:
+        """Hand the recorder what the ego saw and decided at this step (sim/recording.py)."""
+        assert self.recorder is not None
+        e = self.ego
+        if sensed:
+            self.track_views = tuple(track_view(tr) for tr in self.tracks)
+        self.recorder.on_step(StepFrame(
+            self.t, (e.x, e.y, e.yaw, e.speed), steer, accel, float(self.proj.lateral), sensed,
+            self.pts, self.dets, self.track_views, self.mem.path_poses))
 
     def locate(self) -> None:
         """Where the ego is on the path it follows."""
