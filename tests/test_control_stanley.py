@@ -83,14 +83,15 @@ def test_sign_conventions_and_clipping() -> None:
     assert heading.heading_error_rad == pytest.approx(-0.3)
     far = stanley_steer(VehicleState(0.0, 8.0, 0.0, 0.0), GEOM, path)
     assert far.steer_rad == pytest.approx(-math.radians(45.0))
-    custom = StanleyParams(max_steer_deg=30.0)
-    assert stanley_steer(VehicleState(0.0, -8.0, 0.0, 0.0), GEOM, path, custom).steer_rad == (
+    # The clip is the vehicle's own limit, not a Stanley setting.
+    tight = VehicleLimits(max_steer_deg=30.0)
+    assert stanley_steer(VehicleState(0.0, -8.0, 0.0, 0.0), GEOM, path, limits=tight).steer_rad == (
         pytest.approx(math.radians(30.0))
     )
 
 
 def test_invalid_params_are_rejected() -> None:
-    for kwargs in ({"gain_per_s": -1.0}, {"softening_mps": 0.0}, {"max_steer_deg": 90.0}):
+    for kwargs in ({"gain_per_s": -1.0}, {"softening_mps": 0.0}, {"window_m": 0.0}):
         with pytest.raises(ValueError):
             StanleyParams(**kwargs)
 

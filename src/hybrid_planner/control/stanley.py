@@ -1,6 +1,6 @@
 """Stanley steering (Thrun et al. 2006; the paper's section 2.5, Fig. 8: lateral control).
 
-    delta = dtheta + atan(k * e / (k_soft + v)),   clipped to +-alpha_max (45 deg),
+    delta = dtheta + atan(k * e / (k_soft + v)),   clipped to +-alpha_max (``VehicleLimits``),
 
 with dtheta the heading of the reference at the foot point of the *front axle* minus the
 vehicle heading, and e the cross-track error of the front axle (sign chosen so the term
@@ -20,10 +20,12 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 
 from ..geometry import wrap_angle
-from ..vehicle import VehicleGeometry, VehicleState
+from ..vehicle import VehicleGeometry, VehicleLimits, VehicleState
 from .path import PathProjection, TrackPath
 
 __all__ = ["StanleyParams", "StanleyResult", "stanley_steer"]
+
+_DEFAULT_LIMITS = VehicleLimits()
 
 
 @dataclass(frozen=True, slots=True)
@@ -37,14 +39,14 @@ class StanleyParams:
     ``softening_mps`` (k_soft): 0.5 m/s. It keeps the law finite at a standstill; small
     enough that at 2 m/s the gain is still mostly k / v, large enough that at creeping speed
     the steering does not slam for a few centimetres of error.
-    ``max_steer_deg``: 45, the paper's alpha_max.
+    The steering limit is not a Stanley setting: the command is clipped to the vehicle's
+    own ``VehicleLimits.max_steer`` (the one place the paper's alpha_max is written).
     ``window_m``: 5.0, how far ahead of the last foot point the projection searches
     (:meth:`TrackPath.project`); at 10 m/s and 0.05 s that is ten steps of travel.
     """
 
     gain_per_s: float = 2.5
     softening_mps: float = 0.5
-    max_steer_deg: float = 45.0
     window_m: float = 5.0
 
     def __post_init__(self) -> None:
@@ -52,19 +54,13 @@ class StanleyParams:
             raise ValueError("gain_per_s: must be finite and >= 0")
         if not self.softening_mps > 0:
             raise ValueError("softening_mps: must be > 0")
-        if not 0 < self.max_steer_deg < 90:
-            raise ValueError("max_steer_deg: must lie in (0, 90)")
         if not self.window_m > 0:
             raise ValueError("window_m: must be > 0")
-
-    @property
-    def max_steer(self) -> float:
-        return math.radians(self.max_steer_deg)
 
 
 @dataclass(frozen=True, slots=True)
 class StanleyResult:
-    """``steer_rad``: the command (rad, positive left, within +-max_steer).
+    """``steer_rad``: the command (rad, positive left, within the vehicle's +-max_steer).
     ``lateral_error_m``: signed cross-track error of the front axle against the front-axle
     reference (m, positive when the axle is left of it) -- the e of the control law.
     ``rear_lateral_error_m``: signed distance of the rear axle from the planned (rear-axle)
@@ -96,12 +92,14 @@ def stanley_steer(
     params: StanleyParams | None = None,
     *,
     hint_s: float | None = None,
+    limits: VehicleLimits | None = None,
 ) -> StanleyResult:
     """Steering command for the ego at ``state`` (rear-axle pose) to follow ``path``.
 
     ``path`` is the planned rear-axle path; Stanley follows its front-axle reference.
     ``hint_s``: ``front_s_m`` of the previous call; without it the whole reference is
-    searched, which is right only for the first call on a new path.
+    searched, which is right only for the first call on a new path. ``limits``: the vehicle's
+    actuator limits (default ``VehicleLimits()``); the command stays within +-max_steer.
     """
     p = params if params is not None else StanleyParams()
     wb = geometry.wheelbase
@@ -114,7 +112,8 @@ def stanley_steer(
     # e > 0 means left of the path, so the correction steers right (negative).
     correction = math.atan2(-p.gain_per_s * proj.lateral, p.softening_mps + speed)
     steer = float(wrap_angle(heading_error + correction))
-    steer = min(max(steer, -p.max_steer), p.max_steer)
+    max_steer = (limits if limits is not None else _DEFAULT_LIMITS).max_steer
+    steer = min(max(steer, -max_steer), max_steer)
     path_s = path.front_to_path_s(wb, proj.s)
     # The rear axle's foot lies near the pose matched to the front foot; a narrow window
     # there keeps it on the same pass of a path that loops.

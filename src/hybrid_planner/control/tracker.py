@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 from numpy.typing import ArrayLike
 
-from ..vehicle import VehicleGeometry, VehicleState
+from ..vehicle import VehicleGeometry, VehicleLimits, VehicleState
 from .path import TrackPath
 from .pid import PID, PIDParams
 from .stanley import StanleyParams, stanley_steer
@@ -54,15 +54,17 @@ def _forward(old: float | None, new: float) -> float:
 class PathTracker:
     """Velocity planning, PID and Stanley for one vehicle on one path at a time."""
 
-    __slots__ = ("geometry", "params", "path", "pid", "stanley_hint_s", "velocity_hint_s")
+    __slots__ = ("geometry", "limits", "params", "path", "pid", "stanley_hint_s", "velocity_hint_s")
 
     def __init__(
         self,
         path: TrackPath,
         geometry: VehicleGeometry | None = None,
         params: TrackerParams | None = None,
+        limits: VehicleLimits | None = None,
     ) -> None:
         self.geometry = geometry if geometry is not None else VehicleGeometry()
+        self.limits = limits if limits is not None else VehicleLimits()
         self.params = params if params is not None else TrackerParams()
         self.path = path
         self.pid = PID(self.params.pid)
@@ -92,7 +94,8 @@ class PathTracker:
             goal_s=goal_s, preferred_speed_mps=preferred_speed_mps, hint_s=self.velocity_hint_s,
         )
         steer = stanley_steer(
-            state, self.geometry, self.path, self.params.stanley, hint_s=self.stanley_hint_s
+            state, self.geometry, self.path, self.params.stanley, hint_s=self.stanley_hint_s,
+            limits=self.limits,
         )
         # Hints only move forward: a standing vehicle's jitter must not walk them back.
         self.velocity_hint_s = _forward(self.velocity_hint_s, vel.front_s_m)

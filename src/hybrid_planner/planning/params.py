@@ -14,6 +14,8 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+from ..vehicle import VehicleLimits
+
 
 @dataclass(frozen=True)
 class PlannerParams:
@@ -30,7 +32,8 @@ class PlannerParams:
     cell_size_m: float = 1.0
     heading_bins: int = 72
     n_steer: int = 5  # n_alpha, odd so that straight ahead is one of them
-    max_steer_deg: float = 45.0  # alpha_max
+    # alpha_max: the vehicle's steering limit, written once in VehicleLimits.
+    max_steer_deg: float = VehicleLimits().max_steer_deg
     step_m: float = math.sqrt(2.0) + 0.01  # d
     safety_margin_m: float = 0.2  # R_coll, towards obstacles (polygons, points)
     boundary_margin_m: float = 0.05  # towards road boundaries and the bounds
