@@ -442,10 +442,17 @@ def run_campaign(tasks: Sequence[Task], out_dir: str | Path, *, runner: Runner =
 # --- local process pool ------------------------------------------------------------------------
 
 
+_READY = "ready"
+
+
 def _worker_main(conn: Connection, runner: Runner, time_limit_s: float | None) -> None:
     # Ctrl-C belongs to the parent, which stops the workers itself; a worker that saw it too
     # would die mid-scenario and be misreported as a crash.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        conn.send(_READY)  # started and imported: the parent's clock may begin
+    except OSError:
+        return
     while True:
         try:
             task = conn.recv()
@@ -469,8 +476,18 @@ class _Worker:
         child.close()
         self.task: Task | None = None
         self.deadline = math.inf
+        self.ready = False
 
     def give(self, task: Task, hard_limit_s: float | None) -> None:
+        if not self.ready:
+            # A worker's start (spawn, imports) on a loaded machine can take seconds; the hard
+            # limit is the scenario's, so its clock starts only once the worker is ready.
+            try:
+                if self.conn.recv() != _READY:
+                    raise OSError("worker sent something before it was ready")
+            except EOFError as exc:  # died while starting
+                raise OSError("worker died while starting") from exc
+            self.ready = True
         self.task = task
         self.deadline = time.monotonic() + hard_limit_s if hard_limit_s else math.inf
         self.conn.send(task)
