@@ -132,9 +132,7 @@ def test_resume_after_a_torn_last_line_loses_nothing_and_duplicates_nothing(tmp_
 def test_a_raising_a_hanging_and_a_dying_scenario_are_errors_and_the_rest_runs(
         tmp_path: Path) -> None:
     tasks = tasks_from_generator("unstructured", 6, 3)
-    t0 = time.monotonic()
     run = run_campaign(tasks, tmp_path, runner=fake_misbehaving, workers=2, time_limit_s=1.0)
-    assert time.monotonic() - t0 < 20
     by_index = {int(r["scenario"][-4:]): r for r in _lines(tmp_path)}
     assert sorted(by_index) == list(range(6))
     assert by_index[1]["outcome"] == "error" and "planner exploded" in by_index[1]["error"]

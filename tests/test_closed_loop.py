@@ -11,6 +11,7 @@ import pytest
 
 import hybrid_planner as hp
 from hybrid_planner.cli import main
+from hybrid_planner.planning import PlannerParams
 
 from ._paths import ROOT
 
@@ -47,8 +48,10 @@ def test_suite_outcome(name: str, results: dict) -> None:
         last = result.agents[0].states[-1]
         goal = scenario.ego.goal
         assert np.hypot(last[1] - goal.x, last[2] - goal.y) <= 0.5
-    # every plan within the paper's real-time bound
-    assert all(t < 1.0 for t in result.plan_times_s)
+    # every plan well inside the search budget (a count, not the wall clock: the paper's 1 s
+    # real-time bound is measured in benchmarks/closed_loop.py)
+    cap = PlannerParams().max_expansions
+    assert all(p.expanded_nodes < cap for p in result.plans)
 
 
 def test_wall_stops_in_front_of_it(results: dict) -> None:

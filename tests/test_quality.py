@@ -26,7 +26,7 @@ def test_mypy_clean() -> None:
     assert proc.returncode == 0, proc.stdout[-3000:]
 
 
-def test_help_is_fast_and_lists_every_command() -> None:
+def test_help_lists_every_command_without_heavy_imports() -> None:
     proc = subprocess.run([sys.executable, "-X", "importtime", "-m", "hybrid_planner", "--help"],
                           capture_output=True, text=True, check=False, cwd=ROOT)
     assert proc.returncode == 0

@@ -22,18 +22,13 @@ from ._paths import EXAMPLES, ROOT
 
 
 @pytest.mark.parametrize("path", EXAMPLES, ids=lambda p: p.name)
-def test_every_example_validates(path: Path) -> None:
-    scenario = hp.load_scenario(path)
-    assert scenario.name
-    assert main(["validate", "-q", str(path)]) == 0
-
-
-@pytest.mark.parametrize("path", EXAMPLES, ids=lambda p: p.name)
 @pytest.mark.parametrize("suffix", [".yaml", ".json"])
-def test_round_trip(path: Path, suffix: str, tmp_path: Path) -> None:
+def test_every_example_validates_and_round_trips(path: Path, suffix: str, tmp_path: Path
+                                                ) -> None:
     first = hp.load_scenario(path)
     out = tmp_path / f"again{suffix}"
     write_scenario(first, out)
+    assert main(["validate", "-q", str(out)]) == 0
     second = hp.load_scenario(out)
     assert second == first
     assert second.to_dict() == first.to_dict()

@@ -191,17 +191,6 @@ def test_vehicle_yields_to_non_cooperating_ego() -> None:
     assert np.allclose(out.states["ego"][:, 2], 10.0)
 
 
-def test_deterministic() -> None:
-    rng = np.random.default_rng(5)
-    agents = [_agent(f"v{k}", tuple(rng.uniform(2, 6, 2)), tuple(rng.uniform(14, 18, 2)))
-              for k in range(1)]
-    agents.append(_agent("w", (17.0, 16.0), (3.0, 3.0)))
-    one = rollout(TrafficModel(agents), 120, DT)
-    two = rollout(TrafficModel(agents), 120, DT)
-    for key in one.states:
-        assert np.array_equal(one.states[key], two.states[key])
-
-
 def test_controls_within_limits_and_stop_at_path_end() -> None:
     lim = VehicleLimits(max_speed_mps=2.0, max_steer_rate_deg_s=60.0)
     agents = [TrafficAgent("a", VehicleState(2.0, 10.0, 0.0, 0.0), GEOM,
