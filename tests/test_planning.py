@@ -5,6 +5,7 @@ from __future__ import annotations
 import itertools
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -25,7 +26,7 @@ from hybrid_planner.planning.primitives import primitive_table
 from hybrid_planner.planning.smoothing import max_curvature
 from hybrid_planner.vehicle import VehicleGeometry
 
-from ._paths import EXAMPLES, data_files
+from ._paths import EXAMPLES, ROOT, data_files
 
 PEER = data_files("peer", "[bcd]_*.yaml", at_least=3)
 
@@ -187,7 +188,10 @@ def test_wall_across_the_world_is_no_path_without_search() -> None:
     wall = np.array([[9.8, 0], [10.2, 0], [10.2, 20], [9.8, 20]], float)
     result = plan_path(_open_problem(obstacles=(wall,)))
     assert result.status is PlanStatus.NO_PATH
-    assert result.expanded_nodes == 0  # the holonomic field proves it before the search
+    # The 0.4 m wall is thinner than the holonomic grid's slack; the centre passage test
+    # proves it before the search.
+    assert result.reason is hp.planning.FailureReason.PASSAGE_PROOF
+    assert result.expanded_nodes == 0
 
 
 def test_thin_boundary_across_the_world_is_no_path() -> None:
@@ -201,6 +205,8 @@ def test_expansion_cap_gives_timeout() -> None:
     result = plan_path(problem_from_scenario(scenario),
                        PlannerParams(max_expansions=3, smoothing=False))
     assert result.status is PlanStatus.TIMEOUT
+    assert result.reason is hp.planning.FailureReason.EXPANSION_CAP
+    assert result.to_dict()["reason"] == "expansion_cap"
     assert result.expanded_nodes == 3
 
 
@@ -248,3 +254,39 @@ def test_plan_command(capsys) -> None:
     assert main(["plan", str(peer_b), "--weight", "0.5"]) == 2
     assert main(["plan", str(peer_b), "--reverse"]) == 0
     assert "FOUND" in capsys.readouterr().out
+
+
+def test_thick_wall_is_proved_by_the_holonomic_heuristic() -> None:
+    # A car with a 0.96 m rear overhang and 1.9 m width (TPCAP's) holds a 0.95 m disc around
+    # its rear axle: the holonomic grid blocks the wall's cells and proves the goal
+    # unreachable before the passage test (the default car's disc is within the grid's slack).
+    wall = np.array([[8.0, 0], [12.0, 0], [12.0, 20], [8.0, 20]], float)
+    car = VehicleGeometry(length=4.69, width=1.9, wheelbase=2.8, rear_overhang=0.96)
+    result = plan_path(_open_problem(obstacles=(wall,), vehicle=car,
+                                     start=Pose(2.0, 10.0, 0.0), goal=Pose(14.0, 10.0, 0.0)))
+    assert result.status is PlanStatus.NO_PATH
+    assert result.reason is hp.planning.FailureReason.HEURISTIC_PROOF
+    assert result.expanded_nodes == 0
+    assert result.to_dict()["reason"] == "heuristic_proof"
+
+
+def test_scenario_files_take_the_levels_and_the_legacy_keys(tmp_path: Path) -> None:
+    # `planner:` of a scenario file: the new `fallback_levels` list, and the flat keys of
+    # earlier releases mapped onto the same levels; a bad level names its field.
+    base = (ROOT / "examples" / "fig10_unstructured.yaml").read_text()
+    levels = ("planner: {fallback_levels: [{cell_size_m: 0.4, step_m: 0.6, n_steer: 9}, "
+              "{cell_size_m: 0.25, step_m: 0.5, n_steer: 15, expansion_share: 0.1}]}\n")
+    legacy = ("planner: {fallback_cell_size_m: 0.4, fallback_step_m: 0.6, "
+              "fallback2_share: 0.1}\n")
+    params = []
+    for i, text in enumerate((levels, legacy)):
+        path = tmp_path / f"s{i}.yaml"
+        path.write_text(base.replace("planner: {}\n", "") + text)
+        params.append(hp.planning.api.params_for(hp.load_scenario(path)))
+    assert params[0] == params[1]
+    assert params[0].fallback_levels[1].expansion_share == 0.1
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(base.replace("planner: {}\n", "") + "planner: {fallback_levels: "
+                   "[{cell_size_m: 0.5, step_m: 0.6, n_steer: 9}]}\n")
+    with pytest.raises(hp.ScenarioError, match=r"planner\.fallback_levels\[0\]\.step_m"):
+        hp.load_scenario(bad)

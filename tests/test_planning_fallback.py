@@ -15,9 +15,11 @@ from scipy.sparse.csgraph import dijkstra
 import hybrid_planner as hp
 from hybrid_planner.geometry import Pose, points_in_polygon
 from hybrid_planner.planning import (
+    FailureReason,
     PlannerParams,
     PlanningProblem,
     PlanStatus,
+    SearchLevel,
     _kernels,
     _search_kernel,
     plan_path,
@@ -79,7 +81,8 @@ def test_gap_narrower_than_the_car_is_no_path_without_search() -> None:
     # The 1.5 m car cannot pass a 1.3 m gap; the rear-axle grid alone would let it through.
     result = plan_path(_wall_with_gap(1.3))
     assert result.status is PlanStatus.NO_PATH
-    assert result.expanded_nodes == 0
+    assert result.reason is FailureReason.PASSAGE_PROOF
+    assert result.expanded_nodes == 0 and result.passes == ()
 
 
 def test_gap_barely_wider_than_the_car_gets_the_narrow_budget() -> None:
@@ -87,8 +90,10 @@ def test_gap_barely_wider_than_the_car_gets_the_narrow_budget() -> None:
     # gap straight; the finer pass gets narrow_gap_share of the budget, not all that is left.
     params = PlannerParams()
     result = plan_path(_wall_with_gap(1.95, centre_y=14.0), params)
-    assert result.status is PlanStatus.NO_PATH
-    assert "narrow" in result.message
+    # A budget, not a proof: TIMEOUT with the narrow-gap reason.
+    assert result.status is PlanStatus.TIMEOUT
+    assert result.reason is FailureReason.NARROW_GAP_BUDGET
+    assert result.to_dict()["reason"] == "narrow_gap_budget"
     assert result.expanded_nodes <= math.ceil(params.fallback_share * params.max_expansions) \
         + math.ceil(params.narrow_gap_share * params.max_expansions)
 
@@ -113,11 +118,37 @@ def test_fallback_params_and_validation() -> None:
     fine = PlannerParams().fallback_params()
     assert (fine.cell_size_m, fine.step_m, fine.n_steer, fine.fallback) == (0.5, 0.75, 9, False)
     with pytest.raises(ValueError, match=r"^fallback_step_m:"):
-        PlannerParams(fallback_cell_size_m=0.6)
+        PlannerParams.from_overrides({"fallback_cell_size_m": 0.6})
     with pytest.raises(ValueError, match=r"^fallback_share:"):
         PlannerParams.from_overrides({"fallback_share": 1.0})
     with pytest.raises(ValueError, match=r"^fallback_n_steer:"):
-        PlannerParams(fallback_n_steer=4)
+        PlannerParams.from_overrides({"fallback_n_steer": 4})
+    with pytest.raises(ValueError, match=r"^step_m:"):
+        SearchLevel(cell_size_m=0.6, step_m=0.75, n_steer=9)
+    with pytest.raises(ValueError, match=r"^fallback_levels\[1\]\.n_steer:"):
+        PlannerParams.from_overrides({"fallback_levels": [
+            {"cell_size_m": 0.5, "step_m": 0.75, "n_steer": 9},
+            {"cell_size_m": 0.25, "step_m": 0.5, "n_steer": 14}]})
+    with pytest.raises(ValueError, match=r"^fallback_levels\[0\]\.share:"):
+        PlannerParams.from_overrides({"fallback_levels": [{"cell_size_m": 0.5, "step_m": 0.75,
+                                                           "n_steer": 9, "share": 0.5}]})
+
+
+def test_legacy_fallback_keys_map_onto_the_levels() -> None:
+    # Scenario files of earlier releases name the levels by flat keys; they still load and
+    # mean the same search.
+    old = PlannerParams.from_overrides({"fallback_cell_size_m": 0.4, "fallback_step_m": 0.6,
+                                        "fallback2_share": 0.1, "fallback_passes": 2})
+    assert old.fallback_levels == (SearchLevel(0.4, 0.6, 9),
+                                   SearchLevel(0.25, 0.5, 15, expansion_share=0.1))
+    assert PlannerParams.from_overrides({"fallback_passes": 1}).fallback_levels == (
+        PlannerParams().fallback_levels[0],)
+    new = PlannerParams.from_overrides({"fallback_levels": [
+        {"cell_size_m": 0.4, "step_m": 0.6, "n_steer": 9},
+        {"cell_size_m": 0.25, "step_m": 0.5, "n_steer": 15, "expansion_share": 0.1}]})
+    assert new == old
+    with pytest.raises(ValueError, match=r"^fallback_passes:"):
+        PlannerParams.from_overrides({"fallback_passes": 3})
 
 
 # --- compiled kernels against the reference implementations ---

@@ -9,7 +9,14 @@ import numpy as np
 import pytest
 
 from hybrid_planner.geometry import Pose
-from hybrid_planner.planning import PlannerParams, PlanningProblem, PlanStatus, plan_path, warm_up
+from hybrid_planner.planning import (
+    FailureReason,
+    PlannerParams,
+    PlanningProblem,
+    PlanStatus,
+    plan_path,
+    warm_up,
+)
 from hybrid_planner.planning.api import problem_from_scenario
 from hybrid_planner.scenario.io import loads_scenario
 
@@ -45,9 +52,10 @@ def test_lane_change_and_back_needs_the_finest_pass() -> None:
     # 2 m lane the car may point only a few degrees across it (its 2.5 m nose swings out),
     # which the 0.25 m cells and 15 steering values of the third pass can follow.
     problem = problem_from_scenario(loads_scenario(LANE_CHANGE_BACK, "lane.yaml"))
-    two_passes = plan_path(problem, PlannerParams(fallback_passes=1))
-    assert two_passes.status is PlanStatus.NO_PATH
     params = PlannerParams()
+    two_passes = plan_path(problem, params.replace(fallback_levels=params.fallback_levels[:1]))
+    assert two_passes.status is PlanStatus.NO_PATH
+    assert two_passes.reason is FailureReason.SEARCH_EXHAUSTED
     result = plan_path(problem, params)
     assert result.found and result.fallback and result.fallback_pass == 2
     assert (result.directions == 1).all()
@@ -59,20 +67,25 @@ def test_the_finest_pass_keeps_to_its_share() -> None:
     # A goal facing out of a 2.6 m dead-end corridor: a forward-only car cannot turn in it,
     # yet the car fits, so nothing proves NO_PATH before the search. The two coarser passes
     # exhaust; the 0.25 m pass would flood the open 20 m x 20 m around it, and stops at
-    # fallback2_share of max_expansions.
+    # its level's expansion_share of max_expansions: a budget, so TIMEOUT, not NO_PATH.
     walls = (np.array([[12, 11.3], [19.5, 11.3], [19.5, 12.3], [12, 12.3]], float),
              np.array([[12, 7.7], [19.5, 7.7], [19.5, 8.7], [12, 8.7]], float),
              np.array([[19.5, 7.7], [20, 7.7], [20, 12.3], [19.5, 12.3]], float))
     problem = PlanningProblem(start=Pose(2.0, 10.0, 0.0), goal=Pose(16.0, 10.0, math.pi),
                               bounds=(0, 0, 20, 20), obstacles=walls)
     params = PlannerParams(max_expansions=400_000, time_limit_s=30.0)
-    two_passes = plan_path(problem, params.replace(fallback_passes=1))
-    assert two_passes.status is PlanStatus.NO_PATH and "exhausted" in two_passes.message
+    two_passes = plan_path(problem, params.replace(fallback_levels=params.fallback_levels[:1]))
+    assert two_passes.status is PlanStatus.NO_PATH
+    assert two_passes.reason is FailureReason.SEARCH_EXHAUSTED
     result = plan_path(problem, params)
-    assert result.status is PlanStatus.NO_PATH
-    assert "share" in result.message
-    assert result.expanded_nodes == two_passes.expanded_nodes + math.ceil(
-        params.fallback2_share * params.max_expansions)
+    assert result.status is PlanStatus.TIMEOUT
+    assert result.reason is FailureReason.EXPANSION_CAP
+    share = math.ceil(params.fallback_levels[1].expansion_share * params.max_expansions)
+    assert result.expanded_nodes == two_passes.expanded_nodes + share
+    assert [(p.level, p.ended) for p in result.passes] == [
+        (0, FailureReason.SEARCH_EXHAUSTED), (1, FailureReason.SEARCH_EXHAUSTED),
+        (2, FailureReason.EXPANSION_CAP)]
+    assert result.passes[2].expanded == share
 
 
 def test_search_levels_and_validation() -> None:
@@ -81,15 +94,15 @@ def test_search_levels_and_validation() -> None:
     assert [(p.cell_size_m, p.step_m, p.n_steer) for p in levels] == [
         (1.0, math.sqrt(2.0) + 0.01, 5), (0.5, 0.75, 9), (0.25, 0.5, 15)]
     assert not any(p.fallback for p in levels[1:])
-    assert len(params.replace(fallback_passes=1).search_levels()) == 2
+    assert len(params.replace(fallback_levels=params.fallback_levels[:1]).search_levels()) == 2
     assert params.replace(fallback=False).search_levels() == (params.replace(fallback=False),)
     with pytest.raises(ValueError, match=r"^fallback_passes:"):
-        PlannerParams(fallback_passes=3)
+        PlannerParams.from_overrides({"fallback_passes": 3})
     with pytest.raises(ValueError, match=r"^fallback2_step_m:"):
-        PlannerParams(fallback2_cell_size_m=0.4)
+        PlannerParams.from_overrides({"fallback2_cell_size_m": 0.4})
     with pytest.raises(ValueError, match=r"^fallback2_n_steer:"):
         PlannerParams.from_overrides({"fallback2_n_steer": 8})
     with pytest.raises(ValueError, match=r"^fallback2_share:"):
-        PlannerParams(fallback2_share=0.0)
+        PlannerParams.from_overrides({"fallback2_share": 0.0})
     with pytest.raises(ValueError, match=r"^level:"):
         params.fallback_params(3)

@@ -6,9 +6,6 @@ import argparse
 import json
 import sys
 
-_PASS_NOTE = {0: "", 1: ", by the finer fallback pass (0.5 m)",
-              2: ", by the finest fallback pass (0.25 m)"}
-
 HELP = "plan once from the ego pose to its goal among the scenario's static obstacles and road"
 
 
@@ -46,8 +43,10 @@ def run(args: argparse.Namespace) -> int:
     if result.found:
         line += (f", length {result.length_m:.2f} m, {len(result.path)} poses, "
                  f"{result.direction_changes} direction changes"
-                 f"{', smoothed' if result.smoothed else ''}"
-                 f"{_PASS_NOTE[result.fallback_pass]}")
+                 f"{', smoothed' if result.smoothed else ''}")
+        if result.fallback_pass:
+            cell = params.fallback_levels[result.fallback_pass - 1].cell_size_m
+            line += f", by fallback pass {result.fallback_pass} ({cell:g} m cells)"
     elif result.message:
         line += f" ({result.message})"
     sys.stdout.write(line + "\n")

@@ -4,8 +4,9 @@
     result = plan_path(PlanningProblem(start, goal, vehicle, bounds, obstacles), PlannerParams())
 """
 
-from .params import PlannerParams
+from .params import PlannerParams, SearchLevel
 from .planner import plan_path, warm_up
-from .problem import PlanningProblem, PlanResult, PlanStatus
+from .problem import FailureReason, PassRecord, PlanningProblem, PlanResult, PlanStatus
 
-__all__ = ["PlanResult", "PlanStatus", "PlannerParams", "PlanningProblem", "plan_path", "warm_up"]
+__all__ = ["FailureReason", "PassRecord", "PlanResult", "PlanStatus", "PlannerParams",
+           "PlanningProblem", "SearchLevel", "plan_path", "warm_up"]

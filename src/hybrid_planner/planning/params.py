@@ -18,6 +18,58 @@ from ..vehicle import VehicleLimits
 
 
 @dataclass(frozen=True)
+class SearchLevel:
+    """One finer search pass: its closed-set cell, primitive arc length and number of steering
+    values (all else as the first pass), and the most of ``max_expansions`` it may use."""
+
+    cell_size_m: float
+    step_m: float
+    n_steer: int
+    expansion_share: float = 1.0  # at most this share of max_expansions (1: all that is left)
+
+    def __post_init__(self) -> None:
+        for name in ("cell_size_m", "step_m"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) \
+                    or not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name}: must be > 0")
+        if self.cell_size_m < 0.05:
+            raise ValueError("cell_size_m: must be >= 0.05")
+        if self.step_m <= self.cell_size_m * math.sqrt(2.0):
+            # A shorter primitive could end in its parent's cell and be closed at once.
+            raise ValueError("step_m: must exceed the cell diagonal sqrt(2) * cell_size_m")
+        if isinstance(self.n_steer, bool) or not isinstance(self.n_steer, int) \
+                or self.n_steer < 1 or self.n_steer % 2 == 0 or self.n_steer > 101:
+            raise ValueError("n_steer: must be an odd integer in [1, 101]")
+        share = self.expansion_share
+        if isinstance(share, bool) or not isinstance(share, (int, float)) or not 0 < share <= 1:
+            raise ValueError("expansion_share: must lie in (0, 1]")
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+# The default finer passes. 0.5 m cells with 0.75 m arcs (the chord exceeds the cell's
+# diagonal) and 9 steering values (not 7: they solve TPCAP Case 20 at its 0.1 m margin).
+FINE_LEVEL = SearchLevel(cell_size_m=0.5, step_m=0.75, n_steer=9)
+# The finest, tried when the fine pass exhausts its closed set: back in a 2 m lane the car may
+# point only a few degrees across it (its nose swings out), which needs 6.4 deg steering steps
+# and small cells. In a lane it finds its paths within ~1,800 expansions; in open space its
+# 16x finer grid would eat the whole budget (a partly seen wall: 260 ms), so it gets at most
+# 5 % of max_expansions (3 % loses one lane of 40).
+FINEST_LEVEL = SearchLevel(cell_size_m=0.25, step_m=0.5, n_steer=15, expansion_share=0.05)
+
+# Scenario files written before the levels were a tuple name them by flat keys; each maps onto
+# one field of one level (docs/planner.md). ``fallback_passes: N`` keeps the first N levels.
+LEGACY_LEVEL_KEYS: dict[str, tuple[int, str]] = {
+    "fallback_cell_size_m": (0, "cell_size_m"), "fallback_step_m": (0, "step_m"),
+    "fallback_n_steer": (0, "n_steer"), "fallback2_cell_size_m": (1, "cell_size_m"),
+    "fallback2_step_m": (1, "step_m"), "fallback2_n_steer": (1, "n_steer"),
+    "fallback2_share": (1, "expansion_share"),
+}
+
+
+@dataclass(frozen=True)
 class PlannerParams:
     """Hybrid A* settings (paper section 2.3) and the smoother's (eq. 9).
 
@@ -49,23 +101,11 @@ class PlannerParams:
     time_limit_s: float = 1.0
     max_expansions: int = 50_000
     analytic_interval_max: int = 10  # n_I,max: longest gap between analytic expansions
-    # --- fallback: a finer primitive set when the paper's one fails (docs/planner.md) ---
+    # --- fallback: finer primitive sets when the paper's one fails (docs/planner.md) ---
     fallback: bool = True
     fallback_share: float = 0.5  # of time_limit_s and max_expansions for the first pass
-    fallback_cell_size_m: float = 0.5
-    fallback_step_m: float = 0.75  # chord > the fine cell's diagonal 0.707 m
-    fallback_n_steer: int = 9  # 9 (not 7) solves TPCAP Case 20 with its 0.1 m margin
-    # A third, finest pass when the second one exhausts its closed set (not its budget): in a
-    # 2 m lane the car may turn only a few degrees near the goal (its nose swings out), which
-    # needs small steering steps and cells; each exhausted pass costs only a few ms there.
-    fallback_passes: int = 2  # finer passes after the first: 1 (0.5 m) or 2 (also 0.25 m)
-    fallback2_cell_size_m: float = 0.25
-    fallback2_step_m: float = 0.5  # chord > the finest cell's diagonal 0.354 m
-    fallback2_n_steer: int = 15  # 6.4 deg steps of the steering angle
-    # In a lane the finest pass finds its path within ~1,800 expansions; in open space its 16x
-    # finer grid would eat the whole budget (a partly seen wall: 260 ms), so it gets at most
-    # this share of max_expansions (2,500 of 50,000; 3 % loses one lane of 40).
-    fallback2_share: float = 0.05
+    # The finer passes, tried in turn while the path is not found and budget is left.
+    fallback_levels: tuple[SearchLevel, ...] = (FINE_LEVEL, FINEST_LEVEL)
     # When the car's centre reaches the goal only through gaps at most this much wider than
     # the car and its margins (probably impassable, not provably so), the search gets only
     # narrow_gap_share of max_expansions: a fast NO_PATH in the closed loop (docs/planner.md).
@@ -92,9 +132,7 @@ class PlannerParams:
     def __post_init__(self) -> None:
         if not self.weight >= 1.0:
             raise ValueError("weight: must be >= 1")
-        positive = ("cell_size_m", "step_m", "time_limit_s", "fallback_cell_size_m",
-                    "fallback_step_m", "fallback2_cell_size_m", "fallback2_step_m",
-                    "distance_resolution_m",
+        positive = ("cell_size_m", "step_m", "time_limit_s", "distance_resolution_m",
                     "heuristic_cell_m", "collision_step_m", "smooth_voronoi_reach_m",
                     "smooth_voronoi_falloff", "smooth_grid_m")
         for name in positive:
@@ -103,8 +141,7 @@ class PlannerParams:
                 raise ValueError(f"{name}: must be > 0")
         # Grids finer than these, or budgets beyond these, only exhaust memory or time: a
         # scenario file must not be able to hang or kill the planner.
-        smallest = {"cell_size_m": 0.05, "fallback_cell_size_m": 0.05,
-                    "fallback2_cell_size_m": 0.05, "distance_resolution_m": 0.02,
+        smallest = {"cell_size_m": 0.05, "distance_resolution_m": 0.02,
                     "heuristic_cell_m": 0.05, "collision_step_m": 0.01, "smooth_grid_m": 0.02}
         for name, low in smallest.items():
             if getattr(self, name) < low:
@@ -139,20 +176,11 @@ class PlannerParams:
             raise ValueError("goal_tolerance_deg: must be < 180")
         if not 0 < self.fallback_share < 1:
             raise ValueError("fallback_share: must lie in (0, 1)")
-        if self.fallback_n_steer < 1 or self.fallback_n_steer % 2 == 0:
-            raise ValueError("fallback_n_steer: must be an odd number >= 1")
-        if self.fallback_step_m <= self.fallback_cell_size_m * math.sqrt(2.0):
-            raise ValueError("fallback_step_m: must exceed the cell diagonal "
-                             "sqrt(2) * fallback_cell_size_m")
-        if self.fallback_passes not in (1, 2):
-            raise ValueError("fallback_passes: must be 1 or 2")
-        if self.fallback2_n_steer < 1 or self.fallback2_n_steer % 2 == 0:
-            raise ValueError("fallback2_n_steer: must be an odd number >= 1")
-        if self.fallback2_step_m <= self.fallback2_cell_size_m * math.sqrt(2.0):
-            raise ValueError("fallback2_step_m: must exceed the cell diagonal "
-                             "sqrt(2) * fallback2_cell_size_m")
-        if not 0 < self.fallback2_share <= 1:
-            raise ValueError("fallback2_share: must lie in (0, 1]")
+        if not isinstance(self.fallback_levels, tuple) \
+                or not all(isinstance(lv, SearchLevel) for lv in self.fallback_levels):
+            raise ValueError("fallback_levels: must be a tuple of SearchLevel")
+        if len(self.fallback_levels) > 8:
+            raise ValueError("fallback_levels: at most 8 levels")
         if not 0 < self.narrow_gap_share <= 1:
             raise ValueError("narrow_gap_share: must lie in (0, 1]")
         if self.max_expansions < 1:
@@ -184,24 +212,22 @@ class PlannerParams:
         """kappa_max = tan(alpha_max) / L, 1/m."""
         return math.tan(self.max_steer) / wheelbase_m
 
+    def level_params(self, level: SearchLevel) -> PlannerParams:
+        """The settings of one finer pass: its primitive set, all else unchanged."""
+        return self.replace(cell_size_m=level.cell_size_m, step_m=level.step_m,
+                            n_steer=level.n_steer, fallback=False)
+
     def fallback_params(self, level: int = 1) -> PlannerParams:
-        """The settings of fallback pass ``level`` (1: the second pass, 2: the third): its
-        finer primitive set, all else unchanged."""
-        if level == 1:
-            return self.replace(cell_size_m=self.fallback_cell_size_m,
-                                step_m=self.fallback_step_m, n_steer=self.fallback_n_steer,
-                                fallback=False)
-        if level == 2:
-            return self.replace(cell_size_m=self.fallback2_cell_size_m,
-                                step_m=self.fallback2_step_m, n_steer=self.fallback2_n_steer,
-                                fallback=False)
-        raise ValueError("level: must be 1 or 2")
+        """The settings of fallback pass ``level`` (1: the second pass, 2: the third ...)."""
+        if not 1 <= level <= len(self.fallback_levels):
+            raise ValueError(f"level: must lie in [1, {len(self.fallback_levels)}]")
+        return self.level_params(self.fallback_levels[level - 1])
 
     def search_levels(self) -> tuple[PlannerParams, ...]:
         """The passes tried in turn: these settings, then (with ``fallback``) the finer ones."""
         if not self.fallback:
             return (self,)
-        return (self, *(self.fallback_params(k) for k in range(1, self.fallback_passes + 1)))
+        return (self, *(self.level_params(lv) for lv in self.fallback_levels))
 
     @classmethod
     def field_names(cls) -> set[str]:
@@ -209,28 +235,113 @@ class PlannerParams:
 
     @classmethod
     def from_overrides(cls, overrides: dict[str, Any]) -> PlannerParams:
-        """Defaults replaced by ``overrides``; raises ``ValueError('KEY: message')``."""
+        """Defaults replaced by ``overrides`` (a scenario's ``planner:`` mapping); raises
+        ``ValueError('KEY: message')``. ``fallback_levels`` is a list of mappings with the
+        fields of :class:`SearchLevel`; the flat keys of older files (``LEGACY_LEVEL_KEYS``,
+        ``fallback_passes``) edit the levels they name."""
         fields = {f.name: f for f in dataclasses.fields(cls)}
         kw: dict[str, Any] = {}
+        legacy: dict[str, Any] = {}
         for key, value in overrides.items():
+            if key in LEGACY_LEVEL_KEYS or key == "fallback_passes":
+                legacy[key] = value
+                continue
             if key not in fields:
+                allowed = sorted({*fields, *LEGACY_LEVEL_KEYS, "fallback_passes"})
                 raise ValueError(f"{key}: unknown planner parameter (allowed: "
-                                 f"{', '.join(sorted(fields))})")
-            default = fields[key].default
-            if isinstance(default, bool):
-                if not isinstance(value, bool):
-                    raise ValueError(f"{key}: must be true or false")
-            elif isinstance(default, int):
-                if isinstance(value, bool) or not isinstance(value, int):
-                    raise ValueError(f"{key}: must be an integer")
-            elif isinstance(default, float):
-                if isinstance(value, bool) or not isinstance(value, (int, float)) \
-                        or not math.isfinite(value):
-                    raise ValueError(f"{key}: must be a finite number")
-                value = float(value)
-            kw[key] = value
+                                 f"{', '.join(allowed)})")
+            if key == "fallback_levels":
+                kw[key] = _levels_from(value)
+                continue
+            kw[key] = _typed(key, value, fields[key].default)
+        if legacy:
+            kw["fallback_levels"] = _apply_legacy(
+                kw.get("fallback_levels", fields["fallback_levels"].default), legacy)
         return cls(**kw)
 
     def replace(self, **changes: Any) -> PlannerParams:
         """A copy with ``changes`` applied (validated like the constructor)."""
         return dataclasses.replace(self, **changes)
+
+
+def _typed(key: str, value: Any, default: Any) -> Any:
+    """``value`` checked against the type of ``default`` (bool, int or float)."""
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise ValueError(f"{key}: must be true or false")
+    elif isinstance(default, int):
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ValueError(f"{key}: must be an integer")
+    elif isinstance(default, float):
+        if isinstance(value, bool) or not isinstance(value, (int, float)) \
+                or not math.isfinite(value):
+            raise ValueError(f"{key}: must be a finite number")
+        value = float(value)
+    return value
+
+
+_LEVEL_DEFAULTS = {"cell_size_m": 1.0, "step_m": 1.0, "n_steer": 1, "expansion_share": 1.0}
+
+
+def _level(where: str, fields: dict[str, Any]) -> SearchLevel:
+    try:
+        return SearchLevel(**fields)
+    except ValueError as exc:
+        raise ValueError(f"{where}.{exc}") from None
+
+
+def _levels_from(value: Any) -> tuple[SearchLevel, ...]:
+    """``fallback_levels`` of a scenario file: a list of {cell_size_m, step_m, n_steer,
+    expansion_share (optional)} mappings."""
+    if isinstance(value, tuple) and all(isinstance(v, SearchLevel) for v in value):
+        return value
+    if not isinstance(value, (list, tuple)):
+        raise ValueError("fallback_levels: must be a list of levels")
+    if len(value) > 8:
+        raise ValueError("fallback_levels: at most 8 levels")
+    out = []
+    for i, item in enumerate(value):
+        where = f"fallback_levels[{i}]"
+        if isinstance(item, SearchLevel):
+            out.append(item)
+            continue
+        if not isinstance(item, dict):
+            raise ValueError(f"{where}: must be a mapping")
+        unknown = set(item) - set(_LEVEL_DEFAULTS)
+        if unknown:
+            raise ValueError(f"{where}.{sorted(unknown)[0]}: unknown field (allowed: "
+                             f"{', '.join(_LEVEL_DEFAULTS)})")
+        missing = {"cell_size_m", "step_m", "n_steer"} - set(item)
+        if missing:
+            raise ValueError(f"{where}.{sorted(missing)[0]}: required")
+        typed = {k: _typed(f"{where}.{k}", v, _LEVEL_DEFAULTS[k]) for k, v in item.items()}
+        out.append(_level(where, typed))
+    return tuple(out)
+
+
+def _apply_legacy(levels: tuple[SearchLevel, ...], legacy: dict[str, Any]) -> tuple[
+        SearchLevel, ...]:
+    """The flat keys of older scenario files applied to ``levels``; errors name those keys."""
+    out = list(levels)
+    edits: dict[int, dict[str, Any]] = {}
+    for key, value in legacy.items():
+        if key == "fallback_passes":
+            continue
+        index, name = LEGACY_LEVEL_KEYS[key]
+        if index >= len(out):
+            raise ValueError(f"{key}: there is no fallback level {index + 1}")
+        edits.setdefault(index, {})[name] = (key, _typed(key, value, _LEVEL_DEFAULTS[name]))
+    names = {v: k for k, v in LEGACY_LEVEL_KEYS.items()}  # (level, field) -> legacy key
+    for index, changes in edits.items():
+        try:
+            out[index] = dataclasses.replace(out[index],
+                                             **{name: v for name, (_, v) in changes.items()})
+        except ValueError as exc:
+            field_name, _, text = str(exc).partition(": ")
+            raise ValueError(f"{names.get((index, field_name), field_name)}: {text}") from None
+    if "fallback_passes" in legacy:
+        n = legacy["fallback_passes"]
+        if isinstance(n, bool) or not isinstance(n, int) or not 0 <= n <= len(out):
+            raise ValueError(f"fallback_passes: must be an integer in [0, {len(out)}]")
+        out = out[:n]
+    return tuple(out)

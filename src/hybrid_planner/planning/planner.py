@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from typing import Any
@@ -12,7 +13,7 @@ from ..geometry import FloatArray, readonly
 from .collision import FootprintChecker
 from .heuristic import HolonomicHeuristic, centre_passage
 from .params import PlannerParams
-from .problem import PlanningProblem, PlanResult, PlanStatus
+from .problem import FailureReason, PassRecord, PlanningProblem, PlanResult, PlanStatus
 from .search import assemble_path, run_search
 
 
@@ -31,10 +32,13 @@ def plan_path(problem: PlanningProblem, params: PlannerParams | None = None) -> 
     deadline = t_start + params.time_limit_s
     timings: dict[str, float] = {}
 
-    def finish(status: PlanStatus, message: str = "", **kw: Any) -> PlanResult:
+    def finish(status: PlanStatus, reason: FailureReason | None = None, **kw: Any) -> PlanResult:
         total = time.perf_counter() - t_start
-        return PlanResult(status=status, plan_time_s=total, timings=timings, message=message,
-                          **kw)
+        return PlanResult(status=status, plan_time_s=total, timings=timings,
+                          message="" if reason is None else reason.text, reason=reason, **kw)
+
+    def fail(reason: FailureReason, **kw: Any) -> PlanResult:
+        return finish(reason.status, reason, **kw)
 
     checker = FootprintChecker(problem, params.safety_margin_m, params.distance_resolution_m,
                                params.footprint_circles, params.boundary_margin_m)
@@ -44,24 +48,22 @@ def plan_path(problem: PlanningProblem, params: PlannerParams | None = None) -> 
     goal_ok = bool(checker.exact_free(goal)[0])
     timings["setup_field_s"] = time.perf_counter() - t_start
     if not start_ok:
-        return finish(PlanStatus.INVALID_START, "the start footprint collides")
+        return fail(FailureReason.START_COLLIDES)
     if not goal_ok:
-        return finish(PlanStatus.INVALID_GOAL, "the goal footprint collides")
+        return fail(FailureReason.GOAL_COLLIDES)
 
     t = time.perf_counter()
     # The field holds obstacles and boundaries alike: only the smaller margin is sure.
     holonomic = HolonomicHeuristic(problem, checker.field, params.heuristic_cell_m,
                                    min(params.safety_margin_m, params.boundary_margin_m))
     if math.isinf(holonomic(problem.start.x, problem.start.y)):
-        return finish(PlanStatus.NO_PATH, "the goal is unreachable from the start "
-                      "(holonomic heuristic)")
+        return fail(FailureReason.HEURISTIC_PROOF)
 
     passage = centre_passage(problem, checker.field,
                              min(params.safety_margin_m, params.boundary_margin_m),
                              params.narrow_gap_tolerance_m)
     if passage == "no":
-        return finish(PlanStatus.NO_PATH, "the goal is unreachable from the start (no gap "
-                      "as wide as the car)")
+        return fail(FailureReason.PASSAGE_PROOF)
     timings["setup_heuristic_s"] = time.perf_counter() - t
 
     t = time.perf_counter()
@@ -73,25 +75,35 @@ def plan_path(problem: PlanningProblem, params: PlannerParams | None = None) -> 
         first_deadline = t_start + params.fallback_share * params.time_limit_s
     search_params = params
     outcome = run_search(problem, params, checker, holonomic, first_deadline, first_cap)
+    passes = [PassRecord(0, params.cell_size_m, outcome.expanded, outcome.reason)]
     expanded = outcome.expanded
     found_by = 0
     # The finer passes share what is left of both budgets, each taking all that remains when
-    # it starts (a pass that exhausts its closed set hands the rest on to the next one).
+    # it starts (a pass that exhausts its closed set hands the rest on to the next one), at
+    # most its level's expansion_share of max_expansions.
     fallback_cap = cap - expanded
+    narrow_binds = False
     if passage == "narrow":
         # Probably impassable (every route squeezes through a gap the car barely fits): the
         # finer passes get a small budget, so that a NO_PATH in the closed loop stays fast.
-        fallback_cap = min(fallback_cap, max(1, math.ceil(params.narrow_gap_share * cap)))
+        narrow_cap = max(1, math.ceil(params.narrow_gap_share * cap))
+        narrow_binds = narrow_cap < fallback_cap
+        fallback_cap = min(fallback_cap, narrow_cap)
     fallback_used = 0
-    share_capped = False
+    stopped_by: FailureReason | None = None  # a budget that ended the passes before the last
     for level, level_params in enumerate(levels[1:], start=1):
+        if outcome.status is PlanStatus.FOUND:
+            break
         left = fallback_cap - fallback_used
-        if level == 2:
-            share = max(1, math.ceil(params.fallback2_share * cap))
-            share_capped = share < left
-            left = min(left, share)
-        if (outcome.status is PlanStatus.FOUND or time.perf_counter() >= deadline
-                or left <= 0):
+        share_cap = max(1, math.ceil(params.fallback_levels[level - 1].expansion_share * cap))
+        by_share = share_cap < left
+        left = min(left, share_cap)
+        if time.perf_counter() >= deadline:
+            stopped_by = FailureReason.DEADLINE
+            break
+        if left <= 0:
+            stopped_by = (FailureReason.NARROW_GAP_BUDGET if narrow_binds
+                          else FailureReason.EXPANSION_CAP)
             break
         # The paper's primitives (40 deg per 1.42 m arc, 1 m cells) cannot thread every
         # passage, e.g. a lane change in a 4 m road: try the finer sets in the time left.
@@ -101,26 +113,20 @@ def plan_path(problem: PlanningProblem, params: PlannerParams | None = None) -> 
         outcome = run_search(problem, search_params, checker, holonomic, deadline, left)
         expanded += outcome.expanded
         fallback_used += outcome.expanded
+        passes.append(PassRecord(level, search_params.cell_size_m, outcome.expanded,
+                                 outcome.reason))
         found_by = level if outcome.status is PlanStatus.FOUND else 0
+        if outcome.reason is FailureReason.EXPANSION_CAP and narrow_binds and not by_share:
+            outcome = dataclasses.replace(outcome, reason=FailureReason.NARROW_GAP_BUDGET)
     timings["search_s"] = time.perf_counter() - t
     debug: dict[str, Any] = {"expanded_nodes": expanded, "tree": outcome.tree,
                              "closed": outcome.closed, "fallback": found_by > 0,
-                             "fallback_pass": found_by}
+                             "fallback_pass": found_by, "passes": tuple(passes)}
     if outcome.status is not PlanStatus.FOUND:
-        message = outcome.message
-        if passage == "narrow" and outcome.status is PlanStatus.TIMEOUT \
-                and time.perf_counter() < deadline:
-            message = ("only gaps about as wide as the car lead to the goal; none passed "
-                       "within the narrow-gap budget")
-            return finish(PlanStatus.NO_PATH, message, **debug)
-        if share_capped and outcome.status is PlanStatus.TIMEOUT \
-                and outcome.message == "expansion cap reached":
-            # The 0.5 m set exhausted its closed set (else no budget would be left); the
-            # finest one, meant for confined manoeuvres, found nothing within its share.
-            message = ("search space exhausted by the 0.5 m primitive set; the finest pass "
-                       "found nothing within its share (fallback2_share)")
-            return finish(PlanStatus.NO_PATH, message, **debug)
-        return finish(outcome.status, message, **debug)
+        # NO_PATH only when the last pass exhausted its search space and no pass was left
+        # untried for want of budget; a budget that ran out first is TIMEOUT with its reason.
+        reason = stopped_by or outcome.reason or FailureReason.SEARCH_EXHAUSTED
+        return fail(reason, **debug)
 
     raw, directions = assemble_path(outcome, search_params, problem.vehicle.wheelbase)
     path, smoothed = raw, False
@@ -135,7 +141,6 @@ def plan_path(problem: PlanningProblem, params: PlannerParams | None = None) -> 
         timings["smoothing_s"] = time.perf_counter() - t
     return finish(
         PlanStatus.FOUND,
-        outcome.message,
         path=readonly(path),
         directions=readonly(directions),
         length_m=path_length(path),

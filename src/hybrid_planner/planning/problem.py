@@ -23,6 +23,71 @@ class PlanStatus(enum.Enum):
     INVALID_GOAL = "INVALID_GOAL"  # the goal footprint (with margin) collides
 
 
+class FailureReason(enum.Enum):
+    """Why a plan failed. NO_PATH comes only with a proof (the first three); a budget that ran
+    out is TIMEOUT (the next three); INVALID_START / INVALID_GOAL have their own two."""
+
+    SEARCH_EXHAUSTED = "search_exhausted"  # every pass closed every reachable node
+    PASSAGE_PROOF = "passage_proof"  # no gap as wide as the car links start and goal
+    HEURISTIC_PROOF = "heuristic_proof"  # no rear-axle cell chain links start and goal
+    DEADLINE = "deadline"  # time_limit_s (or the first pass's share of it) ran out
+    EXPANSION_CAP = "expansion_cap"  # max_expansions, or a level's share of it, ran out
+    NARROW_GAP_BUDGET = "narrow_gap_budget"  # only near-car-wide gaps; their budget ran out
+    START_COLLIDES = "start_collides"
+    GOAL_COLLIDES = "goal_collides"
+
+    @property
+    def status(self) -> PlanStatus:
+        """The status that goes with this reason."""
+        return _STATUS_OF[self]
+
+    @property
+    def text(self) -> str:
+        """One line for people (no code branches on it)."""
+        return _TEXT_OF[self]
+
+
+_STATUS_OF = {
+    FailureReason.SEARCH_EXHAUSTED: PlanStatus.NO_PATH,
+    FailureReason.PASSAGE_PROOF: PlanStatus.NO_PATH,
+    FailureReason.HEURISTIC_PROOF: PlanStatus.NO_PATH,
+    FailureReason.DEADLINE: PlanStatus.TIMEOUT,
+    FailureReason.EXPANSION_CAP: PlanStatus.TIMEOUT,
+    FailureReason.NARROW_GAP_BUDGET: PlanStatus.TIMEOUT,
+    FailureReason.START_COLLIDES: PlanStatus.INVALID_START,
+    FailureReason.GOAL_COLLIDES: PlanStatus.INVALID_GOAL,
+}
+_TEXT_OF = {
+    FailureReason.SEARCH_EXHAUSTED: "search space exhausted by every pass",
+    FailureReason.PASSAGE_PROOF: "the goal is unreachable from the start (no gap as wide as "
+                                 "the car)",
+    FailureReason.HEURISTIC_PROOF: "the goal is unreachable from the start (holonomic "
+                                   "heuristic)",
+    FailureReason.DEADLINE: "deadline reached",
+    FailureReason.EXPANSION_CAP: "expansion budget used up",
+    FailureReason.NARROW_GAP_BUDGET: "only gaps about as wide as the car lead to the goal; "
+                                     "none passed within the narrow-gap budget",
+    FailureReason.START_COLLIDES: "the start footprint collides",
+    FailureReason.GOAL_COLLIDES: "the goal footprint collides",
+}
+
+
+@dataclass(frozen=True)
+class PassRecord:
+    """One search pass: ``level`` (0 the paper's primitives, k the k-th fallback level), its
+    closed-set cell, the expansions it made and how it ended (None: it found the path)."""
+
+    level: int
+    cell_size_m: float
+    expanded: int
+    ended: FailureReason | None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"level": self.level, "cell_size_m": self.cell_size_m,
+                "expanded": self.expanded,
+                "ended": "found" if self.ended is None else self.ended.value}
+
+
 @dataclass(frozen=True, eq=False)
 class PlanningProblem:
     """A one-shot planning query. Poses are rear-axle poses (m, rad); ``bounds`` is
@@ -73,7 +138,8 @@ class PlanResult:
     poses of the closed set (of the last search pass). ``timings`` are seconds per phase;
     ``plan_time_s`` is their total. ``fallback`` tells that the paper's primitive set failed
     and a finer pass found the path
-    (``fallback_pass`` says which)."""
+    (``fallback_pass`` says which). ``reason`` tells why a plan failed: NO_PATH only with a proof
+(search exhausted, passage or heuristic proof), TIMEOUT when a budget ran out first."""
 
     status: PlanStatus
     path: FloatArray = field(default_factory=_empty_poses)
@@ -88,7 +154,9 @@ class PlanResult:
     smoothed: bool = False
     message: str = ""
     fallback: bool = False  # the path comes from a finer pass (PlannerParams.fallback)
-    fallback_pass: int = 0  # which pass found it: 0 the paper's set, 1 the fine, 2 the finest
+    fallback_pass: int = 0  # which pass found it: 0 the paper's set, k the k-th fallback level
+    reason: FailureReason | None = None  # why it failed (None when found)
+    passes: tuple[PassRecord, ...] = ()  # the search passes run, in order
 
     @property
     def found(self) -> bool:
@@ -115,4 +183,6 @@ class PlanResult:
             "fallback_pass": int(self.fallback_pass),
             "timings_s": {k: round(float(v), 6) for k, v in self.timings.items()},
             "message": self.message,
+            "reason": None if self.reason is None else self.reason.value,
+            "passes": [p.to_dict() for p in self.passes],
         }

@@ -30,7 +30,7 @@ from .dubins import dubins_path
 from .heuristic import HolonomicHeuristic
 from .params import PlannerParams
 from .primitives import Primitive, primitives_for
-from .problem import PlanningProblem, PlanStatus
+from .problem import FailureReason, PlanningProblem, PlanStatus
 from .reeds_shepp import reeds_shepp_path
 from .smoothing import max_curvature
 
@@ -54,7 +54,7 @@ class SearchOutcome:
     snapped_motion: FloatArray | None
     tree: FloatArray
     closed: FloatArray
-    message: str = ""
+    reason: FailureReason | None = None  # how a failed search ended
     primitives: tuple[Primitive, ...] = ()  # the table the node chain refers to
 
 
@@ -149,7 +149,7 @@ def run_search(
 
     snapped: FloatArray | None = None
     status = PlanStatus.NO_PATH
-    message = "search space exhausted"
+    reason: FailureReason | None = FailureReason.SEARCH_EXHAUSTED
     final_node, final_curve = -1, None
     kargs = checker.kernel_args
     while True:
@@ -164,13 +164,13 @@ def run_search(
                 curve = None  # the kernel found the Dubins curve blocked
             if curve is not None:
                 final_node, final_curve = node, curve
-                status, message = PlanStatus.FOUND, ""
+                status, reason = PlanStatus.FOUND, None
                 break
             if st[K.T_IN_GOAL] and links[node, 0] >= 0:
                 motion = snap_motion(node)
                 if motion is not None:
                     final_node, snapped = node, motion
-                    status, message = PlanStatus.FOUND, "goal reached by snapping the last node"
+                    status, reason = PlanStatus.FOUND, None
                     break
         elif code == K.FULL:
             cap *= 2
@@ -182,10 +182,10 @@ def run_search(
         elif code == K.EXHAUSTED:
             break
         elif code == K.CAPPED:
-            status, message = PlanStatus.TIMEOUT, "expansion cap reached"
+            status, reason = PlanStatus.TIMEOUT, FailureReason.EXPANSION_CAP
             break
         if time.perf_counter() > deadline:
-            status, message = PlanStatus.TIMEOUT, "deadline reached"
+            status, reason = PlanStatus.TIMEOUT, FailureReason.DEADLINE
             break
 
     n_nodes = int(st[K.T_NODES])
@@ -211,7 +211,7 @@ def run_search(
         snapped_motion=None if snapped is None else readonly(snapped),
         tree=readonly(tree.reshape(-1, 2, 2)),
         closed=readonly(closed_poses.reshape(-1, 3)),
-        message=message,
+        reason=reason,
         primitives=prims,
     )
 
