@@ -1,4 +1,5 @@
-"""Control benchmarks (issue 5): closed-loop figures on the single-track model, and call times.
+"""Control benchmarks (issues 5 and 13): closed-loop figures on the single-track model, forwards
+and in reverse (paths with cusps), and call times.
 
 Run ``python benchmarks/control.py``; it prints one JSON object. Each case gives its measured
 values, the goal and whether it is met. The plant is ``hybrid_planner.vehicle.step`` at
@@ -11,19 +12,22 @@ import json
 import math
 import sys
 import time
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from hybrid_planner.control import (
     PID,
+    DrivingPath,
     PathTracker,
     TrackPath,
     VelocityParams,
     plan_velocity,
     stanley_steer,
+    to_travel_frame,
 )
-from hybrid_planner.geometry import OrientedBox, Pose
+from hybrid_planner.geometry import OrientedBox, Pose, wrap_angle
 from hybrid_planner.vehicle import ModelNoise, VehicleGeometry, VehicleLimits, VehicleState, step
 
 GEOM = VehicleGeometry()
@@ -215,6 +219,150 @@ def call_times() -> dict[str, float]:
     return out
 
 
+# ------------------------------------------------------------------------------- reverse
+REVERSE_LIMITS = VehicleLimits(max_reverse_speed_mps=3.0)  # above the controller's 1 m/s
+
+
+def reverse_offset(law: str, speed: float) -> dict[str, Any]:
+    """Backing along a straight line from 0.8 m beside it. ``virtual``: our law (Stanley at
+    the virtual axle L behind the rear axle, in the travel frame); ``rear_axle``: Stanley at
+    the rear axle itself with the heading flipped, for comparison."""
+    xs = np.linspace(0.0, -40.0, 161)
+    path = DrivingPath(np.column_stack([xs, 0 * xs, 0 * xs]))
+    seg = path.segments[0].path
+    state = VehicleState(0.0, 0.8, 0.0, 0.0)
+    tracker, pid = PathTracker(path, GEOM), PID()
+    errs, dist, done = [], [], 0.0
+    while done < 30.0:
+        t = to_travel_frame(state, -1)
+        if law == "rear_axle":
+            pr = seg.project(t.x, t.y)
+            e = pr.lateral
+            delta = float(wrap_angle(pr.yaw - t.yaw)) + math.atan2(-2.5 * e, 0.5 + t.speed)
+            steer = -min(max(delta, -math.pi / 4), math.pi / 4)
+        else:
+            cmd = tracker.command(state, DT, preferred_speed_mps=speed, goal_s=1e9)
+            e, steer = cmd.lateral_error_m, cmd.steer_rad
+        errs.append(e)
+        dist.append(done)
+        new = step(state, -pid.update(speed, t.speed, DT), steer, DT, GEOM, REVERSE_LIMITS)
+        done += math.hypot(new.x - state.x, new.y - state.y)
+        state = new
+    err, travelled = np.array(errs) * np.sign(errs[0]), np.array(dist)
+    return {"law": law, "speed_mps": speed,
+            "overshoot_m": round(float(max(0.0, -err.min())), 4),
+            "below_0.1m_after_m": round(settle_distance(travelled, err, 0.1), 3),
+            "max_error_after_20m_m": round(float(np.abs(err[travelled > 20.0]).max()), 4)}
+
+
+def drive_driving_path(path: DrivingPath, start: VehicleState, geom: VehicleGeometry,
+                       v_pref: float) -> dict[str, Any]:
+    """The tracker on the vehicle model along ``path`` until it stands at the goal."""
+    tracker = PathTracker(path, geom)
+    state, rows = start, []
+    for k in range(int(300 / DT)):
+        cmd = tracker.command(state, DT, preferred_speed_mps=v_pref)
+        rows.append((state.x, state.y, state.yaw, state.speed, cmd.segment,
+                     cmd.lateral_error_m))
+        last = cmd.segment == len(path.segments) - 1
+        if last and cmd.target_speed_mps == 0.0 and state.speed == 0.0 and k > 0:
+            break
+        state = step(state, cmd.accel_mps2, cmd.steer_rad, DT, geom, REVERSE_LIMITS)
+    a = np.array(rows)
+    seg_idx = a[:, 4].astype(int)
+    segments = []
+    for k, seg in enumerate(path.segments):
+        m = seg_idx == k
+        lat = a[m, 5]
+        row: dict[str, Any] = {
+            "direction": seg.direction, "length_m": round(seg.length, 3),
+            "rms_lateral_error_m": round(math.sqrt(float(np.mean(lat**2))), 4),
+            "max_lateral_error_m": round(float(np.abs(lat).max()), 4),
+            "max_abs_speed_mps": round(float(np.abs(a[m, 3]).max()), 4)}
+        if seg.ends_at_cusp:
+            first_next = int(np.argmax(seg_idx == k + 1))
+            cusp = seg.poses[-1]
+            row["speed_at_cusp_mps"] = round(float(a[first_next, 3]), 4)
+            row["cusp_position_error_m"] = round(
+                math.hypot(a[first_next, 0] - cusp[0], a[first_next, 1] - cusp[1]), 4)
+        segments.append(row)
+    goal = path.poses[-1]
+    rev = np.isin(seg_idx, [k for k, s in enumerate(path.segments) if s.direction == -1])
+    return {
+        "segments": segments,
+        "goal_position_error_m": round(math.hypot(state.x - goal[0], state.y - goal[1]), 4),
+        "goal_heading_error_deg": round(math.degrees(abs(wrap_angle(state.yaw - goal[2]))), 3),
+        "max_reverse_speed_mps": round(float(np.abs(a[rev, 3]).max()) if rev.any() else 0.0, 4),
+        "direction_changes": tracker.direction_changes,
+        "driven_s": round(len(a) * DT, 2),
+        "poses": a[:, :3],
+    }
+
+
+def reverse_case(name: str, path: DrivingPath, start: VehicleState, geom: VehicleGeometry,
+                 v_pref: float, obstacles: list[np.ndarray]) -> dict[str, Any]:
+    import shapely
+    from shapely.geometry import Polygon
+
+    run = drive_driving_path(path, start, geom, v_pref)
+    poses = run.pop("poses")
+    collided = False
+    if obstacles:
+        feet = shapely.polygons(geom.corners(poses[:, 0], poses[:, 1], poses[:, 2]))
+        walls = shapely.union_all([Polygon(p) for p in obstacles])
+        collided = bool(np.any(shapely.intersects(feet, walls)))
+    rev = [s for s in run["segments"] if s["direction"] == -1]
+    met = (run["goal_position_error_m"] <= 0.15 and run["goal_heading_error_deg"] <= 3.0
+           and run["max_reverse_speed_mps"] <= VelocityParams().max_reverse_speed_mps + 1e-9
+           and all(abs(s.get("speed_at_cusp_mps", 0.0)) <= 0.01 for s in run["segments"])
+           and all(s["max_lateral_error_m"] <= 0.3 for s in run["segments"]) and not collided)
+    return {"path": name, "word": repr(path), **run, "footprint_collision": collided,
+            "goal": "goal within 0.15 m / 3 deg, standing at every cusp, reverse <= 1 m/s, "
+                    "max lateral error <= 0.3 m per segment, no collision",
+            "met": bool(met), "reverse_rms_lateral_error_m": [s["rms_lateral_error_m"]
+                                                             for s in rev]}
+
+
+def reverse_cases() -> dict[str, Any]:
+    from hybrid_planner.convert.tpcap import convert_tpcap
+    from hybrid_planner.planning.api import plan
+    from hybrid_planner.planning.curves import CurvePath
+    from hybrid_planner.planning.planner import warm_up
+    from hybrid_planner.planning.reeds_shepp import reeds_shepp_path
+
+    out: dict[str, Any] = {
+        "offset_start": [reverse_offset(law, v) for v in (0.5, 1.0)
+                         for law in ("virtual", "rear_axle")]}
+    radius = 4.0
+    th = np.linspace(0.0, -1.5 * math.pi, 541)
+    circle = DrivingPath(np.column_stack([radius * np.sin(th), radius * (1 - np.cos(th)), th]))
+    run = drive_driving_path(circle, VehicleState(0.0, 0.0, 0.0, 0.0), GEOM, 1.0)
+    run.pop("poses")
+    out["circle_r4_backwards"] = {k: run[k] for k in ("segments", "goal_position_error_m")}
+    r_rs = 1.5 * GEOM.wheelbase
+    curve: CurvePath = reeds_shepp_path((0.0, 0.0, 0.0), (0.0, 1.0, math.pi), r_rs)
+    poses, dirs = curve.sample((0.0, 0.0, 0.0), 0.1)
+    cases = [reverse_case(f"Reeds-Shepp turn-around {curve.word}, R = {r_rs} m",
+                          DrivingPath(poses, dirs), VehicleState(0.0, 0.0, 0.0, 0.0), GEOM,
+                          1.5, [])]
+    warm_up()
+    root = Path(__file__).resolve().parent / "data" / "tpcap"
+    for name in ("Case2", "Case3"):
+        scenario = convert_tpcap(root / f"{name}.csv")
+        result = plan(scenario, reverse=True, time_limit_s=10.0)
+        if not result.found:
+            cases.append({"path": f"TPCAP {name}", "planned": result.status.value})
+            continue
+        s = scenario.ego.pose
+        cases.append(reverse_case(f"TPCAP {name} (Hybrid A*, reverse allowed)",
+                                  DrivingPath.from_plan(result),
+                                  VehicleState(s.x, s.y, s.yaw, 0.0), scenario.ego.vehicle,
+                                  scenario.ego.desired_speed,
+                                  list(scenario.obstacle_polygons)))
+    out["paths_with_cusps"] = cases
+    return out
+
+
 def main() -> int:
     astar, label = hybrid_astar_detour()
     detours = [detour_case(representative_detour(), "representative: 2 m offset over 8 m")]
@@ -230,6 +378,7 @@ def main() -> int:
         "standing_object": case_standing_object(),
         "goal_stop": case_goal_stop(),
         "call_times": call_times(),
+        "reverse": reverse_cases(),
     }
     if astar is None:
         report["detour_note"] = label

@@ -97,6 +97,21 @@ def test_noise_is_seeded_and_bounded() -> None:
     assert abs(runs[0].steer) <= LIMITS.max_steer
 
 
+def test_speed_noise_lets_a_car_start_backwards_and_never_turns_the_motion() -> None:
+    """Regression: with speed noise, a car at rest commanded backwards was clamped to 0 (the
+    clamp assumed forward motion) and could never reverse."""
+    noise = ModelNoise(speed_noise_mps=0.1)
+    limits = VehicleLimits(max_reverse_speed_mps=2.0)
+    rng = np.random.default_rng(3)
+    s = VehicleState(0.0, 0.0, 0.0, 0.0)
+    speeds = []
+    for _ in range(60):
+        s = step(s, -1.0, 0.0, 0.05, GEOM, limits, noise, rng)
+        speeds.append(s.speed)
+    assert max(speeds) <= 0.0
+    assert s.speed < -1.0 and s.x < -1.0
+
+
 @given(st.floats(-5, 5), st.floats(0.01, 3), st.floats(-1.5, 1.5), st.floats(-math.pi, math.pi))
 def test_arc_pose_chord_length(distance: float, radius: float, sign: float, yaw: float) -> None:
     k = math.copysign(1.0 / radius, sign)

@@ -169,9 +169,11 @@ def step(
         v1 = float(np.clip(v1, v_min, v_max))
         distance = 0.5 * (v0 + v1) * dt
     if noise is not None and rng is not None and noise.speed_noise_mps > 0 and v1 != 0.0:
+        nominal = v1
         v1 = float(np.clip(v1 + rng.normal(0.0, noise.speed_noise_mps), v_min, v_max))
-        if v0 >= 0:
-            v1 = max(v1, 0.0)
+        # Noise never turns the motion round: it keeps the sign of the noiseless speed (so
+        # a car starting backwards from rest does start backwards).
+        v1 = max(v1, 0.0) if nominal > 0 else min(v1, 0.0)
     curvature = math.tan(applied) / geometry.wheelbase
     x, y, yaw = arc_pose(state.x, state.y, state.yaw, distance, curvature)
     return replace(state, x=x, y=y, yaw=yaw, speed=v1, steer=target)

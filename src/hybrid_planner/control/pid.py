@@ -69,9 +69,13 @@ class PIDParams:
 
 class PID:
     """A PID controller with explicit state: ``integral`` (m), ``filtered_rate`` (m/s^2) and
-    ``last_measurement`` (m/s, None before the first update). :meth:`reset` clears it."""
+    ``last_measurement`` (m/s, None before the first update). :meth:`reset` clears it.
+    ``holding`` tells that the last update was the standstill hold (its output is then the
+    holding brake, which on a plant that can reverse must act against the motion, not
+    backwards: :class:`PathTracker` applies it so)."""
 
-    __slots__ = ("filtered_rate", "integral", "last_measurement", "last_output", "params")
+    __slots__ = ("filtered_rate", "holding", "integral", "last_measurement", "last_output",
+                 "params")
 
     def __init__(self, params: PIDParams | None = None) -> None:
         self.params = params if params is not None else PIDParams()
@@ -79,20 +83,27 @@ class PID:
         self.filtered_rate = 0.0
         self.last_measurement: float | None = None
         self.last_output = 0.0
+        self.holding = False
 
     def reset(self) -> None:
         self.integral = 0.0
         self.filtered_rate = 0.0
         self.last_measurement = None
         self.last_output = 0.0
+        self.holding = False
 
     def update(
-        self, target: float, measured: float, dt: float, feedforward_mps2: float = 0.0
+        self, target: float, measured: float, dt: float, feedforward_mps2: float = 0.0,
+        upper_mps2: float | None = None,
     ) -> float:
         """Acceleration command (m/s^2) driving ``measured`` speed (m/s) to ``target`` (m/s)
         over the step ``dt`` (s); clipped to [-max_decel, +max_accel]. ``feedforward_mps2``
         is added before clipping: the rate of change of the target itself (e.g.
-        ``VelocityDecision.accel_mps2``), so a ramped target is followed without lag."""
+        ``VelocityDecision.accel_mps2``), so a ramped target is followed without lag.
+        ``upper_mps2``: a further upper bound for this step only (a speed governor: the
+        acceleration that reaches a hard speed limit within the step). When it cuts the
+        output, the integral is lowered (never raised) to the value at which the output
+        equals the bound (back-calculation), so no wind-up is left to push later."""
         if not dt > 0:
             raise ValueError("dt: must be > 0")
         p = self.params
@@ -103,7 +114,9 @@ class PID:
             self.filtered_rate = 0.0
             self.last_measurement = measured
             self.last_output = -min(p.hold_decel_mps2, p.max_decel_mps2)
+            self.holding = True
             return self.last_output
+        self.holding = False
 
         if self.last_measurement is None or p.kd == 0.0:
             rate = 0.0
@@ -125,5 +138,10 @@ class PID:
         if not saturated or (unclipped > out and error < 0) or (unclipped < out and error > 0):
             self.integral = trial_integral
         out = min(max(base + p.ki_per_s2 * self.integral, -p.max_decel_mps2), p.max_accel_mps2)
+        if upper_mps2 is not None and out > upper_mps2:
+            out = max(float(upper_mps2), -p.max_decel_mps2)
+            if p.ki_per_s2 > 0:
+                back = (out - base) / p.ki_per_s2
+                self.integral = max(min(self.integral, back), -p.integral_limit_m)
         self.last_output = out
         return out

@@ -11,6 +11,14 @@ of the planned rear-axle circle, so no curvature feed-forward is needed and the 
 does not cut the bends.
 For small errors the front-axle error decays as de/dt = -v k e / (k_soft + v): a time
 constant of (k_soft + v) / (k v) seconds, i.e. (k_soft + v) / k metres of travel.
+
+Reversing (``direction=-1``): the same law in the travel frame (heading + pi, speed -v,
+steering -delta), on the segment's travel-frame path (:class:`DrivingSegment`). The point it
+measures e at is then the *virtual axle* L behind the rear axle, the mirror image of the
+front axle: it moves in direction (heading + pi) + (-delta), exactly as a front axle moves in
+direction heading + delta, so the error dynamics, the decay length and the kinematic steady
+state above carry over unchanged (docs/control.md, "Reversing", has the derivation and why
+the rear axle itself is a poor reference).
 """
 
 from __future__ import annotations
@@ -21,6 +29,7 @@ from dataclasses import dataclass
 
 from ..geometry import wrap_angle
 from ..vehicle import VehicleGeometry, VehicleLimits, VehicleState
+from .driving import to_travel_frame
 from .path import PathProjection, TrackPath
 
 __all__ = ["StanleyParams", "StanleyResult", "stanley_steer"]
@@ -93,6 +102,7 @@ def stanley_steer(
     *,
     hint_s: float | None = None,
     limits: VehicleLimits | None = None,
+    direction: int = 1,
 ) -> StanleyResult:
     """Steering command for the ego at ``state`` (rear-axle pose) to follow ``path``.
 
@@ -100,7 +110,21 @@ def stanley_steer(
     ``hint_s``: ``front_s_m`` of the previous call; without it the whole reference is
     searched, which is right only for the first call on a new path. ``limits``: the vehicle's
     actuator limits (default ``VehicleLimits()``); the command stays within +-max_steer.
+    ``direction``: -1 to drive ``path`` backwards. ``path`` is then the travel-frame path of
+    a reverse segment (``DrivingSegment.path``: headings along the motion, i.e. the vehicle
+    headings + pi); the returned ``steer_rad`` is the real steering command, the errors and
+    ``heading_error_rad`` are those of the travel frame (lateral: positive left of the
+    direction of travel), and ``lateral_error_m`` belongs to the virtual axle L behind the
+    rear axle.
     """
+    if direction not in (1, -1):
+        raise ValueError("direction: must be +1 or -1")
+    if direction == -1:
+        res = stanley_steer(to_travel_frame(state, -1), geometry, path, params, hint_s=hint_s,
+                            limits=limits)
+        return StanleyResult(-res.steer_rad, res.lateral_error_m, res.rear_lateral_error_m,
+                             res.heading_error_rad, res.front_s_m, res.path_s_m,
+                             res.projection)
     p = params if params is not None else StanleyParams()
     wb = geometry.wheelbase
     fx = state.x + wb * math.cos(state.yaw)

@@ -33,6 +33,7 @@ from numpy.typing import ArrayLike
 
 from ..geometry import OrientedBox, box_outline
 from ..vehicle import VehicleGeometry, VehicleState
+from .driving import to_travel_frame
 from .path import TrackPath
 
 __all__ = [
@@ -84,6 +85,10 @@ class VelocityParams:
     ``track_margin_m``: 0.3, obstacle points within this of a tracked box belong to that
     track (so the box's along-path speed applies to them, not a standstill).
     ``use_track_speed``: follow objects that move along the path (see module docstring).
+    ``max_reverse_speed_mps``: 1.0, the speed limit while reversing (issue 13: "for example
+    1 m/s"); a driver backs up at walking pace, and at 1 m/s the stop at a cusp needs only
+    0.63 m at ``goal_decel_mps2``. :class:`PathTracker` applies it on reverse segments of a
+    :class:`DrivingPath`; forward driving never reads it.
     """
 
     preferred_speed_mps: float = 2.0
@@ -98,10 +103,13 @@ class VelocityParams:
     look_ahead_m: float = 10.0
     track_margin_m: float = 0.3
     use_track_speed: bool = True
+    max_reverse_speed_mps: float = 1.0
 
     def __post_init__(self) -> None:
         if not self.preferred_speed_mps >= 0:
             raise ValueError("preferred_speed_mps: must be >= 0")
+        if not (math.isfinite(self.max_reverse_speed_mps) and self.max_reverse_speed_mps > 0):
+            raise ValueError("max_reverse_speed_mps: must be finite and > 0")
         if not 0 <= self.stop_distance_m < self.full_speed_distance_m:
             raise ValueError("stop_distance_m/full_speed_distance_m: need 0 <= d_x1 < d_x2")
         if not self.look_ahead_m >= self.full_speed_distance_m:
@@ -123,9 +131,10 @@ class VelocityParams:
 
 @dataclass(frozen=True, slots=True)
 class VelocityDecision:
-    """The desired speed and why. ``speed_mps``: v_des (m/s). ``limit``: which rule set it
-    (``"preferred"``, ``"object"``, ``"curvature"``, ``"goal"``). ``object_distance_m``: d_x to
-    the nearest object within d_y (m, ``inf`` if none within look-ahead).
+    """The desired speed and why. ``speed_mps``: v_des (m/s, a magnitude). ``limit``: which
+    rule set it (``"preferred"``, ``"reverse"``, ``"object"``, ``"curvature"``, ``"goal"``).
+    ``object_distance_m``: d_x to the nearest object within d_y (m, ``inf`` if none within
+    look-ahead).
     ``object_speed_mps``: that object's along-path speed used (m/s, 0 for static points).
     ``front_s_m``: arc length of the front axle's foot point (m), a hint for the next call.
     ``accel_mps2``: how fast v_des itself changes as the ego moves on at its current speed
@@ -176,6 +185,7 @@ def velocity_decision(
     goal_s: float | None = None,
     preferred_speed_mps: float | None = None,
     hint_s: float | None = None,
+    direction: int = 1,
 ) -> VelocityDecision:
     """Desired speed for the ego at ``state`` on ``path`` (section 2.4, plus our limits).
 
@@ -184,19 +194,35 @@ def velocity_decision(
     the goal along ``path`` (default its end). ``preferred_speed_mps`` overrides v_pref of
     ``params``. ``hint_s``: the front axle's arc length from the last call (see
     :meth:`TrackPath.project`); pass it back from ``front_s_m`` on paths that loop.
+    ``direction``: -1 to drive ``path`` backwards; ``path`` is then the travel-frame path of a
+    reverse segment (``DrivingSegment.path``, headings along the motion). The state is seen
+    in that frame (heading + pi, speed negated), d_x is measured from the *rear* axle (the
+    leading axle now, its bumper ``rear_overhang`` behind it) along the path behind the car,
+    the goal distance is the rear axle's own, v_pref is capped at
+    ``params.max_reverse_speed_mps`` (``limit`` then says ``"reverse"``), and ``front_s_m``
+    is the rear axle's arc length. The returned speed is a magnitude (>= 0) either way.
     """
     p = params if params is not None else VelocityParams()
     v_pref = p.preferred_speed_mps if preferred_speed_mps is None else float(preferred_speed_mps)
     if not v_pref >= 0:
         raise ValueError("preferred_speed_mps: must be >= 0")
+    if direction not in (1, -1):
+        raise ValueError("direction: must be +1 or -1")
     wb = geometry.wheelbase
-    fx = state.x + wb * math.cos(state.yaw)
-    fy = state.y + wb * math.sin(state.yaw)
+    lead = wb
+    speed, limit = v_pref, "preferred"
+    if direction == -1:
+        state = to_travel_frame(state, -1)
+        lead = 0.0
+        if p.max_reverse_speed_mps < v_pref:
+            v_pref = speed = p.max_reverse_speed_mps
+            limit = "reverse"
+    fx = state.x + lead * math.cos(state.yaw)
+    fy = state.y + lead * math.sin(state.yaw)
     front = path.project(fx, fy, hint_s)
     s_front = front.s
     s_end = s_front + p.look_ahead_m
 
-    speed, limit = v_pref, "preferred"
     d_obj, u_obj = math.inf, 0.0
 
     # ---- objects: static points and tracked boxes, each becomes (d_x, along-path speed)
@@ -243,10 +269,10 @@ def velocity_decision(
             on_ramp = 0.0 < v_obj < v_pref and d_x < p.full_speed_distance_m
             accel = -slope * max(v_ego - u, 0.0) if on_ramp else 0.0
 
-    # ---- curvature, from the rear axle (about s_front - L) to where braking would start
-    s_rear = s_front - wb
+    # ---- curvature, from the trailing axle (about s_front - L) to where braking would start
+    s_rear = s_front - lead
     preview = v_pref**2 / (2.0 * p.preview_decel_mps2)
-    v_curve = _curvature_limit(path, max(s_rear, 0.0), s_front + preview, s_front, p)
+    v_curve = _curvature_limit(path, max(s_front - wb, 0.0), s_front + preview, s_front, p)
     if v_curve < speed:
         speed, limit = v_curve, "curvature"
         accel = 0.0
@@ -281,9 +307,11 @@ def plan_velocity(
     goal_s: float | None = None,
     preferred_speed_mps: float | None = None,
     hint_s: float | None = None,
+    direction: int = 1,
 ) -> float:
     """v_des in m/s: :func:`velocity_decision` without the explanation."""
     return velocity_decision(
         state, geometry, path, obstacle_points, tracks, params,
         goal_s=goal_s, preferred_speed_mps=preferred_speed_mps, hint_s=hint_s,
+        direction=direction,
     ).speed_mps

@@ -1,0 +1,324 @@
+"""Reverse driving: DrivingPath splitting at cusps, Stanley in reverse (virtual axle L behind
+the rear axle), and closed loops over planned paths with cusps (Reeds-Shepp, Hybrid A*)."""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from hybrid_planner.control import (
+    DrivingPath,
+    PathTracker,
+    TrackerParams,
+    TrackPath,
+    VelocityParams,
+    stanley_steer,
+    velocity_decision,
+)
+from hybrid_planner.geometry import wrap_angle
+from hybrid_planner.planning.curves import CurvePath
+from hybrid_planner.planning.reeds_shepp import reeds_shepp_path
+from hybrid_planner.vehicle import VehicleGeometry, VehicleLimits, VehicleState, step
+
+GEOM = VehicleGeometry()
+# The plant may reverse faster than the controller's 1 m/s, so that the speed bound checked
+# below is the controller's own, not the plant's clip.
+LIMITS = VehicleLimits(max_reverse_speed_mps=3.0)
+DT = 0.05
+
+
+@dataclass
+class Drive:
+    """A closed-loop log, one row per step."""
+
+    t: np.ndarray
+    poses: np.ndarray  # (K, 3) rear-axle poses before the step
+    speed: np.ndarray
+    segment: np.ndarray
+    direction: np.ndarray
+    lateral: np.ndarray  # rear axle against the planned path
+    target: np.ndarray
+    changed: np.ndarray
+    final: VehicleState
+    tracker: PathTracker
+
+
+def drive(path: DrivingPath | TrackPath, state: VehicleState, geom: VehicleGeometry = GEOM,
+          v_pref: float = 2.0, seconds: float = 120.0,
+          params: TrackerParams | None = None) -> Drive:
+    tracker = PathTracker(path, geom, params)
+    rows = []
+    for k in range(int(seconds / DT)):
+        cmd = tracker.command(state, DT, preferred_speed_mps=v_pref)
+        rows.append((k * DT, state.x, state.y, state.yaw, state.speed, cmd.segment,
+                     cmd.direction, cmd.lateral_error_m, cmd.target_speed_mps,
+                     cmd.direction_changed))
+        last = cmd.segment == len(tracker.driving.segments) - 1
+        if last and cmd.target_speed_mps == 0.0 and state.speed == 0.0 and k > 0:
+            break
+        state = step(state, cmd.accel_mps2, cmd.steer_rad, DT, geom, LIMITS)
+    a = np.array(rows, dtype=float)
+    return Drive(a[:, 0], a[:, 1:4], a[:, 4], a[:, 5].astype(int), a[:, 6].astype(int),
+                 a[:, 7], a[:, 8], a[:, 9].astype(bool), state, tracker)
+
+
+def rs_sample(start: tuple[float, float, float], curve: CurvePath,
+              step_m: float = 0.1) -> tuple[np.ndarray, np.ndarray]:
+    return curve.sample(start, step_m)
+
+
+def three_point_turn() -> tuple[np.ndarray, np.ndarray]:
+    """A Reeds-Shepp turn-around on the spot: from heading 0 to heading pi, 1 m to the left,
+    on a radius 1.5 x the vehicle's minimum (so the steering has room to correct)."""
+    radius = 1.5 * GEOM.wheelbase / math.tan(math.radians(45.0))
+    curve = reeds_shepp_path((0.0, 0.0, 0.0), (0.0, 1.0, math.pi), radius)
+    assert curve.direction_changes >= 1
+    return rs_sample((0.0, 0.0, 0.0), curve)
+
+
+# ----------------------------------------------------------------------------- DrivingPath
+def test_driving_path_splits_a_reeds_shepp_path_at_its_cusps() -> None:
+    poses, dirs = three_point_turn()
+    path = DrivingPath(poses, dirs)
+    changes = int(np.count_nonzero(dirs[1:] != dirs[:-1]))
+    assert len(path.segments) == changes + 1 == path.direction_changes + 1
+    signs = [seg.direction for seg in path.segments]
+    assert all(a != b for a, b in itertools.pairwise(signs))
+    # Segments join at the cusps, and cover the whole path.
+    for a, b in itertools.pairwise(path.segments):
+        assert np.allclose(a.poses[-1], b.poses[0])
+        assert a.end_s == pytest.approx(b.start_s)
+        assert a.ends_at_cusp
+    assert not path.segments[-1].ends_at_cusp
+    lengths = np.hypot(*np.diff(poses[:, :2], axis=0).T).sum()
+    assert path.length == pytest.approx(lengths)
+    # In the travel frame, every segment's headings point along its motion.
+    for seg in path.segments:
+        yaw = np.asarray(seg.path.yaw)
+        flip = math.pi if seg.direction == -1 else 0.0
+        raw = np.asarray(seg.poses)[:, 2]
+        assert np.allclose(np.cos(yaw - raw - flip), 1.0, atol=1e-9)
+
+
+def test_directions_are_inferred_from_the_geometry_when_not_given() -> None:
+    poses, dirs = three_point_turn()
+    given = DrivingPath(poses, dirs)
+    inferred = DrivingPath(poses)
+    assert [s.direction for s in inferred.segments] == [s.direction for s in given.segments]
+    assert inferred.cusp_s == pytest.approx(given.cusp_s)
+
+
+def test_a_forward_only_path_is_one_forward_segment() -> None:
+    poses = np.array([[0.0, 0.0, 0.0], [5.0, 0.0, 0.0], [10.0, 1.0, 0.2]])
+    path = DrivingPath(poses)
+    assert len(path.segments) == 1 and path.is_forward_only and path.cusp_s == ()
+
+
+def test_directions_that_contradict_the_headings_are_refused() -> None:
+    poses = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0]])
+    with pytest.raises(ValueError, match="reverse segment"):
+        DrivingPath(poses, [-1, -1, -1])
+    with pytest.raises(ValueError, match="directions"):
+        DrivingPath(poses, [1, 1, 0])
+    with pytest.raises(ValueError, match="one per pose"):
+        DrivingPath(poses, [1, 1])
+
+
+def test_reverse_speed_limit_is_validated() -> None:
+    with pytest.raises(ValueError, match="max_reverse_speed_mps"):
+        VelocityParams(max_reverse_speed_mps=0.0)
+    with pytest.raises(ValueError, match="max_reverse_speed_mps"):
+        VelocityParams(max_reverse_speed_mps=math.inf)
+
+
+# ------------------------------------------------------------------- Stanley in reverse
+def reverse_line(length: float = 40.0) -> DrivingPath:
+    """A straight path driven backwards: the car faces +x and backs towards -x."""
+    xs = np.linspace(0.0, -length, 81)
+    return DrivingPath(np.column_stack([xs, np.zeros_like(xs), np.zeros_like(xs)]))
+
+
+def test_reverse_offset_start_converges_without_oscillation() -> None:
+    path = reverse_line()
+    assert [s.direction for s in path.segments] == [-1]
+    run = drive(path, VehicleState(0.0, 0.8, 0.0, 0.0), v_pref=1.0)
+    travelled = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(run.poses[:, :2], axis=0).T))])
+    err = run.lateral
+    assert abs(err[0]) == pytest.approx(0.8, abs=1e-6)
+    # The same decay as forwards: below 0.1 m within 8 m of travel ...
+    assert np.abs(err[travelled > 8.0]).max() < 0.1
+    # ... and no overshoot to the other side (a rear-axle Stanley would swing through).
+    assert np.all(np.sign(err[np.abs(err) > 0.01]) == np.sign(err[0]))
+    assert np.abs(err[travelled > 15.0]).max() < 0.01
+    assert run.speed.min() >= -1.0 - 1e-9
+
+
+def test_reverse_circle_is_tracked_at_its_kinematic_steady_state() -> None:
+    """Backing along a circle of radius 4 m: the rear axle stays on it, and the steering is
+    the kinematic angle (sign: backing along a left-hand circle turns the wheels left)."""
+    radius = 4.0
+    th = np.linspace(0.0, -1.5 * math.pi, 541)  # the heading falls while backing to the left
+    poses = np.column_stack([radius * np.sin(th), radius * (1 - np.cos(th)), th])
+    path = DrivingPath(poses)
+    assert [s.direction for s in path.segments] == [-1]
+    run = drive(path, VehicleState(0.0, 0.0, 0.0, 0.0), v_pref=1.0)
+    travelled = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(run.poses[:, :2], axis=0).T))])
+    assert np.abs(run.lateral[(travelled > 2.0) & (travelled < 16.0)]).max() < 0.03
+    state = VehicleState(radius * math.sin(-1.0), radius * (1 - math.cos(-1.0)), -1.0, -1.0)
+    seg = path.segments[0]
+    res = stanley_steer(state, GEOM, seg.path, hint_s=None, direction=-1)
+    assert res.steer_rad == pytest.approx(math.atan(GEOM.wheelbase / radius), abs=3e-3)
+
+
+# ---------------------------------------------------------------------- closed loops
+def check_cusps(run: Drive, path: DrivingPath) -> None:
+    """Every segment ends standing at its end, driven in its direction, within the speeds."""
+    n = len(path.segments)
+    assert sorted(set(run.segment.tolist())) == list(range(n))
+    assert int(run.changed.sum()) == path.direction_changes == run.tracker.direction_changes
+    for k in range(n - 1):
+        switch = int(np.argmax(run.segment == k + 1))
+        assert run.changed[switch]
+        # standing at the cusp when the direction flips
+        assert abs(run.speed[switch]) <= 1e-3
+        cusp = path.segments[k].poses[-1]
+        assert math.hypot(*(run.poses[switch, :2] - cusp[:2])) < 0.15
+    for seg_index, seg in enumerate(path.segments):
+        m = run.segment == seg_index
+        # driven in the segment's direction only (never the wrong way by more than a crawl)
+        assert np.all(seg.direction * run.speed[m] >= -0.02)
+        assert np.all(np.sign(run.target[m][run.target[m] != 0]) == seg.direction)
+    reverse = run.direction == -1
+    assert np.all(np.abs(run.speed[reverse]) <= 1.0 + 1e-9)  # VelocityParams default
+
+
+def test_three_point_turn_ends_on_the_goal_pose() -> None:
+    poses, dirs = three_point_turn()
+    path = DrivingPath(poses, dirs)
+    run = drive(path, VehicleState(0.0, 0.0, 0.0, 0.0), v_pref=1.5)
+    check_cusps(run, path)
+    end = run.final
+    assert math.hypot(end.x - poses[-1, 0], end.y - poses[-1, 1]) < 0.1
+    assert abs(wrap_angle(end.yaw - poses[-1, 2])) < math.radians(3.0)
+    assert end.speed == 0.0
+    for k in range(len(path.segments)):
+        assert np.abs(run.lateral[run.segment == k]).max() < 0.15
+
+
+def test_velocity_in_reverse_is_capped_and_stops_at_the_segment_end() -> None:
+    path = reverse_line(10.0)
+    seg = path.segments[0]
+    moving = VehicleState(-2.0, 0.0, 0.0, -1.0)
+    dec = velocity_decision(moving, GEOM, seg.path, preferred_speed_mps=3.0, direction=-1)
+    assert dec.speed_mps == pytest.approx(1.0) and dec.limit == "reverse"
+    near_end = VehicleState(-9.9, 0.0, 0.0, -0.3)
+    dec = velocity_decision(near_end, GEOM, seg.path, preferred_speed_mps=3.0, direction=-1)
+    assert dec.limit == "goal"
+    assert dec.speed_mps == pytest.approx(math.sqrt(2 * 0.8 * 0.1), rel=1e-6)
+
+
+def test_an_object_behind_a_reversing_car_stops_it() -> None:
+    path = reverse_line(20.0)
+    seg = path.segments[0]
+    behind = np.array([[-6.0, 0.2]])  # 6 m behind the rear axle, on the path
+    state = VehicleState(0.0, 0.0, 0.0, -1.0)
+    dec = velocity_decision(state, GEOM, seg.path, behind, direction=-1)
+    # d_x from the rear axle (it leads in reverse): the point comes within d_y = 1 m of the
+    # path about 1 m before its own foot at 6 m.
+    assert 4.9 < dec.object_distance_m < 5.3
+    rev_dx = dec.object_distance_m
+    close = VehicleState(-4.7, 0.0, 0.0, -0.5)
+    dec = velocity_decision(close, GEOM, seg.path, behind, direction=-1)
+    assert dec.limit == "object" and dec.speed_mps == 0.0
+    # A car facing -x drives the same line forwards: its front axle leads, 2 m closer.
+    fwd = velocity_decision(VehicleState(0.0, 0.0, math.pi, 1.0), GEOM, seg.path, behind)
+    assert fwd.object_distance_m == pytest.approx(rev_dx - GEOM.wheelbase, abs=1e-6)
+
+
+def footprints_hit(poses: np.ndarray, geom: VehicleGeometry, polygons: list[np.ndarray]
+                   ) -> bool:
+    """Whether any driven footprint touches an obstacle: shapely, independent of the planner."""
+    import shapely
+    from shapely.geometry import Polygon
+
+    feet = shapely.polygons(geom.corners(poses[:, 0], poses[:, 1], poses[:, 2]))
+    walls = shapely.union_all([Polygon(p) for p in polygons])
+    return bool(np.any(shapely.intersects(feet, walls)))
+
+
+@pytest.mark.parametrize("case", ["Case2", "Case3"])
+def test_planned_parking_manoeuvre_with_a_cusp_is_driven_to_the_goal(case: str) -> None:
+    """TPCAP parallel parking cases, planned with reverse allowed by Hybrid A* (Reeds-Shepp
+    analytic expansion), driven closed loop by the tracker on the vehicle model."""
+    from hybrid_planner.convert.tpcap import convert_tpcap
+    from hybrid_planner.planning.api import plan
+    from hybrid_planner.planning.planner import warm_up
+
+    from ._paths import data_file
+
+    warm_up()
+    scenario = convert_tpcap(data_file("tpcap", f"{case}.csv"))
+    result = plan(scenario, reverse=True, time_limit_s=10.0)
+    assert result.found, result.message
+    path = DrivingPath.from_plan(result)
+    assert path.direction_changes >= 1
+    assert any(seg.direction == -1 for seg in path.segments)
+    geom = scenario.ego.vehicle
+    start = scenario.ego.pose
+    run = drive(path, VehicleState(start.x, start.y, start.yaw, 0.0), geom, v_pref=1.0)
+    check_cusps(run, path)
+    goal = scenario.ego.goal
+    end = run.final
+    assert math.hypot(end.x - goal.x, end.y - goal.y) < 0.15
+    assert abs(wrap_angle(end.yaw - goal.yaw)) < math.radians(3.0)
+    for k in range(len(path.segments)):
+        assert np.abs(run.lateral[run.segment == k]).max() < 0.3
+    driven = np.vstack([run.poses, [[end.x, end.y, end.yaw]]])
+    assert not footprints_hit(driven, geom, list(scenario.obstacle_polygons))
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.floats(-8, 8), st.floats(-8, 8), st.floats(-math.pi, math.pi))
+def test_any_reeds_shepp_path_splits_into_its_own_segments(x: float, y: float,
+                                                           yaw: float) -> None:
+    """Property: the segments are the curve's runs of one direction, they join end to end,
+    and inferring the directions from the headings gives the same split."""
+    radius = 1.5 * GEOM.wheelbase
+    curve = reeds_shepp_path((0.0, 0.0, 0.0), (x, y, yaw), radius)
+    poses, dirs = curve.sample((0.0, 0.0, 0.0), 0.1)
+    if len(poses) < 2:
+        return
+    path = DrivingPath(poses, dirs)
+    runs = [1 if length > 0 else -1 for _, length in curve.segments if abs(length) > 1e-3]
+    merged = [r for i, r in enumerate(runs) if i == 0 or r != runs[i - 1]]
+    assert [s.direction for s in path.segments] == merged
+    chords = float(np.hypot(*np.diff(poses[:, :2], axis=0).T).sum())
+    assert path.length == pytest.approx(chords, abs=1e-9)
+    for a, b in itertools.pairwise(path.segments):
+        assert np.allclose(a.poses[-1], b.poses[0])
+    inferred = DrivingPath(poses)
+    assert [s.direction for s in inferred.segments] == merged
+
+
+@pytest.mark.parametrize("goal", [(2.0, 2.0, math.pi), (-3.0, 0.5, 0.0), (1.0, -2.0, -2.0),
+                                  (-2.0, -2.5, 1.5)])
+def test_reeds_shepp_paths_are_driven_to_their_goal_pose(
+        goal: tuple[float, float, float]) -> None:
+    radius = 1.5 * GEOM.wheelbase
+    curve = reeds_shepp_path((0.0, 0.0, 0.0), goal, radius)
+    poses, dirs = curve.sample((0.0, 0.0, 0.0), 0.1)
+    path = DrivingPath(poses, dirs)
+    assert any(seg.direction == -1 for seg in path.segments), curve.word
+    run = drive(path, VehicleState(0.0, 0.0, 0.0, 0.0), v_pref=1.5)
+    check_cusps(run, path)
+    end = run.final
+    assert math.hypot(end.x - goal[0], end.y - goal[1]) < 0.1
+    assert abs(wrap_angle(end.yaw - goal[2])) < math.radians(3.0)
+    for k in range(len(path.segments)):
+        assert np.abs(run.lateral[run.segment == k]).max() < 0.15
