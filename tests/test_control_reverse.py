@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from hybrid_planner.control import (
@@ -112,6 +112,11 @@ def test_directions_are_inferred_from_the_geometry_when_not_given() -> None:
     inferred = DrivingPath(poses)
     assert [s.direction for s in inferred.segments] == [s.direction for s in given.segments]
     assert inferred.cusp_s == pytest.approx(given.cusp_s)
+
+
+def test_a_degenerate_path_is_refused() -> None:
+    with pytest.raises(ValueError, match="two distinct points"):
+        DrivingPath([[0.0, 0.0, 0.0], [1e-13, 0.0, 0.0]], [1, 1])
 
 
 def test_a_forward_only_path_is_one_forward_segment() -> None:
@@ -291,9 +296,8 @@ def test_any_reeds_shepp_path_splits_into_its_own_segments(x: float, y: float,
     and inferring the directions from the headings gives the same split."""
     radius = 1.5 * GEOM.wheelbase
     curve = reeds_shepp_path((0.0, 0.0, 0.0), (x, y, yaw), radius)
+    assume(curve.length > 0.01)  # a goal on the start is no path (DrivingPath refuses it)
     poses, dirs = curve.sample((0.0, 0.0, 0.0), 0.1)
-    if len(poses) < 2:
-        return
     path = DrivingPath(poses, dirs)
     runs = [1 if length > 0 else -1 for _, length in curve.segments if abs(length) > 1e-3]
     merged = [r for i, r in enumerate(runs) if i == 0 or r != runs[i - 1]]
