@@ -32,7 +32,7 @@ What is imported, for one planning problem of the file:
 Only the documented attributes of commonroad-io's states, shapes and lanelets are used
 (``position``, ``orientation``, ``velocity``, ``time_step``, ``shapely_object``,
 ``left_vertices`` ...), so releases with the older shape classes and the newer occupancy
-classes both read the same way (tested with 2026.1).
+classes both read the same way (tested with 2024.3; 2026.1 read the same files).
 """
 
 from __future__ import annotations
@@ -171,6 +171,17 @@ def planning_problem_ids(path: str | Path) -> list[int]:
 def _centre_to_rear(x: float, y: float, yaw: float, v: VehicleGeometry) -> tuple[float, float]:
     shift = v.center_offset
     return x - shift * math.cos(yaw), y - shift * math.sin(yaw)
+
+
+def _shapely(shape: Any) -> Any:
+    """The shapely geometry of a commonroad-io shape; a ShapeGroup (2024.x has no
+    ``shapely_object`` on it) is the union of its members."""
+    geom = getattr(shape, "shapely_object", None)
+    if geom is not None:
+        return geom
+    from shapely.ops import unary_union
+
+    return unary_union([_shapely(s) for s in getattr(shape, "shapes", [])])
 
 
 def _mid_angle(a: float, b: float) -> float:
@@ -389,7 +400,7 @@ def convert_commonroad(path: str | Path, planning_problem_id: int | None = None,
         gyaw = _mid_angle(*orient)
     route: FloatArray | None = None
     if gpos is not None:
-        gx_c, gy_c = _goal_point(gpos.shapely_object, gyaw if gyaw is not None else syaw, ev,
+        gx_c, gy_c = _goal_point(_shapely(gpos), gyaw if gyaw is not None else syaw, ev,
                                  cr.static_obstacles, t0)
     else:
         goal_lanes = getattr(problem.goal, "lanelets_of_goal_position", None) or {}
@@ -462,7 +473,7 @@ def convert_commonroad(path: str | Path, planning_problem_id: int | None = None,
         kind = getattr(getattr(ob, "obstacle_type", None), "name", "")
         has_road_boundary_obstacles |= kind == "ROAD_BOUNDARY"
         occ = ob.occupancy_at_time(t0) or ob.occupancy_at_time(ob.initial_state.time_step)
-        geom = getattr(occ, "shape", occ).shapely_object
+        geom = _shapely(getattr(occ, "shape", occ))
         for ring in _polygons_of(geom.intersection(window)):
             if Polygon(ring).intersects(start_poly):
                 raise _fail(source, f"planning problem {pid}: the ego's start footprint touches "
@@ -613,7 +624,7 @@ def _goal_point(region: Any, yaw: float, vehicle: VehicleGeometry, static_obstac
     geoms = []
     for ob in static_obstacles:
         occ = ob.occupancy_at_time(t0) or ob.occupancy_at_time(ob.initial_state.time_step)
-        geoms.append(getattr(occ, "shape", occ).shapely_object)
+        geoms.append(_shapely(getattr(occ, "shape", occ)))
     if not geoms:
         return float(c.x), float(c.y)
     tree = STRtree(geoms)
@@ -651,7 +662,7 @@ def _traffic_geometry(ob: Any) -> VehicleGeometry:
     width = getattr(shape, "width", None)
     if length is None or width is None:
         occ = ob.occupancy_at_time(ob.initial_state.time_step)
-        geom = getattr(occ, "shape", occ).shapely_object
+        geom = _shapely(getattr(occ, "shape", occ))
         cx, cy = (float(v) for v in ob.initial_state.position)
         x0, y0, x1, y1 = geom.bounds
         half = max(abs(x0 - cx), abs(x1 - cx), abs(y0 - cy), abs(y1 - cy), 0.05)

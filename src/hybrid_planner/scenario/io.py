@@ -366,7 +366,8 @@ def scenario_from_dict(doc: Any, source: str = "<scenario>", name_default: str =
     # Vehicles
     vehicles: list[TrafficVehicle] = []
     seen_ids: set[str] = set()
-    vkeys = {"id", "pose", "speed", "desired_speed", "path", "vehicle", "trajectory"}
+    vkeys = {"id", "pose", "speed", "desired_speed", "path", "vehicle", "trajectory",
+             "appear_s"}
     for i, v in enumerate(r.sequence(d.get("vehicles") or [], "vehicles")):
         where = f"vehicles[{i}]"
         vd = r.mapping(v, where, vkeys, {"id", "pose", "path"})
@@ -380,13 +381,21 @@ def scenario_from_dict(doc: Any, source: str = "<scenario>", name_default: str =
         seen_ids.add(vid)
         pose = r.pose(vd["pose"], where + ".pose")
         inside(pose.xy, where + ".pose")
+        trajectory = _trajectory(r, vd.get("trajectory"), where + ".trajectory")
+        appear_s = r.number(vd.get("appear_s", 0.0), where + ".appear_s", ge=0.0)
+        if appear_s > 0.0 and trajectory is None:
+            raise r.fail(where + ".appear_s", "only a replayed vehicle (one with a trajectory) "
+                         "can appear later")
+        if trajectory is not None and not trajectory[0, 0] <= appear_s <= trajectory[-1, 0]:
+            raise r.fail(where + ".appear_s", f"must lie within the trajectory's times "
+                         f"[{trajectory[0, 0]:g}, {trajectory[-1, 0]:g}], got {appear_s:g}")
         vehicles.append(TrafficVehicle(
             id=vid, pose=pose, path=path(vd["path"], where + ".path"),
             speed=r.number(vd.get("speed", 0.0), where + ".speed", ge=0.0, le=MAX_SPEED_MPS),
             desired_speed=r.number(vd.get("desired_speed", 1.5), where + ".desired_speed",
                                    ge=0.0, le=MAX_SPEED_MPS),
             vehicle=r.vehicle(vd.get("vehicle"), where + ".vehicle"),
-            trajectory=_trajectory(r, vd.get("trajectory"), where + ".trajectory"),
+            trajectory=trajectory, appear_s=appear_s,
         ))
 
     # Sensor and uncertainty
@@ -484,7 +493,7 @@ def _check_start_collisions(r: _Reader, s: Scenario) -> None:
         ("ego", s.ego.vehicle.corners(s.ego.pose.x, s.ego.pose.y, s.ego.pose.yaw))
     ]
     agents += [(f"vehicles[{i}]", v.vehicle.corners(v.pose.x, v.pose.y, v.pose.yaw))
-               for i, v in enumerate(s.vehicles)]
+               for i, v in enumerate(s.vehicles) if v.appear_s == 0.0]  # the others come later
     for where, corners in agents:
         field = f"{where}.pose"
         if corners[:, 0].min() < x0 or corners[:, 0].max() > x1 or corners[:, 1].min() < y0 \

@@ -110,7 +110,9 @@ class Ego:
 @dataclass(frozen=True, eq=False)
 class TrafficVehicle:
     """A dynamic vehicle driven by B-ORCA along its own path, or replayed from a recorded
-    ``trajectory`` ((K, 4) rows of t, x, y, yaw in s, m, m, rad) when one is given."""
+    ``trajectory`` ((K, 4) rows of t, x, y, yaw in s, m, m, rad) when one is given. A replayed
+    vehicle may enter the scene later: it takes part from ``appear_s`` (s; its trajectory
+    starts at or before then) until its last recorded state."""
 
     id: str
     pose: Pose
@@ -119,6 +121,7 @@ class TrafficVehicle:
     desired_speed: float = 1.5
     vehicle: VehicleGeometry = field(default_factory=VehicleGeometry)
     trajectory: FloatArray | None = None
+    appear_s: float = 0.0
 
     def to_dict(self) -> dict[str, Any]:
         out: dict[str, Any] = {
@@ -133,6 +136,8 @@ class TrafficVehicle:
             out["trajectory"] = [
                 [_r(t), _r(x), _r(y), _r(math.degrees(yaw))] for t, x, y, yaw in self.trajectory
             ]
+        if self.appear_s > 0.0:
+            out["appear_s"] = _r(self.appear_s)
         return out
 
 

@@ -259,9 +259,12 @@ class ClosedLoop:
 
         e = self.ego
         self.rows: dict[str, list[list[float]]] = {"ego": [[0.0, e.x, e.y, e.yaw, e.speed]]}
+        # A replayed vehicle may enter later (appear_s): absent, and without states, until then.
+        self.appear = {v.id: v.appear_s for v in scenario.vehicles if v.appear_s > 0.0}
         for vid in self.order:
             st = self.states[vid]
-            self.rows[vid] = [[0.0, st.x, st.y, st.yaw, st.speed]]
+            self.rows[vid] = [[0.0, st.x, st.y, st.yaw, st.speed]] if vid not in self.appear \
+                else []
         self.frames: list[Frame] = []
         self.plans: list[PlanRecord] = []
         self.plan_times: list[float] = []
@@ -291,7 +294,8 @@ class ClosedLoop:
 
     # ---------------------------------------------------------------- helpers
     def present(self, vid: str, when: float) -> bool:
-        return vid not in self.gone and (vid not in self.ends or when <= self.ends[vid] + 1e-9)
+        return vid not in self.gone and (vid not in self.ends or when <= self.ends[vid] + 1e-9) \
+            and when >= self.appear.get(vid, 0.0) - 1e-9
 
     def footprints(self) -> list[tuple[str, FloatArray]]:
         s = self.states
@@ -587,6 +591,8 @@ class ClosedLoop:
                              np.asarray(self.rows["ego"]))]
         for vid in self.order:
             gv = self.geoms[vid]
+            if not self.rows[vid]:
+                continue  # appears after the end of the run
             agents.append(AgentTrack(vid, gv.length, gv.width, gv.rear_overhang,
                                      np.asarray(self.rows[vid])))
         sc = self.scenario
