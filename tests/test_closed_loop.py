@@ -12,6 +12,7 @@ import pytest
 import hybrid_planner as hp
 from hybrid_planner.cli import main
 from hybrid_planner.planning import PlannerParams
+from hybrid_planner.sim.loop import SimParams
 
 from ._paths import ROOT
 
@@ -47,7 +48,7 @@ def test_suite_outcome(name: str, results: dict) -> None:
     if SUITE[name] == "reached_goal":
         last = result.agents[0].states[-1]
         goal = scenario.ego.goal
-        assert np.hypot(last[1] - goal.x, last[2] - goal.y) <= 0.5
+        assert np.hypot(last[1] - goal.x, last[2] - goal.y) <= SimParams().goal_tolerance_m
     # every plan well inside the search budget (a count, not the wall clock: the paper's 1 s
     # real-time bound is measured in benchmarks/closed_loop.py)
     cap = PlannerParams().max_expansions

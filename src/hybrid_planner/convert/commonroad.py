@@ -50,7 +50,15 @@ import numpy as np
 
 from ..errors import InputError
 from ..geometry import FloatArray, Pose, convex_polygons_intersect, readonly, wrap_angle
-from ..scenario.model import BoxObstacle, Ego, PolygonObstacle, Road, Scenario, TrafficVehicle
+from ..scenario.model import (
+    MAX_SPEED_MPS,  # the format's limit: faster recorded speeds are clipped
+    BoxObstacle,
+    Ego,
+    PolygonObstacle,
+    Road,
+    Scenario,
+    TrafficVehicle,
+)
 from ..vehicle import VehicleGeometry
 
 #: CommonRoad vehicle type 2 (BMW 320i): l = 4.508, w = 1.61, a = 1.1562, b = 1.4227 (m), the
@@ -58,7 +66,6 @@ from ..vehicle import VehicleGeometry
 COMMONROAD_EGO = VehicleGeometry(length=4.508, width=1.61, wheelbase=2.5789,
                                  rear_overhang=4.508 / 2 - 1.4227)
 
-MAX_SPEED_MPS = 20.0  # the scenario format's limit; faster recorded speeds are clipped
 
 
 def _default_planner() -> dict[str, Any]:

@@ -32,7 +32,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..geometry import FloatArray, Pose, polygon_signed_area, readonly, wrap_angle
-from ..scenario.model import Ego, PolygonObstacle, Scenario
+from ..scenario.model import MAX_SPEED_MPS, Ego, PolygonObstacle, Scenario
 from ..vehicle import VehicleGeometry
 
 #: The competition vehicle: wheelbase 2.8 m, front overhang 0.96 m, rear overhang 0.929 m,
@@ -73,8 +73,8 @@ class TpcapParams:
             raise ValueError("margin_m: must be a finite number >= 0")
         if not self.recenter_above_m >= 0.0:
             raise ValueError("recenter_above_m: must be >= 0")
-        if not 0.0 < self.desired_speed_mps <= 20.0:
-            raise ValueError("desired_speed_mps: must lie in (0, 20]")
+        if not 0.0 < self.desired_speed_mps <= MAX_SPEED_MPS:
+            raise ValueError(f"desired_speed_mps: must lie in (0, {MAX_SPEED_MPS:g}]")
         if not (self.duration_s > 0.0 and 0.0 < self.dt_s <= min(1.0, self.duration_s)):
             raise ValueError("dt_s: must lie in (0, min(1, duration_s)]")
 

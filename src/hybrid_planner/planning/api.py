@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from ..scenario.model import Scenario
 from .params import PlannerParams
 from .planner import plan_path
 from .problem import PlanningProblem, PlanResult
+
+if TYPE_CHECKING:  # pragma: no cover (planning never imports the scenario layer)
+    from ..scenario.model import Scenario
 
 
 def problem_from_scenario(scenario: Scenario) -> PlanningProblem:

@@ -28,10 +28,12 @@ from ..geometry import (
     segments_intersect,
     wrap_angle,
 )
+from ..planning.params import PlannerParams
 from ..vehicle import VehicleGeometry
 from .model import (
     ENVIRONMENTS,
     FORMAT_VERSION,
+    MAX_SPEED_MPS,
     BoxObstacle,
     Ego,
     PolygonObstacle,
@@ -41,9 +43,9 @@ from .model import (
     StaticObstacle,
     TrafficVehicle,
     Uncertainty,
+    field_default,
 )
 
-MAX_SPEED_MPS = 20.0
 MAX_WORLD_M = 500.0  # the planner's 0.1 m distance field of a larger world would not fit
 MIN_DT_S = 1e-3
 MAX_STEPS = 1_000_000
@@ -171,6 +173,12 @@ class _Reader:
             raise self.fail(where, f"must be < {lt:g}, got {x:g}")
         return x
 
+    def field(self, d: Mapping[str, Any], cls: type, key: str, where: str,
+              **bounds: float) -> float:
+        """The number ``d[key]``, or the model's default for ``cls.key`` when it is missing
+        (the defaults are written once, as the dataclass field defaults)."""
+        return self.number(d.get(key, field_default(cls, key)), _join(where, key), **bounds)
+
     def integer(self, value: Any, where: str, ge: int | None = None) -> int:
         if isinstance(value, bool) or not isinstance(value, int):
             raise self.fail(where, f"must be an integer, got {_kind(value)}")
@@ -273,8 +281,8 @@ def scenario_from_dict(doc: Any, source: str = "<scenario>", name_default: str =
         raise r.fail("bounds", "inverted or empty: needs xmin < xmax and ymin < ymax")
     if max(bounds[2] - bounds[0], bounds[3] - bounds[1]) > MAX_WORLD_M:
         raise r.fail("bounds", f"a local planner's world spans at most {MAX_WORLD_M:g} m a side")
-    duration_s = r.number(d.get("duration_s", 60.0), "duration_s", gt=0.0, le=86400.0)
-    dt_s = r.number(d.get("dt_s", 0.05), "dt_s", ge=MIN_DT_S, le=1.0)
+    duration_s = r.field(d, Scenario, "duration_s", "", gt=0.0, le=86400.0)
+    dt_s = r.field(d, Scenario, "dt_s", "", ge=MIN_DT_S, le=1.0)
     if dt_s > duration_s:
         raise r.fail("dt_s", "must not exceed duration_s")
     if duration_s / dt_s > MAX_STEPS:
@@ -312,9 +320,8 @@ def scenario_from_dict(doc: Any, source: str = "<scenario>", name_default: str =
         pose=ego_pose,
         path=ego_path,
         goal=goal,
-        speed=r.number(e.get("speed", 0.0), "ego.speed", ge=0.0, le=MAX_SPEED_MPS),
-        desired_speed=r.number(e.get("desired_speed", 2.0), "ego.desired_speed", gt=0.0,
-                               le=MAX_SPEED_MPS),
+        speed=r.field(e, Ego, "speed", "ego", ge=0.0, le=MAX_SPEED_MPS),
+        desired_speed=r.field(e, Ego, "desired_speed", "ego", gt=0.0, le=MAX_SPEED_MPS),
         vehicle=r.vehicle(e.get("vehicle"), "ego.vehicle"),
     )
 
@@ -391,36 +398,35 @@ def scenario_from_dict(doc: Any, source: str = "<scenario>", name_default: str =
                          f"[{trajectory[0, 0]:g}, {trajectory[-1, 0]:g}], got {appear_s:g}")
         vehicles.append(TrafficVehicle(
             id=vid, pose=pose, path=path(vd["path"], where + ".path"),
-            speed=r.number(vd.get("speed", 0.0), where + ".speed", ge=0.0, le=MAX_SPEED_MPS),
-            desired_speed=r.number(vd.get("desired_speed", 1.5), where + ".desired_speed",
-                                   ge=0.0, le=MAX_SPEED_MPS),
+            speed=r.field(vd, TrafficVehicle, "speed", where, ge=0.0, le=MAX_SPEED_MPS),
+            desired_speed=r.field(vd, TrafficVehicle, "desired_speed", where, ge=0.0,
+                                  le=MAX_SPEED_MPS),
             vehicle=r.vehicle(vd.get("vehicle"), where + ".vehicle"),
             trajectory=trajectory, appear_s=appear_s,
         ))
 
     # Sensor and uncertainty
     sd = r.mapping(d.get("sensor") or {}, "sensor", set(SensorSpec.__dataclass_fields__))
-    dflt = SensorSpec()
     sensor = SensorSpec(
-        range_m=r.number(sd.get("range_m", dflt.range_m), "sensor.range_m", gt=0.0, le=1000.0),
-        fov_deg=r.number(sd.get("fov_deg", dflt.fov_deg), "sensor.fov_deg", gt=0.0, le=360.0),
-        resolution_deg=r.number(sd.get("resolution_deg", dflt.resolution_deg),
-                                "sensor.resolution_deg", ge=0.01, le=90.0),
-        noise_std_m=r.number(sd.get("noise_std_m", 0.0), "sensor.noise_std_m", ge=0.0, le=10.0),
-        dropout=r.number(sd.get("dropout", 0.0), "sensor.dropout", ge=0.0, lt=1.0),
-        mount_x=r.number(sd.get("mount_x", 0.0), "sensor.mount_x"),
-        mount_y=r.number(sd.get("mount_y", 0.0), "sensor.mount_y"),
+        range_m=r.field(sd, SensorSpec, "range_m", "sensor", gt=0.0, le=1000.0),
+        fov_deg=r.field(sd, SensorSpec, "fov_deg", "sensor", gt=0.0, le=360.0),
+        resolution_deg=r.field(sd, SensorSpec, "resolution_deg", "sensor", ge=0.01, le=90.0),
+        noise_std_m=r.field(sd, SensorSpec, "noise_std_m", "sensor", ge=0.0, le=10.0),
+        dropout=r.field(sd, SensorSpec, "dropout", "sensor", ge=0.0, lt=1.0),
+        mount_x=r.field(sd, SensorSpec, "mount_x", "sensor"),
+        mount_y=r.field(sd, SensorSpec, "mount_y", "sensor"),
     )
     if sensor.resolution_deg > sensor.fov_deg:
         raise r.fail("sensor.resolution_deg", "must not exceed fov_deg")
     ud = r.mapping(d.get("uncertainty") or {}, "uncertainty",
-                   {"steering_noise_deg", "speed_noise_mps", "seed"})
+                   set(Uncertainty.__dataclass_fields__))
     uncertainty = Uncertainty(
-        steering_noise_deg=r.number(ud.get("steering_noise_deg", 0.0),
-                                    "uncertainty.steering_noise_deg", ge=0.0, le=45.0),
-        speed_noise_mps=r.number(ud.get("speed_noise_mps", 0.0), "uncertainty.speed_noise_mps",
-                                 ge=0.0, le=MAX_SPEED_MPS),
-        seed=r.integer(ud.get("seed", 0), "uncertainty.seed", ge=0),
+        steering_noise_deg=r.field(ud, Uncertainty, "steering_noise_deg", "uncertainty",
+                                   ge=0.0, le=45.0),
+        speed_noise_mps=r.field(ud, Uncertainty, "speed_noise_mps", "uncertainty",
+                                ge=0.0, le=MAX_SPEED_MPS),
+        seed=r.integer(ud.get("seed", field_default(Uncertainty, "seed")), "uncertainty.seed",
+                       ge=0),
     )
     planner = _planner_overrides(r, d.get("planner") or {})
 
@@ -456,8 +462,6 @@ def _planner_overrides(r: _Reader, value: Any) -> tuple[tuple[str, Any], ...]:
     d = r.mapping(value, "planner", set(value) if isinstance(value, Mapping) else set())
     if not d:
         return ()
-    from ..planning.params import PlannerParams
-
     try:
         PlannerParams.from_overrides(d)
     except (TypeError, ValueError) as exc:

@@ -7,17 +7,32 @@ writers (``scenario.io``) and generators live around this model; no stage reads 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import MISSING, dataclass, field
 from typing import Any, Literal
 
 import numpy as np
 
 from ..geometry import FloatArray, Pose, polygon_signed_area, readonly, rectangle_corners
+from ..sensing.lidar import LidarParams
 from ..vehicle import ModelNoise, VehicleGeometry
 
 Environment = Literal["unstructured", "semistructured"]
 ENVIRONMENTS: tuple[str, ...] = ("unstructured", "semistructured")
 FORMAT_VERSION = 1
+MAX_SPEED_MPS = 20.0  # the file format's limit on every speed (m/s); converters clip to it
+
+_LIDAR = LidarParams()  # the sensor's defaults, for SensorSpec's
+
+
+def field_default(cls: type, name: str) -> Any:
+    """The default of dataclass field ``name`` of ``cls``: the one place a scenario default is
+    written (the reader fills a missing key with it)."""
+    f = cls.__dataclass_fields__[name]  # type: ignore[attr-defined]
+    if f.default is not MISSING:
+        return f.default
+    if f.default_factory is not MISSING:
+        return f.default_factory()
+    raise KeyError(f"{cls.__name__}.{name} has no default")
 
 
 def _r(value: float) -> float:
@@ -145,15 +160,16 @@ class TrafficVehicle:
 class SensorSpec:
     """The 2D LiDAR: range R_R (m), field of view phi_R and bin width dphi_R (deg), Gaussian
     range noise (m), the chance that a bin returns nothing, and the mount position in the
-    vehicle frame (m ahead of and left of the rear axle). Paper defaults: 10 m, 360, 1 deg."""
+    vehicle frame (m ahead of and left of the rear axle). The defaults are the sensor's own
+    (``LidarParams``, the paper's 10 m, 360, 1 deg), written once there."""
 
-    range_m: float = 10.0
-    fov_deg: float = 360.0
-    resolution_deg: float = 1.0
-    noise_std_m: float = 0.0
-    dropout: float = 0.0
-    mount_x: float = 0.0
-    mount_y: float = 0.0
+    range_m: float = _LIDAR.range_m
+    fov_deg: float = _LIDAR.fov_deg
+    resolution_deg: float = _LIDAR.resolution_deg
+    noise_std_m: float = _LIDAR.noise_std_m
+    dropout: float = _LIDAR.dropout
+    mount_x: float = _LIDAR.mount_x_m
+    mount_y: float = _LIDAR.mount_y_m
 
     def to_dict(self) -> dict[str, Any]:
         return {k: _r(v) for k, v in self.__dict__.items()}

@@ -50,8 +50,10 @@ class SimParams:
     creep_speed_mps: float = 0.5  # speed along a path blocked only within block_margin_m
     thin_slow_m: float = 5.0  # ... and along the first metres of a path planned with a thin margin
     deviation_replan_m: float = 1.0  # lateral error that forces a replan from the current pose
-    goal_tolerance_m: float = 0.5
-    goal_tolerance_deg: float = 20.0
+    # Reached: within the planner's R_Acc of the goal (written once, in PlannerParams), and
+    # within twice its theta_Acc in heading (tracking adds heading error to the plan's)
+    goal_tolerance_m: float = PlannerParams().goal_tolerance_m
+    goal_tolerance_deg: float = 2.0 * PlannerParams().goal_tolerance_deg
     stop_speed_mps: float = 0.05
     stopped_after_s: float = 10.0  # standing still without a clear path this long -> stopped
     prediction_horizon_s: float = 4.0  # moving tracks are swept this far ahead for planning
