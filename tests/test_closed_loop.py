@@ -3,6 +3,7 @@ collision, positive clearance, determinism, and result.json field by field."""
 
 from __future__ import annotations
 
+import itertools
 import json
 from pathlib import Path
 
@@ -48,7 +49,7 @@ def test_suite_outcome(name: str, results: dict) -> None:
     if SUITE[name] == "reached_goal":
         last = result.agents[0].states[-1]
         goal = scenario.ego.goal
-        assert np.hypot(last[1] - goal.x, last[2] - goal.y) <= SimParams().goal_tolerance_m
+        assert np.hypot(last[1] - goal.x, last[2] - goal.y) <= SimParams().end.goal_tolerance_m
     # every plan well inside the search budget (a count, not the wall clock: the paper's 1 s
     # real-time bound is measured in benchmarks/closed_loop.py)
     cap = PlannerParams().max_expansions
@@ -61,6 +62,47 @@ def test_wall_stops_in_front_of_it(results: dict) -> None:
     front = ego.states[:, 1] + scenario.ego.vehicle.length - scenario.ego.vehicle.rear_overhang
     assert front.max() < 9.0  # the wall's face is at x = 9
     assert abs(ego.states[-1, 4]) < 0.05
+    # why: the behaviour layer concluded there is no way, and says so
+    assert result.stop_reason == "no_path"
+    assert result.behaviour[-1].to == "safe_stop"
+    data = result.to_dict(include_states=False)
+    assert data["stop_reason"] == "no_path"
+    assert data["behaviour"][-1]["to"] == "safe_stop"
+    assert data["behaviour"][-1]["t"] <= result.sim_time_s - 10.0  # stood there 10 s
+
+
+
+def test_figure_marks_where_and_why_the_ego_stopped(results: dict) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from hybrid_planner.viz.figure import draw_result, title_of
+
+    scenario, result = results["suite/wall.yaml"]
+    fig, ax = plt.subplots()
+    try:
+        draw_result(ax, scenario, result)
+        notes = [t for t in ax.texts if t.get_text() == "stopped: no path"]
+        assert len(notes) == 1
+        last = result.agents[0].states[-1]
+        assert notes[0].xy == pytest.approx((last[1], last[2]))
+        assert "stopped (no path)" in title_of(result)
+    finally:
+        plt.close(fig)
+
+
+def test_every_drive_records_its_behaviour_changes(results: dict) -> None:
+    for name, (_scenario, result) in results.items():
+        changes = result.behaviour
+        times = [c.t for c in changes]
+        assert times == sorted(times), name
+        # a chain: each change starts where the previous one ended
+        assert all(a.to == b.from_ for a, b in itertools.pairwise(changes)), name
+        if result.reached_goal:
+            assert changes[-1].to == "arrived" and result.stop_reason is None, name
+        assert result.direction_changes == 0, name  # forward-only drives
 
 
 def test_fig10_replans_around_the_obstacle(results: dict) -> None:
@@ -102,11 +144,16 @@ def test_result_json_matches_interface(tmp_path: Path) -> None:
         "scenario": str, "environment": str, "seed": int, "outcome": str, "collided": bool,
         "reached_goal": bool, "sim_time_s": float, "wall_time_s": float,
         "min_clearance_m": float, "replans": int, "plan_time_s": dict, "path_length_m": float,
-        "max_lateral_error_m": float, "agents": list,
+        "max_lateral_error_m": float, "agents": list, "behaviour": list,
+        "direction_changes": int,
     }.items():
         assert isinstance(data[key], kind), key
     assert data["collision"] is None
     assert data["outcome"] in ("reached_goal", "collision", "timeout", "stopped")
+    assert data["stop_reason"] is None  # only a stopped drive has one
+    assert data["behaviour"][-1]["to"] == "arrived"
+    assert data["behaviour"][-1]["t"] == pytest.approx(data["sim_time_s"])
+    assert all(set(c) == {"t", "from", "to", "reason"} for c in data["behaviour"])
     assert set(data["plan_time_s"]) >= {"count", "mean", "p50", "p95", "max"}
     ego = data["agents"][0]
     assert ego["id"] == "ego" and {"length", "width", "rear_overhang", "states"} <= set(ego)

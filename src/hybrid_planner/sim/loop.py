@@ -23,77 +23,123 @@ from ..control import PathTracker, TrackPath, VelocityParams
 from ..control import TrackerParams as ControlParams
 from ..geometry import FloatArray, Pose, points_min_distance, wrap_angle
 from ..perception import DetectionParams, Track, Tracker, TrackerParams, detect
-from ..planning import PlannerParams, PlanningProblem, PlanStatus, plan_path, warm_up
+from ..planning import PlannerParams, PlanningProblem, warm_up
 from ..scenario.model import Scenario
 from ..sensing import LidarParams, scan
 from ..traffic import EgoObservation, TrafficModel, model_from_scenario
 from ..vehicle import VehicleLimits, VehicleState, step
+from .behaviour import (
+    Behaviour,
+    BehaviourParams,
+    BehaviourState,
+    Observation,
+    PlanOutcome,
+    ReplanReason,
+    StopReason,
+    Transition,
+    after_control,
+    after_plan,
+    behave,
+    is_stopped,
+    preferred_speed,
+    standing_for,
+)
+from .danger import DangerParams, assess
+from .ladder import LadderParams, LadderResult, MarginLadder
 from .recording import Frame as StepFrame
 from .recording import PlanFrame, Recorder, TrackView, track_view
-from .result import AgentTrack, Frame, PlanRecord, SimResult
+from .result import AgentTrack, Frame, Outcome, PlanRecord, SimResult, direction_changes
 from .world import World
 
-# (start, goal, obstacle polygons, obstacle points, reason) -> path (M, 3) or None
-PlannerCall = Callable[[Pose, Pose, list[FloatArray], FloatArray, str], FloatArray | None]
+
+def _check(obj: object, positive: tuple[str, ...] = (), non_negative: tuple[str, ...] = ()
+           ) -> None:
+    for name in positive:
+        if not getattr(obj, name) > 0:
+            raise ValueError(f"{name}: must be > 0, got {getattr(obj, name)!r}")
+    for name in non_negative:
+        if not getattr(obj, name) >= 0:
+            raise ValueError(f"{name}: must be >= 0, got {getattr(obj, name)!r}")
+
+
+@dataclass(frozen=True)
+class TimingParams:
+    """``plan_period_s``: how often the ego checks whether it must replan (5 Hz);
+    ``plan_time_limit_s``: wall-clock budget of one plan (the paper's real time is 1 s);
+    ``sensor_period_s``: one LiDAR sweep per period (a 10 Hz spinning LiDAR)."""
+
+    plan_period_s: float = 0.2
+    plan_time_limit_s: float = 0.8
+    sensor_period_s: float = 0.1
+
+    def __post_init__(self) -> None:
+        _check(self, positive=("plan_period_s", "plan_time_limit_s", "sensor_period_s"))
+
+
+@dataclass(frozen=True)
+class PredictionParams:
+    """Start/goal selection and the obstacles given to the planner (docs/closed_loop.md)."""
+
+    prediction_horizon_s: float = 4.0  # moving tracks are swept this far ahead for planning
+    max_prediction_horizon_s: float = 10.0  # the longest sweep (semistructured detours)
+    semistructured_offset_m: float = 6.0  # d_s = d_g of Fig. 4: room for a lane change
+    max_detour_ratio: float = 2.0  # a replan around traffic may be at most this much longer
+
+    def __post_init__(self) -> None:
+        _check(self, positive=("prediction_horizon_s", "semistructured_offset_m",
+                               "max_detour_ratio"))
+        if not self.max_prediction_horizon_s >= self.prediction_horizon_s:
+            raise ValueError("max_prediction_horizon_s: must be >= prediction_horizon_s")
+
+
+@dataclass(frozen=True)
+class PerceptionUseParams:
+    """How the loop uses what perception gives: ``road_filter_m``, returns this close to a
+    known road boundary are the road; ``moving_confirm_m``, a track is moving once it has
+    moved this far (not jitter)."""
+
+    road_filter_m: float = 0.2
+    moving_confirm_m: float = 1.5
+
+    def __post_init__(self) -> None:
+        _check(self, non_negative=("road_filter_m", "moving_confirm_m"))
+
+
+@dataclass(frozen=True)
+class EndParams:
+    """When a drive ends: the goal tolerances, and what counts as standing still. Reached:
+    within the planner's R_Acc of the goal (written once, in PlannerParams), and within twice
+    its theta_Acc in heading (tracking adds heading error to the plan's)."""
+
+    goal_tolerance_m: float = PlannerParams().goal_tolerance_m
+    goal_tolerance_deg: float = 2.0 * PlannerParams().goal_tolerance_deg
+    stop_speed_mps: float = 0.05
+
+    def __post_init__(self) -> None:
+        _check(self, positive=("goal_tolerance_m", "goal_tolerance_deg", "stop_speed_mps"))
 
 
 @dataclass(frozen=True)
 class SimParams:
-    """Settings of the closed loop (the paper leaves them open; docs/closed_loop.md)."""
+    """Settings of the closed loop, grouped by concern (the paper leaves them open;
+    docs/closed_loop.md). Obstacle returns within the velocity planner's ``track_margin_m``
+    of a moving track's box belong to that track, for the danger check as for the speed."""
 
-    plan_period_s: float = 0.2  # how often the ego checks whether it must replan
-    plan_time_limit_s: float = 0.8  # wall-clock budget of one plan (paper: real time is 1 s)
-    sensor_period_s: float = 0.1  # one LiDAR sweep per period (10 Hz, a spinning LiDAR)
-    lookahead_m: float = 12.0  # how far ahead along the path danger is checked
-    block_margin_m: float = 0.05  # footprint margin of the danger check (< planner's R_coll)
-    hard_margin_m: float = 0.02  # inside this the path is blocked for real (d_y of the speed)
-    creep_speed_mps: float = 0.5  # speed along a path blocked only within block_margin_m
-    thin_slow_m: float = 5.0  # ... and along the first metres of a path planned with a thin margin
-    deviation_replan_m: float = 1.0  # lateral error that forces a replan from the current pose
-    # Reached: within the planner's R_Acc of the goal (written once, in PlannerParams), and
-    # within twice its theta_Acc in heading (tracking adds heading error to the plan's)
-    goal_tolerance_m: float = PlannerParams().goal_tolerance_m
-    goal_tolerance_deg: float = 2.0 * PlannerParams().goal_tolerance_deg
-    stop_speed_mps: float = 0.05
-    stopped_after_s: float = 10.0  # standing still without a clear path this long -> stopped
-    prediction_horizon_s: float = 4.0  # moving tracks are swept this far ahead for planning
-    max_prediction_horizon_s: float = 10.0  # the longest sweep (semistructured detours)
-    semistructured_offset_m: float = 6.0  # d_s = d_g of Fig. 4: room for a lane change
-    path_step_m: float = 0.25  # resolution of the sampled path for the danger check
-    road_filter_m: float = 0.2  # returns this close to a known road boundary are the road
-    fallback_margin_m: float = 0.05  # planner margin when the start is too close for R_coll
-    degraded_margin_m: float = 0.15  # planner margin of the second try when R_coll finds no path
-    degraded_after_s: float = 2.0  # ... tried only once the ego has stood still this long
-    moving_margin_m: float = 0.3  # returns this close to a moving track's box belong to it
-    yield_before_replan_s: float = 2.5  # blocked only by traffic: wait this long, then replan
-    traffic_plan_expansions: int = 1500  # budget of such an optional replan (expansions, not
-    # wall time, so that a run stays reproducible on a busy machine)
-    track_settle_s: float = 0.6  # a plan waits until new tracks nearby have a velocity
+    timing: TimingParams = field(default_factory=TimingParams)
+    danger: DangerParams = field(default_factory=DangerParams)
+    behaviour: BehaviourParams = field(default_factory=BehaviourParams)
+    ladder: LadderParams = field(default_factory=LadderParams)
+    prediction: PredictionParams = field(default_factory=PredictionParams)
+    perception: PerceptionUseParams = field(default_factory=PerceptionUseParams)
+    end: EndParams = field(default_factory=EndParams)
     arrival_tolerance_m: float = 0.6  # a traffic vehicle this close to its path's end leaves
-    moving_confirm_m: float = 1.5  # a track is moving once it has moved this far (not jitter)
-    stuck_replan_s: float = 3.0  # held before an object this long: plan again
-    max_detour_ratio: float = 2.0  # a replan around traffic may be at most this much longer
     record_frames: bool = True
 
     def __post_init__(self) -> None:
-        if self.plan_period_s <= 0 or self.lookahead_m <= 0:
-            raise ValueError("plan_period_s and lookahead_m must be > 0")
-
-
-@dataclass
-class _EgoMemory:
-    path: TrackPath
-    path_poses: FloatArray
-    s: float = 0.0
-    traffic_block_since: float | None = None
-    held_since: float | None = None  # standing still, held by the velocity planner
-    still_since: float | None = None  # standing still, for whatever reason
-    creep: bool = False  # the path is tighter than the margin but free: follow it slowly
-    thin_until_s: float = -math.inf  # a path cleared with a thin margin is driven slowly
-    # up to this arc length (m), through the tight part near its start
-    no_path: bool = False
-    last_try_t: float = -math.inf
-    paths: list[FloatArray] = field(default_factory=list)
+        _check(self, positive=("arrival_tolerance_m",))
+        if not self.ladder.fallback_margin_m >= self.danger.block_margin_m:
+            # a path planned out with the fallback margin would be blocked at once
+            raise ValueError("ladder.fallback_margin_m: must be >= danger.block_margin_m")
 
 
 def _densify(points: FloatArray, step_m: float) -> FloatArray:
@@ -109,22 +155,6 @@ def _densify(points: FloatArray, step_m: float) -> FloatArray:
     last = points[-1] - points[-2]
     out.append((points[-1, 0], points[-1, 1], math.atan2(last[1], last[0])))
     return np.asarray(out, dtype=float)
-
-
-def _points_in_swept_footprint(poses: FloatArray, points: FloatArray, length: float,
-                               width: float, rear: float, margin: float) -> bool:
-    """Whether any point lies inside the footprint (grown by ``margin``) at any of ``poses``."""
-    if len(points) == 0 or len(poses) == 0:
-        return False
-    c = np.cos(poses[:, 2])[:, None]
-    s = np.sin(poses[:, 2])[:, None]
-    dx = points[None, :, 0] - poses[:, 0:1]
-    dy = points[None, :, 1] - poses[:, 1:2]
-    u = c * dx + s * dy
-    v = -s * dx + c * dy
-    inside = (u >= -rear - margin) & (u <= length - rear + margin) & (np.abs(v) <= 0.5 * width
-                                                                        + margin)
-    return bool(inside.any())
 
 
 def _swept_box(corners: FloatArray, velocity: tuple[float, float], horizon_s: float) -> FloatArray:
@@ -179,17 +209,27 @@ def _interp_trajectory(traj: FloatArray, t: float) -> tuple[float, float, float,
 def simulate(scenario: Scenario, seed: int = 0, params: SimParams | None = None,
              planner_params: PlannerParams | None = None,
              recorder: Recorder | None = None) -> SimResult:
-    """Run the closed loop on ``scenario`` until the goal, a collision, a standstill without a
-    path (``stopped``) or ``duration_s`` (``timeout``). Deterministic for (scenario, seed),
+    """Run the closed loop on ``scenario`` until the goal, a collision, a standstill with no
+    way left (``stopped``) or ``duration_s`` (``timeout``). Deterministic for (scenario, seed),
     wall times aside. ``recorder`` (e.g. :class:`~hybrid_planner.sim.recording.Recording`)
     is handed every step and every plan (sim/recording.py); it does not change the drive."""
     return ClosedLoop(scenario, seed, params, planner_params, recorder).run()
 
 
+@dataclass
+class _Following:
+    """The path the ego follows, and where it is on it."""
+
+    path: TrackPath
+    poses: FloatArray
+    s: float = 0.0
+
+
 class ClosedLoop:
     """One run of the closed loop. ``run()`` steps it to its end; each step is
-    :meth:`sense` (at the sensor rate), :meth:`locate`, :meth:`decide` (at the planning rate),
-    :meth:`steer`, :meth:`move_traffic_and_ego` and :meth:`judge` (ground truth)."""
+    :meth:`sense` and :meth:`perceive` (at the sensor rate), :meth:`behave` (the danger check,
+    the behaviour layer of ``sim/behaviour.py`` and its plans, at the planning rate),
+    :meth:`control`, :meth:`integrate` (traffic and ego) and :meth:`judge` (ground truth)."""
 
     def __init__(self, scenario: Scenario, seed: int = 0, params: SimParams | None = None,
                  planner_params: PlannerParams | None = None,
@@ -218,25 +258,34 @@ class ClosedLoop:
                                                      self.lidar.noise_std_m)
         self.tracker = Tracker(TrackerParams())
         base = planner_params or PlannerParams.from_overrides(scenario.planner_overrides)
+        if not p.danger.block_margin_m < base.safety_margin_m:
+            raise ValueError(f"danger.block_margin_m ({p.danger.block_margin_m}) must be < the "
+                             f"planner's safety_margin_m ({base.safety_margin_m})")
         # The closed loop drives forward only, and keeps every plan inside the paper's 1 s
         # bound (the search checks its deadline between expansions, so leave it some slack).
-        self.base_planner = base.replace(
-            reverse=False, time_limit_s=min(base.time_limit_s, p.plan_time_limit_s))
+        self.ladder = MarginLadder(base.replace(
+            reverse=False, time_limit_s=min(base.time_limit_s, p.timing.plan_time_limit_s)),
+            p.ladder)
         self.semi = scenario.environment == "semistructured" and scenario.road is not None
         self.boundaries = scenario.road_boundaries if self.semi else ()
         self.goal = goal = scenario.ego.goal
 
-        ref_poses = _densify(np.asarray(scenario.ego.path), p.path_step_m)
+        ref_poses = _densify(np.asarray(scenario.ego.path), p.danger.path_step_m)
         # the reference path ends at the goal pose
         ref_poses = np.concatenate([ref_poses[:-1], [[goal.x, goal.y, goal.yaw]]], axis=0)
         self.reference = TrackPath(ref_poses)
-        self.mem = _EgoMemory(path=self.reference, path_poses=ref_poses, paths=[ref_poses])
+        self.follow = _Following(self.reference, ref_poses)
+        self.paths: list[FloatArray] = [ref_poses]
         # d_y of the velocity planner: half width + hard_margin_m, narrower than the danger
         # check's corridor and the planner's clearance R_coll, so that a detour that passes an
         # obstacle at R_coll does not make the ego stop for it.
-        self.control = PathTracker(self.reference, ego_geom, ControlParams(
-            velocity=VelocityParams(preferred_speed_mps=scenario.ego.desired_speed,
-                                    lateral_range_m=0.5 * ego_geom.width + p.hard_margin_m)))
+        self.velocity_params = VelocityParams(
+            preferred_speed_mps=scenario.ego.desired_speed,
+            lateral_range_m=0.5 * ego_geom.width + p.danger.hard_margin_m)
+        self.control_tracker = PathTracker(self.reference, ego_geom,
+                                           ControlParams(velocity=self.velocity_params))
+        self.state = BehaviourState()
+        self.transitions: list[Transition] = []
 
         self.ego = VehicleState(scenario.ego.pose.x, scenario.ego.pose.y, scenario.ego.pose.yaw,
                                 scenario.ego.speed)
@@ -275,11 +324,12 @@ class ClosedLoop:
         self.min_clear = math.inf
         self.max_lat = 0.0
         self.driven = 0.0
-        self.outcome = "timeout"
+        self.outcome = Outcome.TIMEOUT
+        self.stop_reason: StopReason | None = None
         self.collision: dict[str, object] | None = None
         self.standing_since: float | None = None
-        self.plan_every = max(1, round(p.plan_period_s / dt))
-        self.sense_every = max(1, round(p.sensor_period_s / dt))
+        self.plan_every = max(1, round(p.timing.plan_period_s / dt))
+        self.sense_every = max(1, round(p.timing.sensor_period_s / dt))
         self.t = 0.0
         # A replayed (recorded) vehicle leaves the scene after its last recorded state, as
         # CommonRoad's obstacles do; its states end there too.
@@ -288,11 +338,11 @@ class ClosedLoop:
         # A B-ORCA vehicle that has reached the end of its path leaves the scene too (as a
         # traffic simulator removes a vehicle at the end of its route), instead of standing.
         self.gone: set[str] = set()
-        self.thin = False  # whether the last plan had to use a thinner margin than R_coll
         self.first_seen: dict[int, tuple[float, float]] = {}
+        self.ever_moved: set[int] = set()  # tracks once confirmed moving (vehicles)
         self.pts: FloatArray = np.zeros((0, 2))
         self.tracks: tuple[Track, ...] = ()
-        self.proj = self.mem.path.project(e.x, e.y)
+        self.proj = self.follow.path.project(e.x, e.y)
 
     # ---------------------------------------------------------------- helpers
     def present(self, vid: str, when: float) -> bool:
@@ -305,83 +355,69 @@ class ClosedLoop:
                 for vid in self.order if self.present(vid, self.t)]
 
     def run_planner(self, start: Pose, goal_pose: Pose, obstacles: list[FloatArray],
-                    points: FloatArray, reason: str) -> FloatArray | None:
-        """One planning call (with its margin retries) from ``start`` to ``goal_pose``."""
-        p, mem, t = self.p, self.mem, self.t
-        prm = self.base_planner
-        if reason == "traffic":
-            prm = prm.replace(max_expansions=min(prm.max_expansions, p.traffic_plan_expansions))
+                    points: FloatArray, reason: ReplanReason) -> LadderResult:
+        """One planning request (the margin ladder) from ``start`` to ``goal_pose``."""
         problem = PlanningProblem(start=start, goal=goal_pose, vehicle=self.ego_geom,
                                   bounds=self.scenario.bounds, obstacles=tuple(obstacles),
                                   boundaries=tuple(self.boundaries), points=points)
-        res = plan_path(problem, prm)
-        total = res.plan_time_s
-        left = prm.time_limit_s - total
-        self.thin = False
-        if res.status == PlanStatus.INVALID_START and prm.safety_margin_m > p.fallback_margin_m \
-                and left > 0.05:
-            # the ego is already closer to something than R_coll: plan out with a thin margin,
-            # within what is left of the same real-time budget
-            res = plan_path(problem, prm.replace(safety_margin_m=p.fallback_margin_m,
-                                                 time_limit_s=left))
-            total += res.plan_time_s
-            self.thin = True
-        elif res.status in (PlanStatus.NO_PATH, PlanStatus.TIMEOUT) and reason != "traffic" \
-                and prm.safety_margin_m > p.degraded_margin_m and left > 0.05 \
-                and mem.still_since is not None and t - mem.still_since >= p.degraded_after_s:
-            # Standing before a gap that R_coll closes: a last resort with a thinner margin
-            # (the car still keeps degraded_margin_m), inside the same budget.
-            res = plan_path(problem, prm.replace(safety_margin_m=p.degraded_margin_m,
-                                                 time_limit_s=left))
-            total += res.plan_time_s
-            self.thin = True
-        self.plan_times.append(total)
-        self.plans.append(PlanRecord(t, reason, res.status.name, total, res.expanded_nodes,
-                                     (start.x, start.y, start.yaw),
+        out = self.ladder.plan(problem, optional=reason is ReplanReason.TRAFFIC,
+                               standing_s=standing_for(self.state, self.t))
+        res = out.result
+        self.plan_times.append(out.plan_time_s)
+        self.plans.append(PlanRecord(self.t, reason.value, res.status.name, out.plan_time_s,
+                                     res.expanded_nodes, (start.x, start.y, start.yaw),
                                      (goal_pose.x, goal_pose.y, goal_pose.yaw),
-                                     res.tree, res.closed))
+                                     res.tree, res.closed, out.margin_m))
         if self.recorder is not None:
-            self.recorder.on_plan(PlanFrame(t, reason, res.status.name, total,
-                                            res.expanded_nodes, self.plans[-1].start,
-                                            self.plans[-1].goal,
+            self.recorder.on_plan(PlanFrame(self.t, reason.value, res.status.name,
+                                            out.plan_time_s, res.expanded_nodes,
+                                            self.plans[-1].start, self.plans[-1].goal,
                                             np.asarray(res.path) if res.found else None, res.tree))
-        return np.asarray(res.path) if res.found else None
+        return out
 
     # ---------------------------------------------------------------- one step
     def run(self) -> SimResult:
-        """Step to the goal, a collision, a standstill without a path, or the time limit."""
+        """Step to the goal, a collision, a standstill with no way left, or the time limit."""
         for k in range(1, self.n_steps + 1):
             sensed = (k - 1) % self.sense_every == 0
             if sensed:
                 self.sense()
+                self.perceive()
             self.locate()
             if (k - 1) % self.plan_every == 0:
-                self.decide()
-            accel, steer = self.steer()
+                self.behave()
+            accel, steer = self.control()
             if self.recorder is not None:
                 self.record(sensed, accel, steer)
-            self.move_traffic_and_ego(k, accel, steer)
+            self.integrate(k, accel, steer)
             if self.judge():
                 break
         else:
-            if self.mem.no_path and abs(self.ego.speed) < self.p.stop_speed_mps:
-                self.outcome = "stopped"
+            if self.state.mode is Behaviour.SAFE_STOP and abs(self.ego.speed) \
+                    < self.p.end.stop_speed_mps:
+                self.outcome, self.stop_reason = Outcome.STOPPED, StopReason.NO_PATH
         return self.result()
 
     def sense(self) -> None:
-        """LiDAR against the world as it is at the start of the step, detection, tracking."""
+        """LiDAR against the world as it is at the start of the step; returns on a known road
+        boundary are the road, not obstacles."""
         p, ego = self.p, self.ego
         others = self.footprints()
         segs = self.world.segments([fp for _, fp in others])
         sc = scan(Pose(ego.x, ego.y, ego.yaw), segs, self.lidar, self.rng_sensor)
         pts = sc.points
         if self.semi and len(pts) and len(self.world.road_segments):
-            near_road = points_min_distance(pts, self.world.road_segments) <= p.road_filter_m
+            near_road = (points_min_distance(pts, self.world.road_segments)
+                         <= p.perception.road_filter_m)
             pts = pts[~near_road]
-        self.pts = pts
-        dets = detect(pts, self.det_params, origin=sc.origin)
+        self.pts, self.scan_origin = pts, sc.origin
+
+    def perceive(self) -> None:
+        """Detection and tracking of the returns; motion confirmed after moving_confirm_m."""
+        dets = detect(self.pts, self.det_params, origin=self.scan_origin)
         self.tracks = _confirm_motion(self.tracker.update(dets, self.t), self.first_seen,
-                                      p.moving_confirm_m)
+                                      self.p.perception.moving_confirm_m)
+        self.ever_moved.update(tr.id for tr in self.tracks if tr.is_moving)
         if self.recorder is not None:
             self.dets = tuple(d.box.corners() for d in dets)
 
@@ -393,109 +429,75 @@ class ClosedLoop:
             self.track_views = tuple(track_view(tr) for tr in self.tracks)
         self.recorder.on_step(StepFrame(
             self.t, (e.x, e.y, e.yaw, e.speed), steer, accel, float(self.proj.lateral), sensed,
-            self.pts, self.dets, self.track_views, self.mem.path_poses))
+            self.pts, self.dets, self.track_views, self.follow.poses))
 
     def locate(self) -> None:
         """Where the ego is on the path it follows."""
-        self.proj = self.mem.path.project(self.ego.x, self.ego.y, hint=self.mem.s)
-        self.mem.s = self.proj.s
+        self.proj = self.follow.path.project(self.ego.x, self.ego.y, hint=self.follow.s)
+        self.follow.s = self.proj.s
 
-    def decide(self) -> None:
-        """The danger check, and a replan when needed (see the module docstring)."""
-        p, mem, t, ego, g = self.p, self.mem, self.t, self.ego, self.ego_geom
-        pts, tracks = self.pts, self.tracks
-        ahead = mem.path_poses[(mem.path.s >= mem.s - 0.5) & (mem.path.s <= mem.s + p.lookahead_m)]
-        moving = np.zeros(len(pts), dtype=bool)
-        for tr in tracks:
-            if tr.is_moving:
-                moving |= tr.box.contains(pts, tol=p.moving_margin_m)
-        # Static things are checked by their returns (as the velocity planner sees them); a
-        # static track's box, grown from several views, would outgrow the object.
-        static_pts = pts[~moving]
-        blocked = _points_in_swept_footprint(ahead, static_pts, g.length, g.width,
-                                             g.rear_overhang, p.block_margin_m)
-        # Blocked only within the margin (not inside the footprint itself): the path is still
-        # free, just tighter than wanted. If no better plan is found, creep along it.
-        hard = blocked and _points_in_swept_footprint(ahead, static_pts, g.length, g.width,
-                                                      g.rear_overhang, p.hard_margin_m)
-        by_traffic = not blocked and _points_in_swept_footprint(
-            ahead, pts[moving], g.length, g.width, g.rear_overhang, p.block_margin_m)
-        if by_traffic:
-            if mem.traffic_block_since is None:
-                mem.traffic_block_since = t
-        else:
-            mem.traffic_block_since = None
-        reason = None
-        if blocked:
-            reason = "blocked"
-        elif (by_traffic and mem.traffic_block_since is not None
-              and t - mem.traffic_block_since >= p.yield_before_replan_s):
-            # the velocity planner made the ego yield; traffic still blocks: go around it
-            reason = "traffic"
-        elif abs(self.proj.lateral) > p.deviation_replan_m:
-            reason = "deviation"
-        elif mem.no_path and t - mem.last_try_t >= 0.5:
-            reason = "retry"
-        elif mem.held_since is not None and t - mem.held_since >= p.stuck_replan_s \
-                and t - mem.last_try_t >= p.stuck_replan_s:
-            reason = "stuck"  # standing in front of an object the checks let through
-        if reason is not None and (mem.no_path or mem.creep) and t - mem.last_try_t < 0.5:
-            reason = None  # a failed plan is retried at 2 Hz, not every period
-        if reason is not None and any(
-                tr.age_s < p.track_settle_s
-                and math.hypot(tr.box.center[0] - ego.x, tr.box.center[1] - ego.y)
-                < p.lookahead_m for tr in tracks):
-            reason = None  # moving or not? a plan around a new track waits a scan or two
-        if reason is None:
-            if not blocked:
-                mem.no_path = mem.creep = False
+    def observe(self) -> Observation:
+        """The behaviour layer's view of this period: the danger assessment of the path ahead
+        and what is in view."""
+        p, f, ego = self.p, self.follow, self.ego
+        ahead = f.poses[(f.path.s >= f.s - 0.5) & (f.path.s <= f.s + p.danger.lookahead_m)]
+        danger = assess(ahead, self.pts, self.tracks, self.ego_geom, p.danger,
+                        self.velocity_params.track_margin_m)
+        settle = p.behaviour.track_settle_s
+        settled = not any(
+            tr.age_s < settle and math.hypot(tr.box.center[0] - ego.x, tr.box.center[1] - ego.y)
+            < p.danger.lookahead_m for tr in self.tracks)
+        traffic = any(tr.is_moving or tr.id in self.ever_moved for tr in self.tracks)
+        return Observation(t=self.t, s_m=f.s, lateral_error_m=self.proj.lateral,
+                           speed_mps=ego.speed, danger=danger, tracks_settled=settled,
+                           traffic_in_view=traffic)
+
+    def behave(self) -> None:
+        """The behaviour layer at the planning rate, and the plan it asks for."""
+        p, f, ego = self.p, self.follow, self.ego
+        obs = self.observe()
+        self.state, action, changes = behave(self.state, obs, p.behaviour)
+        self.transitions.extend(changes)
+        if action.replan is None:
             return
-        mem.last_try_t = t
-        new_path = _replan(self.scenario, p, ego, tracks, pts, self.reference, self.semi,
-                           self.goal, self.run_planner, reason)
-        if reason == "traffic":
-            mem.traffic_block_since = t  # yield again before the next attempt
-            remaining = max(mem.path.length - mem.s, 1.0)
-            if new_path is not None and (TrackPath(new_path).length
-                                         > p.max_detour_ratio * remaining + 3.0):
-                new_path = None  # a long way round: keep yielding instead
+        reason = action.replan
+        new_path = _replan(self.scenario, p.prediction, ego, self.tracks, self.pts,
+                           self.reference, self.semi, self.goal, self.run_planner, reason)
+        thin, refused = self.last_thin, False
+        if reason is ReplanReason.TRAFFIC and new_path is not None:
+            remaining = max(f.path.length - f.s, 1.0)
+            if TrackPath(new_path).length > p.prediction.max_detour_ratio * remaining + 3.0:
+                new_path, refused = None, True  # a long way round: keep yielding instead
         if new_path is not None:
-            mem.path = TrackPath(new_path)
-            mem.path_poses = new_path
-            mem.paths.append(new_path)
-            mem.no_path = False
-            self.control.set_path(mem.path)
-            self.proj = mem.path.project(ego.x, ego.y)
-            mem.s = self.proj.s
-            mem.creep = False
-            # a path cleared only with a thin margin is driven slowly through its tight start:
-            # tracking errors at speed would eat the margin
-            mem.thin_until_s = mem.s + p.thin_slow_m if self.thin else -math.inf
-        elif reason == "blocked" and not hard:
-            mem.creep, mem.no_path = True, False
-        elif reason in ("blocked", "retry", "deviation"):
-            mem.no_path = True
+            f.path, f.poses = TrackPath(new_path), new_path
+            self.paths.append(new_path)
+            self.control_tracker.set_path(f.path)
+            self.proj = f.path.project(ego.x, ego.y)
+            f.s = self.proj.s
+        outcome = PlanOutcome(found=new_path is not None, thin=thin, s_m=f.s, refused=refused)
+        self.state, changes = after_plan(self.state, obs, outcome, p.behaviour)
+        self.transitions.extend(changes)
 
-    def steer(self) -> tuple[float, float]:
+    @property
+    def last_thin(self) -> bool:
+        """Whether the last plan needed a margin thinner than R_coll."""
+        margin = self.plans[-1].margin_m if self.plans else None
+        return margin is not None and margin < self.ladder.base.safety_margin_m
+
+    def control(self) -> tuple[float, float]:
         """Velocity planning, PID and Stanley: (acceleration, steering) for this step."""
-        p, mem, t, ego = self.p, self.mem, self.t, self.ego
+        p, t, ego = self.p, self.t, self.ego
         movers = [tr for tr in self.tracks if tr.is_moving]
-        v_pref = 0.0 if mem.no_path else self.scenario.ego.desired_speed
-        if mem.creep or mem.s < mem.thin_until_s:
-            v_pref = min(v_pref, p.creep_speed_mps)
-        cmd = self.control.command(ego, self.dt, self.pts, movers, preferred_speed_mps=v_pref)
-        if abs(ego.speed) < p.stop_speed_mps:
-            mem.still_since = t if mem.still_since is None else mem.still_since
-        else:
-            mem.still_since = None
-        if cmd.velocity.limit == "object" and abs(ego.speed) < p.stop_speed_mps:
-            mem.held_since = t if mem.held_since is None else mem.held_since
-        else:
-            mem.held_since = None
+        v_pref = preferred_speed(self.state, self.follow.s, self.scenario.ego.desired_speed,
+                                 p.behaviour)
+        cmd = self.control_tracker.command(ego, self.dt, self.pts, movers,
+                                           preferred_speed_mps=v_pref)
+        standing = abs(ego.speed) < p.end.stop_speed_mps
+        self.state = after_control(self.state, t, standing, cmd.velocity.limit == "object")
         self.max_lat = max(self.max_lat, abs(cmd.lateral_error_m))
         return cmd.accel_mps2, cmd.steer_rad
 
-    def move_traffic_and_ego(self, k: int, accel: float, steer: float) -> None:
+    def integrate(self, k: int, accel: float, steer: float) -> None:
         """The traffic decides (full knowledge), then every agent integrates one step."""
         p, dt, states, geoms, limits = self.p, self.dt, self.states, self.geoms, self.limits
         controls: dict[str, tuple[float, float]] = {}
@@ -529,7 +531,7 @@ class ClosedLoop:
                 self.rows[vid].append([t, st.x, st.y, st.yaw, st.speed])
         if p.record_frames:
             self.frames.append(Frame(t, self.pts, tuple(tr.box.corners() for tr in self.tracks),
-                                     len(self.mem.paths) - 1))
+                                     len(self.paths) - 1, self.state.mode.value))
 
     def _retire_arrived_traffic(self) -> None:
         assert self.traffic is not None
@@ -554,7 +556,7 @@ class ClosedLoop:
 
     def judge(self) -> bool:
         """Collisions and clearance against the ground truth; True when the run is over."""
-        p, mem, t, ego, goal = self.p, self.mem, self.t, self.ego, self.goal
+        end, t, ego, goal = self.p.end, self.t, self.ego, self.goal
         others = self.footprints()
         ego_fp = self.ego_geom.corners(ego.x, ego.y, ego.yaw)
         contact = self.world.contact(ego_fp, others)
@@ -570,18 +572,21 @@ class ClosedLoop:
                     self.traffic_contacts.append({"time_s": round(t, 6), "vehicle": label[8:],
                                                   "with": c.with_})
         if contact.with_ is not None:
-            self.outcome = "collision"
+            self.outcome = Outcome.COLLISION
             self.collision = {"time_s": round(t, 6), "with": contact.with_}
             return True
         dgoal = math.hypot(ego.x - goal.x, ego.y - goal.y)
-        if dgoal <= p.goal_tolerance_m and abs(wrap_angle(ego.yaw - goal.yaw)) <= math.radians(
-                p.goal_tolerance_deg):
-            self.outcome = "reached_goal"
+        if dgoal <= end.goal_tolerance_m and abs(wrap_angle(ego.yaw - goal.yaw)) <= math.radians(
+                end.goal_tolerance_deg):
+            self.outcome = Outcome.REACHED_GOAL
+            self.transitions.append(Transition(t, self.state.mode, Behaviour.ARRIVED,
+                                               "goal reached"))
+            self.state = replace(self.state, mode=Behaviour.ARRIVED, since_t=t)
             return True
-        if abs(ego.speed) < p.stop_speed_mps and mem.no_path:
+        if abs(ego.speed) < end.stop_speed_mps and self.state.no_path:
             self.standing_since = t if self.standing_since is None else self.standing_since
-            if t - self.standing_since >= p.stopped_after_s:
-                self.outcome = "stopped"
+            if is_stopped(self.state, t, self.standing_since, self.p.behaviour):
+                self.outcome, self.stop_reason = Outcome.STOPPED, StopReason.NO_PATH
                 return True
         else:
             self.standing_since = None
@@ -604,16 +609,23 @@ class ClosedLoop:
             wall_time_s=time.perf_counter() - self.wall0, min_clearance_m=self.min_clear,
             plan_times_s=tuple(self.plan_times), path_length_m=self.driven,
             max_lateral_error_m=self.max_lat, agents=tuple(agents), plans=tuple(self.plans),
-            paths=tuple(self.mem.paths), frames=tuple(self.frames),
-            traffic_contacts=tuple(self.traffic_contacts),
+            paths=tuple(self.paths), frames=tuple(self.frames),
+            traffic_contacts=tuple(self.traffic_contacts), stop_reason=self.stop_reason,
+            behaviour=tuple(self.transitions),
+            direction_changes=direction_changes(agents[0].states[:, 4],
+                                                self.p.end.stop_speed_mps),
         )
 
 
-def _replan(scenario: Scenario, p: SimParams, ego: VehicleState, tracks: tuple, pts: FloatArray,
-            reference: TrackPath, semi: bool, goal: Pose, run_planner: PlannerCall,
-            reason: str) -> FloatArray | None:
+def _replan(scenario: Scenario, p: PredictionParams, ego: VehicleState, tracks: tuple,
+            pts: FloatArray, reference: TrackPath, semi: bool, goal: Pose,
+            run_planner: Callable[..., LadderResult], reason: ReplanReason) -> FloatArray | None:
     """Start/goal selection (Fig. 4) and the planner call; returns the new path to follow."""
-    planner = run_planner
+
+    def planner(start: Pose, goal: Pose, obstacles: list[FloatArray], points: FloatArray,
+                why: ReplanReason) -> FloatArray | None:
+        res = run_planner(start, goal, obstacles, points, why).result
+        return np.asarray(res.path) if res.found else None
 
     def obstacles_for(horizon_s: float) -> list[FloatArray]:
         out = []

@@ -4,11 +4,30 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from enum import StrEnum
 from typing import Any
 
 import numpy as np
 
 from ..geometry import FloatArray
+from .behaviour import StopReason, Transition
+
+
+class Outcome(StrEnum):
+    """How a drive ended (``outcome`` of ``result.json``; the values are the interface's)."""
+
+    REACHED_GOAL = "reached_goal"
+    COLLISION = "collision"
+    TIMEOUT = "timeout"  # duration_s ran out (also while waiting for traffic)
+    STOPPED = "stopped"  # standing, safe, no way left with what is known (``stop_reason``)
+
+
+def direction_changes(speeds: FloatArray, stop_speed_mps: float) -> int:
+    """How often the driving direction changes (forwards <-> backwards) over a speed series;
+    speeds within ``stop_speed_mps`` of 0 are standing and do not count as a direction."""
+    signs = np.sign(np.asarray(speeds, dtype=float))
+    signs = signs[np.abs(np.asarray(speeds, dtype=float)) >= stop_speed_mps]
+    return int(np.count_nonzero(signs[1:] != signs[:-1])) if len(signs) > 1 else 0
 
 
 def stats(values: list[float]) -> dict[str, float | int]:
@@ -53,6 +72,7 @@ class Frame:
     scan_points: FloatArray  # (N, 2) LiDAR hits
     boxes: tuple[FloatArray, ...]  # detected L-shape boxes, (4, 2) corners each
     path_index: int  # index into SimResult.paths of the path being followed
+    behaviour: str = "follow"  # the ego's Behaviour at that step
 
 
 @dataclass(frozen=True)
@@ -60,7 +80,7 @@ class PlanRecord:
     """One call of the planner during the run."""
 
     t: float
-    reason: str
+    reason: str  # a ReplanReason value
     status: str
     plan_time_s: float
     expanded_nodes: int
@@ -68,6 +88,7 @@ class PlanRecord:
     goal: tuple[float, float, float]
     tree: Any = None  # the planner's search tree, for figures
     closed: Any = None
+    margin_m: float | None = None  # the planner margin that gave the answer (margin ladder)
 
 
 @dataclass(frozen=True)
@@ -77,7 +98,7 @@ class SimResult:
     scenario: str
     environment: str
     seed: int
-    outcome: str
+    outcome: Outcome
     collision: dict[str, Any] | None
     sim_time_s: float
     wall_time_s: float
@@ -90,14 +111,20 @@ class SimResult:
     paths: tuple[FloatArray, ...] = ()  # every path the ego followed, (M, 3) poses
     frames: tuple[Frame, ...] = field(default=(), repr=False)
     traffic_contacts: tuple[dict[str, Any], ...] = ()
+    stop_reason: StopReason | None = None  # why, when outcome is STOPPED
+    behaviour: tuple[Transition, ...] = ()  # every change of the ego's Behaviour
+    direction_changes: int = 0  # changes of driving direction of the ego
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "outcome", Outcome(self.outcome))
 
     @property
     def collided(self) -> bool:
-        return self.outcome == "collision"
+        return self.outcome is Outcome.COLLISION
 
     @property
     def reached_goal(self) -> bool:
-        return self.outcome == "reached_goal"
+        return self.outcome is Outcome.REACHED_GOAL
 
     @property
     def replans(self) -> int:
@@ -109,7 +136,8 @@ class SimResult:
             "scenario": self.scenario,
             "environment": self.environment,
             "seed": self.seed,
-            "outcome": self.outcome,
+            "outcome": self.outcome.value,
+            "stop_reason": None if self.stop_reason is None else self.stop_reason.value,
             "collided": self.collided,
             "collision": self.collision,
             "reached_goal": self.reached_goal,
@@ -122,6 +150,8 @@ class SimResult:
             "path_length_m": round(self.path_length_m, 6),
             "max_lateral_error_m": round(self.max_lateral_error_m, 6),
             "traffic_contacts": list(self.traffic_contacts),
+            "behaviour": [tr.to_dict() for tr in self.behaviour],
+            "direction_changes": self.direction_changes,
         }
         if include_states:
             out["agents"] = [a.to_dict() for a in self.agents]

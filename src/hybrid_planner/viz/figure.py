@@ -144,10 +144,21 @@ def draw_result(ax: Any, scenario: Scenario, result: SimResult, upto: int | None
     if result.collision is not None and upto is None:
         last = ego.states[-1]
         ax.plot(last[1], last[2], "x", ms=16, mew=3, color="red", zorder=9, label="collision")
+    if result.outcome == "stopped" and upto is None:
+        # where the ego stopped, and why (the behaviour layer's stop reason)
+        last = ego.states[-1]
+        why = result.stop_reason.value.replace("_", " ") if result.stop_reason else "stopped"
+        ax.plot(last[1], last[2], "o", ms=14, mfc="none", mew=2.5, color="gold", zorder=9,
+                label=f"stopped: {why}")
+        ax.annotate(f"stopped: {why}", (last[1], last[2]), xytext=(8, 8),
+                    textcoords="offset points", fontsize=8, zorder=9,
+                    bbox={"boxstyle": "round", "fc": "lightyellow", "alpha": 0.9})
 
 
 def title_of(result: SimResult, t: float | None = None) -> str:
     head = f"{result.scenario}: {result.outcome.replace('_', ' ')}"
+    if result.stop_reason is not None:
+        head += f" ({result.stop_reason.value.replace('_', ' ')})"
     if t is not None:
         return f"{result.scenario}  t = {t:5.1f} s"
     return f"{head}  ({result.sim_time_s:.1f} s, {result.replans} plans, " \

@@ -1,0 +1,272 @@
+"""The ego's behaviour layer: what it does next, as pure functions of values.
+
+The closed loop (``sim/loop.py``) measures; this module decides. Its state is one frozen
+:class:`BehaviourState`; every planning period the loop builds one frozen
+:class:`Observation` (where the ego is on its path, how fast it goes, the danger assessment of
+the path ahead, whether the tracks nearby are settled, whether traffic is in view) and calls
+:func:`behave`, which returns the next state and an :class:`Action`: whether to plan and why
+(a :class:`ReplanReason`). After a plan the loop reports its :class:`PlanOutcome` to
+:func:`after_plan`; after each control step it reports standing and holding to
+:func:`after_control`; the speed wanted along the path is :func:`preferred_speed`. Every change of
+:class:`Behaviour` is returned as a :class:`Transition` (time, from, to, why) that the result
+records. Nothing here simulates, plans or reads files; the unit tests drive these functions
+with synthetic observations.
+
+The behaviours:
+
+- ``FOLLOW``: following the reference or a plan at the desired speed.
+- ``MANOEUVRE``: driving a plan that was cleared only with a thin margin (slowly, through its
+  tight first metres); back to ``FOLLOW`` once past them.
+- ``CREEP``: the path ahead is free but tighter than the danger margin and no better plan was
+  found: along it at the creep speed, re-planning at a low rate.
+- ``YIELD``: the path ahead is blocked by a moving vehicle; the velocity planner holds back;
+  after ``yield_before_replan_s`` a way round is sought.
+- ``WAIT_FOR_GAP``: no plan exists now while traffic is in view: stand and re-plan at a low
+  rate; waiting for traffic is never failure (the drive ends ``timeout`` if time runs out).
+- ``SAFE_STOP``: no plan exists and nothing that moves is in view: brake, re-plan at a low
+  rate; after ``stopped_after_s`` standing here the drive ends ``stopped`` (``stop_reason``).
+- ``ARRIVED``: at the goal.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from enum import StrEnum
+
+
+class Behaviour(StrEnum):
+    FOLLOW = "follow"
+    MANOEUVRE = "manoeuvre"
+    CREEP = "creep"
+    YIELD = "yield"
+    WAIT_FOR_GAP = "wait_for_gap"
+    SAFE_STOP = "safe_stop"
+    ARRIVED = "arrived"
+
+
+class ReplanReason(StrEnum):
+    """Why a plan was asked for (``plans[].reason`` of a run)."""
+
+    BLOCKED = "blocked"  # a static return inside the swept footprint (+ margin) ahead
+    TRAFFIC = "traffic"  # a moving vehicle has blocked the path for yield_before_replan_s
+    DEVIATION = "deviation"  # the lateral error exceeds deviation_replan_m
+    RETRY = "retry"  # the last plan failed: try again at the retry rate
+    STUCK = "stuck"  # held before an object for stuck_replan_s although no check found it
+
+
+class StopReason(StrEnum):
+    """Why a drive ended ``stopped``."""
+
+    NO_PATH = "no_path"  # blocked by static objects and the planner found no way
+
+
+@dataclass(frozen=True)
+class BehaviourParams:
+    """How the ego behaves (defaults: docs/closed_loop.md)."""
+
+    creep_speed_mps: float = 0.5  # along a path blocked only within the danger margin
+    thin_slow_m: float = 5.0  # ... and along the first metres of a path planned thinly
+    deviation_replan_m: float = 1.0  # lateral error that forces a replan
+    retry_period_s: float = 0.5  # a failed plan is retried at this period (2 Hz)
+    yield_before_replan_s: float = 2.5  # blocked only by traffic: wait this long, then replan
+    stuck_replan_s: float = 3.0  # held before an object this long: plan again
+    track_settle_s: float = 0.6  # a plan waits until new tracks nearby are this old
+    stopped_after_s: float = 10.0  # standing in SAFE_STOP this long: the drive is stopped
+
+    def __post_init__(self) -> None:
+        for name in ("creep_speed_mps", "deviation_replan_m", "retry_period_s",
+                     "stopped_after_s"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name}: must be > 0, got {getattr(self, name)!r}")
+        for name in ("thin_slow_m", "yield_before_replan_s", "stuck_replan_s",
+                     "track_settle_s"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"{name}: must be >= 0, got {getattr(self, name)!r}")
+
+
+@dataclass(frozen=True)
+class Danger:
+    """The danger assessment of the path ahead (``sim/danger.py``).
+
+    ``blocked``: a static return inside the swept footprint grown by the block margin;
+    ``hard``: ... inside the footprint grown only by the hard margin (blocked for real);
+    ``by_traffic``: not blocked, but a moving track's return inside the grown footprint."""
+
+    blocked: bool = False
+    hard: bool = False
+    by_traffic: bool = False
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What the behaviour layer knows at one planning period."""
+
+    t: float
+    s_m: float  # arc length of the ego on the path it follows
+    lateral_error_m: float
+    speed_mps: float
+    danger: Danger
+    tracks_settled: bool  # every track within the look-ahead is track_settle_s old
+    traffic_in_view: bool  # a moving track is in view
+
+
+@dataclass(frozen=True)
+class PlanOutcome:
+    """What a plan asked for by :func:`behave` gave."""
+
+    found: bool
+    thin: bool = False  # found only with a margin thinner than R_coll
+    s_m: float = 0.0  # where the ego is on the new path (when found)
+    refused: bool = False  # found, but the loop did not take it (a long way round traffic)
+
+
+@dataclass(frozen=True)
+class Transition:
+    t: float
+    from_: Behaviour
+    to: Behaviour
+    reason: str
+
+    def to_dict(self) -> dict[str, object]:
+        return {"t": round(self.t, 6), "from": self.from_.value, "to": self.to.value,
+                "reason": self.reason}
+
+
+@dataclass(frozen=True)
+class BehaviourState:
+    mode: Behaviour = Behaviour.FOLLOW
+    since_t: float = 0.0  # when mode was entered
+    traffic_block_since: float | None = None
+    held_since: float | None = None  # standing, held by the velocity planner for an object
+    still_since: float | None = None  # standing, for whatever reason
+    last_try_t: float = -math.inf
+    thin_until_s: float = -math.inf  # a thin plan is driven slowly up to this arc length
+    pending: ReplanReason | None = None  # the reason of the plan being made
+
+    @property
+    def no_path(self) -> bool:
+        return self.mode in (Behaviour.SAFE_STOP, Behaviour.WAIT_FOR_GAP)
+
+
+@dataclass(frozen=True)
+class Action:
+    """What the loop does this period: plan (``replan`` not None) or follow what it follows."""
+
+    replan: ReplanReason | None = None
+
+
+def _to(state: BehaviourState, mode: Behaviour, t: float, reason: str,
+        out: list[Transition]) -> BehaviourState:
+    if mode is state.mode:
+        return state
+    out.append(Transition(t, state.mode, mode, reason))
+    return replace(state, mode=mode, since_t=t)
+
+
+def behave(state: BehaviourState, obs: Observation, p: BehaviourParams
+           ) -> tuple[BehaviourState, Action, tuple[Transition, ...]]:
+    """One planning period: the next state, the action, and the behaviour changes made."""
+    out: list[Transition] = []
+    t, d = obs.t, obs.danger
+    if d.by_traffic:
+        since = state.traffic_block_since if state.traffic_block_since is not None else t
+        state = replace(state, traffic_block_since=since)
+        if state.mode in (Behaviour.FOLLOW, Behaviour.MANOEUVRE, Behaviour.CREEP):
+            state = _to(state, Behaviour.YIELD, t, "traffic on the path", out)
+    else:
+        state = replace(state, traffic_block_since=None)
+        if state.mode is Behaviour.YIELD:
+            state = _to(state, Behaviour.FOLLOW, t, "traffic cleared", out)
+    if state.mode is Behaviour.MANOEUVRE and obs.s_m >= state.thin_until_s:
+        state = _to(state, Behaviour.FOLLOW, t, "through the tight part", out)
+
+    reason: ReplanReason | None = None
+    waited = t - state.last_try_t
+    if d.blocked:
+        reason = ReplanReason.BLOCKED
+    elif (d.by_traffic and state.traffic_block_since is not None
+          and t - state.traffic_block_since >= p.yield_before_replan_s):
+        reason = ReplanReason.TRAFFIC  # yielded long enough: look for a way round
+    elif abs(obs.lateral_error_m) > p.deviation_replan_m:
+        reason = ReplanReason.DEVIATION
+    elif state.no_path and waited >= p.retry_period_s:
+        reason = ReplanReason.RETRY
+    elif (state.held_since is not None and t - state.held_since >= p.stuck_replan_s
+          and waited >= p.stuck_replan_s):
+        reason = ReplanReason.STUCK  # standing before an object the checks let through
+    if reason is not None and (state.no_path or state.mode is Behaviour.CREEP) \
+            and waited < p.retry_period_s:
+        reason = None  # a failed plan is retried at the retry rate, not every period
+    if reason is not None and not obs.tracks_settled:
+        reason = None  # moving or not? a plan around a new track waits a scan or two
+    if reason is None:
+        if not d.blocked and state.mode in (Behaviour.CREEP, Behaviour.SAFE_STOP,
+                                            Behaviour.WAIT_FOR_GAP):
+            state = _to(state, Behaviour.FOLLOW, t, "path ahead clear", out)
+        return state, Action(), tuple(out)
+    state = replace(state, last_try_t=t, pending=reason)
+    return state, Action(replan=reason), tuple(out)
+
+
+def after_plan(state: BehaviourState, obs: Observation, outcome: PlanOutcome,
+               p: BehaviourParams) -> tuple[BehaviourState, tuple[Transition, ...]]:
+    """The state once the plan asked for by :func:`behave` has given ``outcome``."""
+    out: list[Transition] = []
+    t, reason = obs.t, state.pending
+    state = replace(state, pending=None)
+    if reason is ReplanReason.TRAFFIC:
+        state = replace(state, traffic_block_since=t)  # yield again before the next attempt
+    if outcome.found and not outcome.refused:
+        if outcome.thin:
+            state = replace(state, thin_until_s=outcome.s_m + p.thin_slow_m)
+            state = _to(state, Behaviour.MANOEUVRE, t, "planned with a thin margin", out)
+        else:
+            state = replace(state, thin_until_s=-math.inf)
+            mode = Behaviour.YIELD if state.mode is Behaviour.YIELD else Behaviour.FOLLOW
+            state = _to(state, mode, t, f"planned ({reason})", out)
+        return state, tuple(out)
+    if reason is ReplanReason.BLOCKED and not obs.danger.hard:
+        # blocked only within the margin: the path is still free, just tighter than wanted
+        return _to(state, Behaviour.CREEP, t, "no plan; path free within the margin",
+                   out), tuple(out)
+    if reason in (ReplanReason.BLOCKED, ReplanReason.RETRY, ReplanReason.DEVIATION):
+        mode = Behaviour.WAIT_FOR_GAP if obs.traffic_in_view else Behaviour.SAFE_STOP
+        why = "no plan; traffic in view" if obs.traffic_in_view else "no plan"
+        return _to(state, mode, t, why, out), tuple(out)
+    return state, tuple(out)
+
+
+def after_control(state: BehaviourState, t: float, standing: bool, held_by_object: bool
+                  ) -> BehaviourState:
+    """Standing and holding times, once the control step has been computed."""
+    still = (state.still_since if state.still_since is not None else t) if standing else None
+    held = ((state.held_since if state.held_since is not None else t)
+            if standing and held_by_object else None)
+    if still == state.still_since and held == state.held_since:
+        return state
+    return replace(state, still_since=still, held_since=held)
+
+
+def preferred_speed(state: BehaviourState, s_m: float, desired_mps: float,
+                    p: BehaviourParams) -> float:
+    """The speed the ego wants along its path (the velocity planner may lower it)."""
+    if state.no_path:
+        return 0.0
+    if state.mode is Behaviour.CREEP or s_m < state.thin_until_s:
+        return min(desired_mps, p.creep_speed_mps)
+    return desired_mps
+
+
+def standing_for(state: BehaviourState, t: float) -> float:
+    """How long the ego has stood still (0 when moving)."""
+    return 0.0 if state.still_since is None else t - state.still_since
+
+
+def is_stopped(state: BehaviourState, t: float, standing_since: float | None,
+               p: BehaviourParams) -> bool:
+    """Whether the drive ends ``stopped``: standing (since ``standing_since``) in SAFE_STOP,
+    both for stopped_after_s. WAIT_FOR_GAP never ends a drive: waiting for traffic is not
+    failure."""
+    return (state.mode is Behaviour.SAFE_STOP and standing_since is not None
+            and t - max(standing_since, state.since_t) >= p.stopped_after_s)

@@ -1,0 +1,80 @@
+"""The margin ladder: one planning request, tried with R_coll and then with thinner margins.
+
+The planner keeps ``safety_margin_m`` (R_coll) around the footprint. Two situations need less:
+the ego already stands closer than R_coll to something (the start is invalid: plan out with
+``fallback_margin_m``), or it has stood still for ``degraded_after_s`` before a gap that R_coll
+closes (a last resort with ``degraded_margin_m``). Every rung runs inside what is left of the
+same real-time budget. :meth:`MarginLadder.plan` returns the planner's answer, the margin that
+gave it and the total planning time."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ..planning import PlannerParams, PlanningProblem, PlanResult, PlanStatus, plan_path
+
+
+@dataclass(frozen=True)
+class LadderParams:
+    """``fallback_margin_m``: 0.05, the margin when the start is too close for R_coll.
+    ``degraded_margin_m``: 0.15, the last resort's margin (0.1 met a collision at speed).
+    ``degraded_after_s``: 2.0, tried only once the ego has stood still this long.
+    ``optional_expansions``: 1500, the budget of an optional plan (a way round traffic the ego
+    could also wait for): expansions, not wall time, so that a run stays reproducible on a busy
+    machine. ``min_budget_s``: 0.05, a rung is tried only with at least this much time left."""
+
+    fallback_margin_m: float = 0.05
+    degraded_margin_m: float = 0.15
+    degraded_after_s: float = 2.0
+    optional_expansions: int = 1500
+    min_budget_s: float = 0.05
+
+    def __post_init__(self) -> None:
+        if not 0 < self.fallback_margin_m <= self.degraded_margin_m:
+            raise ValueError("fallback_margin_m/degraded_margin_m: need 0 < fallback <= degraded")
+        if not self.degraded_after_s >= 0 or not self.min_budget_s >= 0:
+            raise ValueError("degraded_after_s/min_budget_s: must be >= 0")
+        if self.optional_expansions < 1:
+            raise ValueError("optional_expansions: must be >= 1")
+
+
+@dataclass(frozen=True)
+class LadderResult:
+    result: PlanResult
+    margin_m: float  # the margin of the rung that gave ``result``
+    plan_time_s: float  # of all rungs tried
+    thin: bool  # the margin is thinner than R_coll
+
+
+class MarginLadder:
+    """R_coll first, then the thin rungs (see the module docstring)."""
+
+    def __init__(self, base: PlannerParams, p: LadderParams) -> None:
+        if not p.degraded_margin_m < base.safety_margin_m and base.safety_margin_m > 0:
+            # a ladder whose rungs are not thinner than R_coll would retry the same plan
+            raise ValueError(f"degraded_margin_m ({p.degraded_margin_m}) must be < the "
+                             f"planner's safety_margin_m ({base.safety_margin_m})")
+        self.base, self.p = base, p
+
+    def plan(self, problem: PlanningProblem, optional: bool = False,
+             standing_s: float = 0.0) -> LadderResult:
+        """Plan ``problem``; ``optional`` plans get a small expansion budget and no last resort;
+        ``standing_s`` is how long the ego has stood still."""
+        p, prm = self.p, self.base
+        if optional:
+            prm = prm.replace(max_expansions=min(prm.max_expansions, p.optional_expansions))
+        res = plan_path(problem, prm)
+        total, margin = res.plan_time_s, prm.safety_margin_m
+        left = prm.time_limit_s - total
+        rung: float | None = None
+        if res.status == PlanStatus.INVALID_START and margin > p.fallback_margin_m \
+                and left > p.min_budget_s:
+            rung = p.fallback_margin_m
+        elif res.status in (PlanStatus.NO_PATH, PlanStatus.TIMEOUT) and not optional \
+                and margin > p.degraded_margin_m and left > p.min_budget_s \
+                and standing_s >= p.degraded_after_s:
+            rung = p.degraded_margin_m
+        if rung is None:
+            return LadderResult(res, margin, total, False)
+        res = plan_path(problem, prm.replace(safety_margin_m=rung, time_limit_s=left))
+        return LadderResult(res, rung, total + res.plan_time_s, True)

@@ -1,0 +1,248 @@
+"""The behaviour layer of the closed loop (sim/behaviour.py), driven with synthetic
+observations: every transition, the replan reasons and their rate limits, the speeds it asks
+for, the margin ladder, and the regression tests of closed-loop bugs fixed before."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from hybrid_planner.geometry import Pose
+from hybrid_planner.planning import PlannerParams, PlanningProblem, PlanStatus, warm_up
+from hybrid_planner.sim.behaviour import (
+    Behaviour,
+    BehaviourParams,
+    BehaviourState,
+    Danger,
+    Observation,
+    PlanOutcome,
+    ReplanReason,
+    after_control,
+    after_plan,
+    behave,
+    is_stopped,
+    preferred_speed,
+)
+from hybrid_planner.sim.danger import DangerParams, points_in_swept_footprint
+from hybrid_planner.sim.ladder import LadderParams, MarginLadder
+from hybrid_planner.sim.loop import SimParams
+from hybrid_planner.sim.result import Outcome, SimResult, direction_changes
+
+P = BehaviourParams()
+CLEAR = Danger()
+BLOCKED_SOFT = Danger(blocked=True, hard=False)  # a return only within the margin
+BLOCKED_HARD = Danger(blocked=True, hard=True)
+TRAFFIC = Danger(by_traffic=True)
+
+
+def obs(t: float = 1.0, danger: Danger = CLEAR, settled: bool = True, lateral: float = 0.0,
+        s: float = 3.0, traffic: bool = False) -> Observation:
+    return Observation(t=t, s_m=s, lateral_error_m=lateral, speed_mps=1.0, danger=danger,
+                       tracks_settled=settled, traffic_in_view=traffic)
+
+
+def test_clear_path_keeps_following_without_a_plan() -> None:
+    state, action, changes = behave(BehaviourState(), obs(), P)
+    assert state.mode is Behaviour.FOLLOW and action.replan is None and changes == ()
+    assert preferred_speed(state, 3.0, 2.0, P) == 2.0
+
+
+def test_blocked_path_asks_for_a_plan_and_a_found_plan_follows_it() -> None:
+    state, action, _ = behave(BehaviourState(), obs(danger=BLOCKED_HARD), P)
+    assert action.replan is ReplanReason.BLOCKED
+    assert state.last_try_t == 1.0
+    state, changes = after_plan(state, obs(danger=BLOCKED_HARD), PlanOutcome(found=True), P)
+    assert state.mode is Behaviour.FOLLOW and changes == ()
+    assert preferred_speed(state, 3.0, 2.0, P) == 2.0
+
+
+def test_regression_creep_along_a_path_blocked_only_within_the_margin() -> None:
+    """A return inside the danger margin but outside the footprint itself: the path is still
+    free. When no better plan exists, the ego creeps along it (it used to stand for good)
+    and keeps re-planning; a return inside the footprint stops it instead."""
+    state, action, _ = behave(BehaviourState(), obs(danger=BLOCKED_SOFT), P)
+    assert action.replan is ReplanReason.BLOCKED
+    state, changes = after_plan(state, obs(danger=BLOCKED_SOFT), PlanOutcome(found=False), P)
+    assert state.mode is Behaviour.CREEP
+    assert [(c.from_, c.to) for c in changes] == [(Behaviour.FOLLOW, Behaviour.CREEP)]
+    assert preferred_speed(state, 3.0, 2.0, P) == P.creep_speed_mps
+    # re-planned at the retry rate, not every period
+    _, action, _ = behave(state, obs(t=1.2, danger=BLOCKED_SOFT), P)
+    assert action.replan is None
+    _, action, _ = behave(state, obs(t=1.0 + P.retry_period_s, danger=BLOCKED_SOFT), P)
+    assert action.replan is ReplanReason.BLOCKED
+    # inside the footprint: blocked for real, brake to a stop
+    hard, _, _ = behave(BehaviourState(), obs(danger=BLOCKED_HARD), P)
+    hard, _ = after_plan(hard, obs(danger=BLOCKED_HARD), PlanOutcome(found=False), P)
+    assert hard.mode is Behaviour.SAFE_STOP and preferred_speed(hard, 3.0, 2.0, P) == 0.0
+
+
+def test_creep_ends_when_the_path_clears() -> None:
+    state = BehaviourState(mode=Behaviour.CREEP, last_try_t=0.0)
+    state, action, changes = behave(state, obs(t=2.0), P)
+    assert state.mode is Behaviour.FOLLOW and action.replan is None
+    assert changes[0].reason == "path ahead clear"
+
+
+def test_regression_no_plan_until_new_tracks_have_settled() -> None:
+    """A plan waits until every new track nearby is track_settle_s old (a crossing car not
+    yet known to move was planned in front of)."""
+    _, action, _ = behave(BehaviourState(), obs(danger=BLOCKED_HARD, settled=False), P)
+    assert action.replan is None
+    _, action, _ = behave(BehaviourState(), obs(danger=BLOCKED_HARD, settled=True), P)
+    assert action.replan is ReplanReason.BLOCKED
+
+
+def test_traffic_on_the_path_yields_then_looks_for_a_way_round() -> None:
+    state, action, changes = behave(BehaviourState(), obs(t=1.0, danger=TRAFFIC), P)
+    assert state.mode is Behaviour.YIELD and action.replan is None
+    assert changes[0].reason == "traffic on the path"
+    state, action, _ = behave(state, obs(t=1.0 + P.yield_before_replan_s - 0.2,
+                                         danger=TRAFFIC), P)
+    assert action.replan is None
+    t = 1.0 + P.yield_before_replan_s
+    state, action, _ = behave(state, obs(t=t, danger=TRAFFIC), P)
+    assert action.replan is ReplanReason.TRAFFIC
+    # a long way round is refused: yield again for the full time
+    state, _ = after_plan(state, obs(t=t, danger=TRAFFIC),
+                          PlanOutcome(found=True, refused=True), P)
+    assert state.mode is Behaviour.YIELD and state.traffic_block_since == t
+    state, action, changes = behave(state, obs(t=t + 0.2), P)
+    assert state.mode is Behaviour.FOLLOW and changes[0].reason == "traffic cleared"
+
+
+def test_deviation_replans() -> None:
+    _, action, _ = behave(BehaviourState(), obs(lateral=P.deviation_replan_m + 0.1), P)
+    assert action.replan is ReplanReason.DEVIATION
+
+
+def test_held_before_an_object_replans_as_stuck() -> None:
+    state = after_control(BehaviourState(), 1.0, standing=True, held_by_object=True)
+    assert state.held_since == 1.0 and state.still_since == 1.0
+    _, action, _ = behave(state, obs(t=1.0 + P.stuck_replan_s - 0.2), P)
+    assert action.replan is None
+    _, action, _ = behave(state, obs(t=1.0 + P.stuck_replan_s), P)
+    assert action.replan is ReplanReason.STUCK
+    moving = after_control(state, 2.0, standing=False, held_by_object=False)
+    assert moving.held_since is None and moving.still_since is None
+
+
+def test_thin_plan_is_a_slow_manoeuvre_through_its_tight_start() -> None:
+    state, _, _ = behave(BehaviourState(), obs(danger=BLOCKED_HARD), P)
+    state, _ = after_plan(state, obs(danger=BLOCKED_HARD),
+                          PlanOutcome(found=True, thin=True, s_m=1.0), P)
+    assert state.mode is Behaviour.MANOEUVRE
+    assert preferred_speed(state, 1.0 + P.thin_slow_m - 0.1, 2.0, P) == P.creep_speed_mps
+    assert preferred_speed(state, 1.0 + P.thin_slow_m + 0.1, 2.0, P) == 2.0
+    state, _, changes = behave(state, obs(t=2.0, s=1.0 + P.thin_slow_m), P)
+    assert state.mode is Behaviour.FOLLOW and changes[0].reason == "through the tight part"
+
+
+def test_no_plan_with_traffic_in_view_waits_and_never_ends_stopped() -> None:
+    state, _, _ = behave(BehaviourState(), obs(danger=BLOCKED_HARD, traffic=True), P)
+    state, _ = after_plan(state, obs(danger=BLOCKED_HARD, traffic=True),
+                          PlanOutcome(found=False), P)
+    assert state.mode is Behaviour.WAIT_FOR_GAP
+    assert preferred_speed(state, 3.0, 2.0, P) == 0.0
+    assert not is_stopped(state, 100.0, 1.0, P)
+    # it keeps re-planning at the retry rate while it waits
+    _, action, _ = behave(state, obs(t=1.0 + P.retry_period_s, danger=BLOCKED_HARD,
+                                     traffic=True), P)
+    assert action.replan is ReplanReason.BLOCKED
+    # the path it stands on stays without a plan even when the check sees it clear (what
+    # blocked it may be out of view): it retries rather than drive on
+    state2, action, _ = behave(state, obs(t=1.0 + P.retry_period_s, traffic=True), P)
+    assert action.replan is ReplanReason.RETRY and state2.mode is Behaviour.WAIT_FOR_GAP
+    state2, changes = after_plan(state2, obs(t=1.5, traffic=True), PlanOutcome(found=True), P)
+    assert state2.mode is Behaviour.FOLLOW and changes[0].to is Behaviour.FOLLOW
+
+
+def test_no_plan_with_nothing_moving_is_a_safe_stop_that_ends_stopped() -> None:
+    state, _, _ = behave(BehaviourState(), obs(danger=BLOCKED_HARD), P)
+    state, changes = after_plan(state, obs(danger=BLOCKED_HARD), PlanOutcome(found=False), P)
+    assert state.mode is Behaviour.SAFE_STOP and changes[0].reason == "no plan"
+    _, action, _ = behave(state, obs(t=1.2), P)
+    assert action.replan is None  # not before the retry period
+    _, action, _ = behave(state, obs(t=1.0 + P.retry_period_s, danger=BLOCKED_HARD), P)
+    assert action.replan is ReplanReason.BLOCKED
+    _, action, _ = behave(state, obs(t=1.0 + P.retry_period_s), P)
+    assert action.replan is ReplanReason.RETRY
+    assert not is_stopped(state, 1.0 + P.stopped_after_s - 0.1, 1.0, P)
+    assert is_stopped(state, 1.0 + P.stopped_after_s, 1.0, P)
+
+
+def test_a_failed_retry_keeps_the_stop() -> None:
+    st = BehaviourState(mode=Behaviour.SAFE_STOP, since_t=1.0, last_try_t=1.0)
+    st2, action, _ = behave(st, obs(t=1.6, danger=BLOCKED_HARD), P)
+    assert action.replan is ReplanReason.BLOCKED
+    st3, changes = after_plan(st2, obs(t=1.6, danger=BLOCKED_HARD), PlanOutcome(found=False), P)
+    assert st3.mode is Behaviour.SAFE_STOP and changes == () and st3.since_t == 1.0
+
+
+def test_params_are_validated() -> None:
+    with pytest.raises(ValueError, match="creep_speed_mps"):
+        BehaviourParams(creep_speed_mps=0.0)
+    with pytest.raises(ValueError, match="hard_margin_m"):
+        DangerParams(hard_margin_m=0.05, block_margin_m=0.05)
+    with pytest.raises(ValueError, match="fallback_margin_m"):
+        LadderParams(fallback_margin_m=0.2, degraded_margin_m=0.15)
+    with pytest.raises(ValueError, match="must be < the planner's safety_margin_m"):
+        MarginLadder(PlannerParams().replace(safety_margin_m=0.1), LadderParams())
+    with pytest.raises(ValueError, match="fallback_margin_m"):
+        SimParams(ladder=LadderParams(fallback_margin_m=0.01),
+                  danger=DangerParams(block_margin_m=0.05))
+
+
+def _gap_problem() -> PlanningProblem:
+    """A wall with a gap 0.35 m wider than the car: closed for R_coll = 0.2 m on each side,
+    open for the last resort's 0.15 m."""
+    gap = 1.5 + 2 * 0.175
+    lo, hi = 10 - gap / 2, 10 + gap / 2
+    walls = (np.array([[9, 0], [11, 0], [11, lo], [9, lo]]),
+             np.array([[9, hi], [11, hi], [11, 20], [9, 20]]))
+    return PlanningProblem(start=Pose(3, 10, 0), goal=Pose(16, 10, 0), bounds=(0, 0, 20, 20),
+                           obstacles=walls)
+
+
+def test_regression_thin_margin_retry_only_after_standing_two_seconds() -> None:
+    """The last-resort margin is tried only once the ego has stood still degraded_after_s
+    (thin detours at speed met collisions); then it finds the gap that R_coll closes."""
+    warm_up()
+    ladder = MarginLadder(PlannerParams().replace(time_limit_s=0.8), LadderParams())
+    early = ladder.plan(_gap_problem(), standing_s=LadderParams().degraded_after_s - 0.1)
+    assert early.result.status is PlanStatus.NO_PATH
+    assert early.margin_m == 0.2 and not early.thin
+    late = ladder.plan(_gap_problem(), standing_s=LadderParams().degraded_after_s)
+    assert late.result.found and late.margin_m == 0.15 and late.thin
+    # the path it found keeps 0.15 m (not 0.2 m) from the walls: check independently
+    path = np.asarray(late.result.path)
+    walls = np.array([[x, y] for x in np.linspace(9, 11, 21)
+                      for y in (10 - 0.925, 10 + 0.925)])
+    assert not points_in_swept_footprint(path, walls, 3.0, 1.5, 0.5, 0.149)
+    # an optional plan (around traffic) never takes the last resort
+    optional = ladder.plan(_gap_problem(), optional=True, standing_s=10.0)
+    assert not optional.result.found and optional.margin_m == 0.2
+
+
+def test_margin_ladder_plans_out_of_an_invalid_start() -> None:
+    warm_up()
+    near = (np.array([[2, 10.9], [8, 10.9], [8, 12], [2, 12]]),)  # 0.15 m left of the car
+    prob = PlanningProblem(start=Pose(3, 10, 0), goal=Pose(16, 10, 0), bounds=(0, 0, 20, 20),
+                           obstacles=near)
+    out = MarginLadder(PlannerParams(), LadderParams()).plan(prob)
+    assert out.result.found and out.margin_m == LadderParams().fallback_margin_m and out.thin
+
+
+def test_direction_changes_counts_forward_reverse_switches() -> None:
+    assert direction_changes(np.array([0.0, 1.0, 0.5, 0.01, -0.5, -1.0, 0.0, 1.0]), 0.05) == 2
+    assert direction_changes(np.array([0.0, 1.0, 0.0, 1.0]), 0.05) == 0
+    assert direction_changes(np.zeros(0), 0.05) == 0
+
+
+def test_outcome_is_an_enum_with_the_interface_values() -> None:
+    assert [o.value for o in Outcome] == ["reached_goal", "collision", "timeout", "stopped"]
+    r = SimResult("s", "unstructured", 0, "stopped", None, 1.0, 1.0, math.inf, (), 0.0, 0.0, ())
+    assert r.outcome is Outcome.STOPPED and not r.reached_goal
+    assert r.to_dict()["outcome"] == "stopped" and r.to_dict()["min_clearance_m"] is None
