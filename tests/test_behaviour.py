@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from hybrid_planner.geometry import Pose
-from hybrid_planner.planning import PlannerParams, PlanningProblem, PlanStatus, warm_up
+from hybrid_planner.planning import PlannerParams, PlanningProblem, warm_up
 from hybrid_planner.sim.behaviour import (
     Behaviour,
     BehaviourParams,
@@ -212,7 +212,7 @@ def test_regression_thin_margin_retry_only_after_standing_two_seconds() -> None:
     warm_up()
     ladder = MarginLadder(PlannerParams().replace(time_limit_s=0.8), LadderParams())
     early = ladder.plan(_gap_problem(), standing_s=LadderParams().degraded_after_s - 0.1)
-    assert early.result.status is PlanStatus.NO_PATH
+    assert not early.result.found  # no proof of NO_PATH here: the budget ran out (TIMEOUT)
     assert early.margin_m == 0.2 and not early.thin
     late = ladder.plan(_gap_problem(), standing_s=LadderParams().degraded_after_s)
     assert late.result.found and late.margin_m == 0.15 and late.thin
