@@ -21,6 +21,7 @@ from hybrid_planner.control import (
     PID,
     DrivingPath,
     PathTracker,
+    TrackerParams,
     TrackPath,
     VelocityParams,
     plan_velocity,
@@ -256,18 +257,22 @@ def reverse_offset(law: str, speed: float) -> dict[str, Any]:
 
 
 def drive_driving_path(path: DrivingPath, start: VehicleState, geom: VehicleGeometry,
-                       v_pref: float) -> dict[str, Any]:
+                       v_pref: float, limits: VehicleLimits = REVERSE_LIMITS,
+                       noise: ModelNoise | None = None,
+                       params: TrackerParams | None = None) -> dict[str, Any]:
     """The tracker on the vehicle model along ``path`` until it stands at the goal."""
-    tracker = PathTracker(path, geom)
+    tracker = PathTracker(path, geom, params, limits=limits)
+    rng = np.random.default_rng(0)
     state, rows = start, []
-    for k in range(int(300 / DT)):
+    for _ in range(int(300 / DT)):
         cmd = tracker.command(state, DT, preferred_speed_mps=v_pref)
         rows.append((state.x, state.y, state.yaw, state.speed, cmd.segment,
                      cmd.lateral_error_m))
         last = cmd.segment == len(path.segments) - 1
-        if last and cmd.target_speed_mps == 0.0 and state.speed == 0.0 and k > 0:
+        if (last and cmd.velocity.limit == "goal" and cmd.target_speed_mps == 0.0
+                and state.speed == 0.0):
             break
-        state = step(state, cmd.accel_mps2, cmd.steer_rad, DT, geom, REVERSE_LIMITS)
+        state = step(state, cmd.accel_mps2, cmd.steer_rad, DT, geom, limits, noise, rng)
     a = np.array(rows)
     seg_idx = a[:, 4].astype(int)
     segments = []
@@ -300,11 +305,14 @@ def drive_driving_path(path: DrivingPath, start: VehicleState, geom: VehicleGeom
 
 
 def reverse_case(name: str, path: DrivingPath, start: VehicleState, geom: VehicleGeometry,
-                 v_pref: float, obstacles: list[np.ndarray]) -> dict[str, Any]:
+                 v_pref: float, obstacles: list[np.ndarray],
+                 limits: VehicleLimits = REVERSE_LIMITS,
+                 noise: ModelNoise | None = None,
+                 params: TrackerParams | None = None) -> dict[str, Any]:
     import shapely
     from shapely.geometry import Polygon
 
-    run = drive_driving_path(path, start, geom, v_pref)
+    run = drive_driving_path(path, start, geom, v_pref, limits, noise, params)
     poses = run.pop("poses")
     collided = False
     if obstacles:
@@ -316,6 +324,11 @@ def reverse_case(name: str, path: DrivingPath, start: VehicleState, geom: Vehicl
            and run["max_reverse_speed_mps"] <= VelocityParams().max_reverse_speed_mps + 1e-9
            and all(abs(s.get("speed_at_cusp_mps", 0.0)) <= 0.01 for s in run["segments"])
            and all(s["max_lateral_error_m"] <= 0.3 for s in run["segments"]) and not collided)
+    if noise is not None:
+        # Speed noise is added to the plant's speed after the controller: the reverse bound
+        # and the final (forward, unchanged) goal stop are measured, not goals here.
+        return {"path": name, "word": repr(path), **run, "goal": "(measured only)",
+                "met": None}
     return {"path": name, "word": repr(path), **run, "footprint_collision": collided,
             "goal": "goal within 0.15 m / 3 deg, standing at every cusp, reverse <= 1 m/s, "
                     "max lateral error <= 0.3 m per segment, no collision",
@@ -342,9 +355,20 @@ def reverse_cases() -> dict[str, Any]:
     r_rs = 1.5 * GEOM.wheelbase
     curve: CurvePath = reeds_shepp_path((0.0, 0.0, 0.0), (0.0, 1.0, math.pi), r_rs)
     poses, dirs = curve.sample((0.0, 0.0, 0.0), 0.1)
-    cases = [reverse_case(f"Reeds-Shepp turn-around {curve.word}, R = {r_rs} m",
-                          DrivingPath(poses, dirs), VehicleState(0.0, 0.0, 0.0, 0.0), GEOM,
-                          1.5, [])]
+    turn = DrivingPath(poses, dirs)
+    rate_limited = VehicleLimits(max_reverse_speed_mps=3.0, max_steer_rate_deg_s=45.0)
+    rest = VehicleState(0.0, 0.0, 0.0, 0.0)
+    label = f"Reeds-Shepp turn-around {curve.word}, R = {r_rs} m"
+    cases = [
+        reverse_case(label, turn, rest, GEOM, 1.5, []),
+        reverse_case(label + ", model noise 1 deg / 0.05 m/s", turn, rest, GEOM, 1.5, [],
+                     noise=ModelNoise(steering_noise_deg=1.0, speed_noise_mps=0.05)),
+        reverse_case(label + ", steering rate 45 deg/s", turn, rest, GEOM, 1.5, [],
+                     rate_limited),
+        reverse_case(label + ", steering rate 45 deg/s, no wait at the cusps", turn, rest,
+                     GEOM, 1.5, [], rate_limited,
+                     params=TrackerParams(cusp_steer_tolerance_deg=90.0)),
+    ]
     warm_up()
     root = Path(__file__).resolve().parent / "data" / "tpcap"
     for name in ("Case2", "Case3"):

@@ -51,8 +51,8 @@ class Drive:
 
 def drive(path: DrivingPath | TrackPath, state: VehicleState, geom: VehicleGeometry = GEOM,
           v_pref: float = 2.0, seconds: float = 120.0,
-          params: TrackerParams | None = None) -> Drive:
-    tracker = PathTracker(path, geom, params)
+          params: TrackerParams | None = None, limits: VehicleLimits = LIMITS) -> Drive:
+    tracker = PathTracker(path, geom, params, limits)
     rows = []
     for k in range(int(seconds / DT)):
         cmd = tracker.command(state, DT, preferred_speed_mps=v_pref)
@@ -60,9 +60,10 @@ def drive(path: DrivingPath | TrackPath, state: VehicleState, geom: VehicleGeome
                      cmd.direction, cmd.lateral_error_m, cmd.target_speed_mps,
                      cmd.direction_changed))
         last = cmd.segment == len(tracker.driving.segments) - 1
-        if last and cmd.target_speed_mps == 0.0 and state.speed == 0.0 and k > 0:
+        if (last and cmd.velocity.limit == "goal" and cmd.target_speed_mps == 0.0
+                and state.speed == 0.0):
             break
-        state = step(state, cmd.accel_mps2, cmd.steer_rad, DT, geom, LIMITS)
+        state = step(state, cmd.accel_mps2, cmd.steer_rad, DT, geom, limits)
     a = np.array(rows, dtype=float)
     return Drive(a[:, 0], a[:, 1:4], a[:, 4], a[:, 5].astype(int), a[:, 6].astype(int),
                  a[:, 7], a[:, 8], a[:, 9].astype(bool), state, tracker)
@@ -326,3 +327,22 @@ def test_reeds_shepp_paths_are_driven_to_their_goal_pose(
     assert abs(wrap_angle(end.yaw - goal[2])) < math.radians(3.0)
     for k in range(len(path.segments)):
         assert np.abs(run.lateral[run.segment == k]).max() < 0.15
+
+
+def test_the_wheels_are_turned_at_a_cusp_before_pulling_away() -> None:
+    """With a steering-rate limit (45 deg/s) the car stands at each cusp until its wheels
+    reach the new segment's command; pulling away at once (tolerance 90 deg = no wait) runs
+    the first metre with the old lock and ends half a metre off the goal."""
+    poses, dirs = three_point_turn()
+    path = DrivingPath(poses, dirs)
+    slow = VehicleLimits(max_reverse_speed_mps=3.0, max_steer_rate_deg_s=45.0)
+    start = VehicleState(0.0, 0.0, 0.0, 0.0)
+    waited = drive(path, start, v_pref=1.5, limits=slow)
+    check_cusps(waited, path)
+    end = waited.final
+    assert math.hypot(end.x - poses[-1, 0], end.y - poses[-1, 1]) < 0.1
+    for k in range(len(path.segments)):
+        assert np.abs(waited.lateral[waited.segment == k]).max() < 0.05
+    hasty = drive(path, start, v_pref=1.5, limits=slow,
+                  params=TrackerParams(cusp_steer_tolerance_deg=90.0))
+    assert np.abs(hasty.lateral[hasty.segment >= 1]).max() > 0.2

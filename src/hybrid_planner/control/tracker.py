@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from numpy.typing import ArrayLike
 
@@ -55,6 +55,10 @@ class TrackerParams:
     ``segment_stop_speed_mps``: 0.001: |speed| at or below it is standing. The PID's holding
     brake takes the last 0.05 m/s out within one step and the plant then stands at exactly
     0 (speed noise is not applied at rest), so this waits that one step for a real stop.
+    ``cusp_steer_tolerance_deg``: 5.0. After a change of direction the car stands until its
+    wheels are within this of the new segment's steering command, as a driver turns the
+    wheel before pulling away (with a steering-rate limit the car would otherwise run the
+    first metre with the old lock; with instant steering it costs one step).
     """
 
     velocity: VelocityParams = field(default_factory=VelocityParams)
@@ -62,6 +66,7 @@ class TrackerParams:
     stanley: StanleyParams = field(default_factory=StanleyParams)
     segment_end_tolerance_m: float = 0.25
     segment_stop_speed_mps: float = 0.001
+    cusp_steer_tolerance_deg: float = 5.0
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.segment_end_tolerance_m)
@@ -69,6 +74,8 @@ class TrackerParams:
             raise ValueError("segment_end_tolerance_m: must be finite and >= 0")
         if not (math.isfinite(self.segment_stop_speed_mps) and self.segment_stop_speed_mps > 0):
             raise ValueError("segment_stop_speed_mps: must be finite and > 0")
+        if not 0 < self.cusp_steer_tolerance_deg <= 90:
+            raise ValueError("cusp_steer_tolerance_deg: must lie in (0, 90]")
 
 
 @dataclass(frozen=True, slots=True)
@@ -118,9 +125,9 @@ class PathTracker:
     the changes of driving direction over the tracker's life (across ``set_path``).
     """
 
-    __slots__ = ("_last_direction", "_rear_hint_s", "direction_changes", "driving", "geometry",
-                 "limits", "params", "path", "pid", "segment_index", "stanley_hint_s",
-                 "velocity_hint_s")
+    __slots__ = ("_last_direction", "_rear_hint_s", "_steer_wait", "direction_changes",
+                 "driving", "geometry", "limits", "params", "path", "pid", "segment_index",
+                 "stanley_hint_s", "velocity_hint_s")
 
     def __init__(
         self,
@@ -135,6 +142,7 @@ class PathTracker:
         self.pid = PID(self.params.pid)
         self.direction_changes = 0
         self._last_direction: int | None = None
+        self._steer_wait = False
         self._start(path)
 
     def _start(self, path: TrackPath | DrivingPath) -> None:
@@ -204,6 +212,7 @@ class PathTracker:
         changed = self._last_direction is not None and d != self._last_direction
         if changed:
             self.direction_changes += 1
+            self._steer_wait = True
         self._last_direction = d
         g = None if goal_s is None else float(goal_s) - seg.start_s
         if g is not None and seg.ends_at_cusp:
@@ -220,6 +229,13 @@ class PathTracker:
         # Hints only move forward: a standing vehicle's jitter must not walk them back.
         self.velocity_hint_s = _forward(self.velocity_hint_s, vel.front_s_m)
         self.stanley_hint_s = _forward(self.stanley_hint_s, steer.front_s_m)
+        if self._steer_wait:
+            standing = abs(state.speed) <= self.params.segment_stop_speed_mps
+            off = abs(state.steer - steer.steer_rad)
+            if standing and off > math.radians(self.params.cusp_steer_tolerance_deg):
+                vel = replace(vel, speed_mps=0.0, limit="steer", accel_mps2=0.0)
+            else:
+                self._steer_wait = False
         # The PID works on the speed along the direction of travel, u = d * v >= 0 when
         # moving as planned; its output is then turned back into d speed / dt.
         u = d * state.speed

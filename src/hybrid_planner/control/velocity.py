@@ -132,7 +132,8 @@ class VelocityParams:
 @dataclass(frozen=True, slots=True)
 class VelocityDecision:
     """The desired speed and why. ``speed_mps``: v_des (m/s, a magnitude). ``limit``: which
-    rule set it (``"preferred"``, ``"reverse"``, ``"object"``, ``"curvature"``, ``"goal"``).
+    rule set it (``"preferred"``, ``"reverse"``, ``"object"``, ``"curvature"``, ``"goal"``;
+    :class:`PathTracker` adds ``"steer"``: standing at a cusp while the wheels turn).
     ``object_distance_m``: d_x to the nearest object within d_y (m, ``inf`` if none within
     look-ahead).
     ``object_speed_mps``: that object's along-path speed used (m/s, 0 for static points).
