@@ -346,3 +346,44 @@ def test_the_wheels_are_turned_at_a_cusp_before_pulling_away() -> None:
     hasty = drive(path, start, v_pref=1.5, limits=slow,
                   params=TrackerParams(cusp_steer_tolerance_deg=90.0))
     assert np.abs(hasty.lateral[hasty.segment >= 1]).max() > 0.2
+
+
+@pytest.mark.parametrize(("radius", "offset"), [(4.0, 0.5), (4.0, -0.5), (6.0, 0.8)])
+def test_reverse_offset_start_on_a_circle_converges_without_oscillation(
+        radius: float, offset: float) -> None:
+    """Backing along a circle from beside it (inside or outside): the error decays on its
+    own side, like forward Stanley, and the rear axle settles on the circle."""
+    th = np.linspace(0.0, -1.5 * math.pi, 541)
+    path = DrivingPath(np.column_stack([radius * np.sin(th), radius * (1 - np.cos(th)), th]))
+    run = drive(path, VehicleState(0.0, offset, 0.0, 0.0), v_pref=1.0)
+    travelled = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(run.poses[:, :2], axis=0).T))])
+    err = run.lateral * np.sign(run.lateral[0])
+    assert abs(run.lateral[0]) == pytest.approx(abs(offset), abs=1e-3)  # chords of the circle
+    assert err.min() > -0.005  # never swings through to the other side
+    assert np.abs(err[travelled > 6.0]).max() < 0.1
+    assert np.abs(err[travelled > 12.0]).max() < 0.01
+
+
+def test_a_reversing_car_stops_before_an_obstacle_behind_it() -> None:
+    """Closed loop: a post stands on the reverse segment; the car (seeing the points, as the
+    360 deg LiDAR would) stops with its rear bumper clear of it, and goes on no further."""
+    import shapely
+    from shapely.geometry import Point
+
+    path = reverse_line(20.0)
+    post = np.array([-10.0, 0.1])
+    ring = post + 0.15 * np.column_stack([np.cos(np.linspace(0, 2 * math.pi, 24)),
+                                          np.sin(np.linspace(0, 2 * math.pi, 24))])
+    tracker = PathTracker(path, GEOM, limits=LIMITS)
+    state = VehicleState(0.0, 0.0, 0.0, 0.0)
+    poses = []
+    for _ in range(int(40 / DT)):
+        cmd = tracker.command(state, DT, ring, preferred_speed_mps=2.0)
+        state = step(state, cmd.accel_mps2, cmd.steer_rad, DT, GEOM, LIMITS)
+        poses.append((state.x, state.y, state.yaw))
+    assert state.speed == 0.0 and cmd.velocity.limit == "object"
+    gap_rear_axle = state.x - post[0]  # the car backs towards -x
+    assert gap_rear_axle >= VelocityParams().stop_distance_m
+    feet = shapely.polygons(GEOM.corners(*np.asarray(poses).T))
+    assert not np.any(shapely.intersects(feet, Point(*post).buffer(0.15)))
+    assert min(p[0] for p in poses) > post[0] + GEOM.rear_overhang + 0.15
