@@ -30,7 +30,8 @@ def test_help_lists_every_command_without_heavy_imports() -> None:
     proc = subprocess.run([sys.executable, "-X", "importtime", "-m", "hybrid_planner", "--help"],
                           capture_output=True, text=True, check=False, cwd=ROOT)
     assert proc.returncode == 0
-    for name in ("demo", "validate", "plan", "simulate", "generate", "evaluate", "convert"):
+    for name in ("demo", "validate", "plan", "simulate", "generate", "evaluate", "convert",
+                 "export"):
         assert name in proc.stdout
     # start-up stays light: no heavy library is imported for --help
     imported = {line.split("|")[-1].strip().split(".")[0] for line in proc.stderr.splitlines()

@@ -19,7 +19,7 @@ from typing import NoReturn
 from . import __version__
 from .errors import InputError, ScenarioError
 
-COMMANDS = ("demo", "validate", "plan", "simulate", "generate", "evaluate", "convert")
+COMMANDS = ("demo", "validate", "plan", "simulate", "generate", "evaluate", "convert", "export")
 EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT = 0, 1, 2
 
 

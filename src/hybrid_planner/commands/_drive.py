@@ -33,18 +33,32 @@ def write_json_atomic(path: Path, data: Any) -> None:
     atomic_write_text(path, json.dumps(data, indent=1) + "\n")
 
 
-def drive(scenario: Any, out_dir: Path, seed: int, animation: bool) -> int:
+def drive(scenario: Any, out_dir: Path, seed: int, animation: bool, mcap: bool = False) -> int:
+    """Run the closed loop with a recorder and write result.json, recording.json.gz (for
+    ``export``), figure.png, replay.html, and animation.gif / drive.mcap on request."""
     from ..sim.loop import simulate
+    from ..sim.recording import RECORDING_FILE, Recording
     from ..viz.figure import save_figure
+    from ..viz.replay import save_replay
 
+    names = ["result.json", RECORDING_FILE, "figure.png", "replay.html"]
+    names += (["animation.gif"] if animation else []) + (["drive.mcap"] if mcap else [])
     # A folder where an output file belongs would fail only after the whole drive: refuse now.
-    for name in ("result.json", "figure.png") + (("animation.gif",) if animation else ()):
+    for name in names:
         if (out_dir / name).exists() and not (out_dir / name).is_file():
             raise InputError(f"{out_dir / name}: --out: exists and is not a file")
-    result = simulate(scenario, seed=seed)
+    recording = Recording()
+    result = simulate(scenario, seed=seed, recorder=recording)
     try:
-        write_json_atomic(out_dir / "result.json", result.to_dict())
-        files = [out_dir / "result.json", save_figure(scenario, result, out_dir / "figure.png")]
+        data = result.to_dict()
+        write_json_atomic(out_dir / "result.json", data)
+        files = [out_dir / "result.json", recording.save(out_dir / RECORDING_FILE),
+                 save_figure(scenario, result, out_dir / "figure.png"),
+                 save_replay(scenario, data, recording, out_dir / "replay.html")]
+        if mcap:
+            from ..viz.mcap import save_mcap
+
+            files.append(save_mcap(scenario, data, recording, out_dir / "drive.mcap"))
         if animation:
             from ..viz.animation import save_animation
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 HELP = ("run the built-in demo (the paper's Fig. 10: parked obstacle, crossing vehicle); "
-        "writes result.json, figure.png, animation.gif")
+        "writes result.json, figure.png, replay.html, animation.gif")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
