@@ -387,3 +387,23 @@ def test_a_reversing_car_stops_before_an_obstacle_behind_it() -> None:
     feet = shapely.polygons(GEOM.corners(*np.asarray(poses).T))
     assert not np.any(shapely.intersects(feet, Point(*post).buffer(0.15)))
     assert min(p[0] for p in poses) > post[0] + GEOM.rear_overhang + 0.15
+
+
+def test_pose_arc_lengths_match_the_segments() -> None:
+    poses, dirs = three_point_turn()
+    path = DrivingPath(poses, dirs)
+    s = np.asarray(path.s)
+    assert s.shape == (len(poses),) and s[0] == 0.0 and np.all(np.diff(s) > 0)
+    assert s[-1] == pytest.approx(path.length)
+    for seg in path.segments:
+        first = int(np.argmin(np.hypot(*(poses[:, :2] - seg.poses[0, :2]).T)))
+        assert s[first] == pytest.approx(seg.start_s)
+    # The tracker's progress is on the same s: standing on the first cusp it is that cusp's s,
+    # and its next command is on the next segment from there.
+    tracker = PathTracker(path, GEOM, limits=LIMITS)
+    tracker.command(VehicleState(*poses[0], 0.0), DT)
+    cusp = path.segments[0].poses[-1]
+    at_cusp = VehicleState(float(cusp[0]), float(cusp[1]), float(cusp[2]), 0.0)
+    cmd = tracker.command(at_cusp, DT)
+    assert cmd.segment == 1 and cmd.direction_changed
+    assert cmd.path_s_m == pytest.approx(path.cusp_s[0], abs=0.05)

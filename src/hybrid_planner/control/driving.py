@@ -109,6 +109,12 @@ class DrivingPath:
     segment's headings contradict its direction (then TrackPath rejects it) or the input is
     malformed.
 
+    Attributes: ``poses`` (N, 3) and ``directions`` (N,) as given (read-only), ``s`` (N,)
+    the arc length of each pose along the whole path (m; e.g. ``poses[(s >= s0) & (s <= s1)]``
+    is the stretch a danger check sweeps, in the real headings, cusps included),
+    ``segments``, ``cusp_s`` (arc lengths of the cusps) and ``length`` (m). A segment's
+    ``start_s`` / ``end_s`` are on the same ``s``, and ``ControlCommand.path_s_m`` too.
+
     Usage::
 
         plan = hp.plan(scenario, reverse=True)
@@ -119,10 +125,11 @@ class DrivingPath:
         cmd.direction, cmd.segment, cmd.distance_to_cusp_m, cmd.direction_changed
     """
 
-    __slots__ = ("cusp_s", "directions", "length", "poses", "segments")
+    __slots__ = ("cusp_s", "directions", "length", "poses", "s", "segments")
 
     poses: FloatArray
     directions: FloatArray
+    s: FloatArray
     segments: tuple[DrivingSegment, ...]
     cusp_s: tuple[float, ...]
     length: float
@@ -145,7 +152,8 @@ class DrivingPath:
         # Cut at every pose c where the motion reaching c+1 differs from the one reaching c.
         cuts = (np.nonzero(dirs[2:] != dirs[1:-1])[0] + 1).tolist()
         bounds = [0, *cuts, len(data) - 1]
-        pieces: list[tuple[int, FloatArray]] = []
+        s_raw = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(data[:, :2], axis=0).T))])
+        pieces: list[tuple[int, FloatArray, int]] = []
         for a, b in itertools.pairwise(bounds):
             piece = data[a:b + 1]
             step = np.hypot(*np.diff(piece[:, :2], axis=0).T)
@@ -154,14 +162,14 @@ class DrivingPath:
             sign = int(dirs[a + 1])
             if pieces and pieces[-1][0] == sign:
                 # A dropped tiny piece between two of the same direction: join them.
-                pieces[-1] = (sign, np.vstack([pieces[-1][1], piece[1:]]))
+                pieces[-1] = (sign, np.vstack([pieces[-1][1], piece[1:]]), pieces[-1][2])
             else:
-                pieces.append((sign, piece))
+                pieces.append((sign, piece, a))
         if not pieces:
             raise ValueError("path: needs at least two distinct points")
         segments: list[DrivingSegment] = []
-        start = 0.0
-        for k, (sign, piece) in enumerate(pieces):
+        for k, (sign, piece, first) in enumerate(pieces):
+            start = float(s_raw[first])
             travel = piece.copy()
             if sign == -1:
                 travel[:, 2] = np.asarray(wrap_angle(travel[:, 2] + math.pi))
@@ -173,12 +181,12 @@ class DrivingPath:
             segments.append(DrivingSegment(
                 direction=sign, poses=readonly(piece), path=track, start_s=start,
                 end_s=start + track.length, ends_at_cusp=k < len(pieces) - 1))
-            start += track.length
         self.poses = readonly(data)
         self.directions = readonly(dirs)
         self.segments = tuple(segments)
         self.cusp_s = tuple(seg.end_s for seg in segments[:-1])
-        self.length = float(start)
+        self.s = readonly(s_raw)
+        self.length = float(segments[-1].end_s)
 
     @classmethod
     def from_plan(cls, plan: PlanLike) -> DrivingPath:
@@ -195,6 +203,7 @@ class DrivingPath:
         self = cls.__new__(cls)
         poses = np.column_stack([np.asarray(path.points), np.asarray(path.yaw)])
         self.poses = readonly(poses)
+        self.s = path.s
         self.directions = readonly(np.ones(len(poses)))
         self.segments = (DrivingSegment(direction=1, poses=readonly(poses), path=path,
                                         start_s=0.0, end_s=path.length, ends_at_cusp=False),)
