@@ -407,3 +407,25 @@ def test_pose_arc_lengths_match_the_segments() -> None:
     cmd = tracker.command(at_cusp, DT)
     assert cmd.segment == 1 and cmd.direction_changed
     assert cmd.path_s_m == pytest.approx(path.cusp_s[0], abs=0.05)
+
+
+def test_a_forward_driving_path_is_driven_exactly_like_its_track_path() -> None:
+    th = np.linspace(0.0, 1.2, 60)
+    poses = np.column_stack([6 * np.sin(th), 6 * (1 - np.cos(th)), th])
+    a = drive(TrackPath(poses), VehicleState(0.0, 0.3, 0.0, 0.0), v_pref=2.0, seconds=20.0)
+    b = drive(DrivingPath(poses), VehicleState(0.0, 0.3, 0.0, 0.0), v_pref=2.0, seconds=20.0)
+    assert np.array_equal(a.poses, b.poses) and np.array_equal(a.target, b.target)
+
+
+def test_standing_at_the_goal_on_a_plant_that_can_reverse_does_not_creep_backwards() -> None:
+    """Regression: the PID's holding brake (-1 m/s^2 at rest) was harmless only because the
+    plant could not reverse; on one that can, it backed the car away from its goal."""
+    tracker = PathTracker(TrackPath([[0.0, 0.0], [15.0, 0.0]]), GEOM, limits=LIMITS)
+    state = VehicleState(0.0, 0.0, 0.0, 0.0)
+    speeds = []
+    for _ in range(int(40 / DT)):
+        cmd = tracker.command(state, DT)
+        state = step(state, cmd.accel_mps2, cmd.steer_rad, DT, GEOM, LIMITS)
+        speeds.append(state.speed)
+    assert min(speeds) >= 0.0
+    assert state.speed == 0.0 and state.x == pytest.approx(15.0, abs=0.01)
