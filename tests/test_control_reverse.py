@@ -429,3 +429,22 @@ def test_standing_at_the_goal_on_a_plant_that_can_reverse_does_not_creep_backwar
         speeds.append(state.speed)
     assert min(speeds) >= 0.0
     assert state.speed == 0.0 and state.x == pytest.approx(15.0, abs=0.01)
+
+
+def test_the_plants_reverse_limit_bounds_the_tracker_and_a_forward_only_plant_is_refused() -> None:
+    path = reverse_line(10.0)
+    with pytest.raises(ValueError, match="cannot reverse"):
+        PathTracker(path, GEOM, limits=VehicleLimits())
+    tracker = PathTracker(TrackPath([[0.0, 0.0], [5.0, 0.0]]), GEOM, limits=VehicleLimits())
+    with pytest.raises(ValueError, match="cannot reverse"):
+        tracker.set_path(path)
+    slow = VehicleLimits(max_reverse_speed_mps=0.6)
+    state = VehicleState(0.0, 0.0, 0.0, 0.0)
+    tracker = PathTracker(path, GEOM, limits=slow)
+    speeds = []
+    for _ in range(200):
+        cmd = tracker.command(state, DT, preferred_speed_mps=2.0)
+        assert cmd.target_speed_mps >= -0.6
+        state = step(state, cmd.accel_mps2, cmd.steer_rad, DT, GEOM, LIMITS)
+        speeds.append(state.speed)
+    assert min(speeds) == pytest.approx(-0.6, abs=1e-9)

@@ -123,10 +123,17 @@ class PathTracker:
     ``path`` is what was passed in (a TrackPath or a DrivingPath), ``driving`` the same as a
     DrivingPath; ``segment_index`` the segment being driven; ``direction_changes`` counts
     the changes of driving direction over the tracker's life (across ``set_path``).
+    ``limits``: the vehicle's actuator limits (the steering clip). When they are given, they
+    also bound the reverse speed (``reverse_cap_mps`` = the smaller of theirs and
+    ``VelocityParams.max_reverse_speed_mps``), and a path with reverse segments for limits
+    that cannot reverse (``max_reverse_speed_mps`` 0) is refused with a ``ValueError``
+    instead of standing at its first cusp for ever. Without them only the velocity
+    parameters bound the reverse speed.
     """
 
     __slots__ = ("_last_direction", "_rear_hint_s", "_steer_wait", "direction_changes",
-                 "driving", "geometry", "limits", "params", "path", "pid", "segment_index",
+                 "driving", "geometry", "limits", "params", "path", "pid", "reverse_cap_mps",
+                 "segment_index",
                  "stanley_hint_s", "velocity_hint_s")
 
     def __init__(
@@ -139,6 +146,9 @@ class PathTracker:
         self.geometry = geometry if geometry is not None else VehicleGeometry()
         self.limits = limits if limits is not None else VehicleLimits()
         self.params = params if params is not None else TrackerParams()
+        cap = self.params.velocity.max_reverse_speed_mps
+        # Given limits are the plant's: reverse no faster than it can (0: it cannot at all).
+        self.reverse_cap_mps = cap if limits is None else min(cap, limits.max_reverse_speed_mps)
         self.pid = PID(self.params.pid)
         self.direction_changes = 0
         self._last_direction: int | None = None
@@ -146,7 +156,11 @@ class PathTracker:
         self._start(path)
 
     def _start(self, path: TrackPath | DrivingPath) -> None:
-        self.driving = _as_driving(path)
+        driving = _as_driving(path)
+        if self.reverse_cap_mps <= 0 and any(seg.is_reverse for seg in driving.segments):
+            raise ValueError("path: has reverse segments, but limits.max_reverse_speed_mps is "
+                             "0 (the vehicle cannot reverse)")
+        self.driving = driving
         self.path = path
         self.segment_index = 0
         self.stanley_hint_s: float | None = None
@@ -214,6 +228,10 @@ class PathTracker:
             self.direction_changes += 1
             self._steer_wait = True
         self._last_direction = d
+        if d == -1:
+            v_pref = (self.params.velocity.preferred_speed_mps if preferred_speed_mps is None
+                      else preferred_speed_mps)
+            preferred_speed_mps = min(v_pref, self.reverse_cap_mps)
         g = None if goal_s is None else float(goal_s) - seg.start_s
         if g is not None and seg.ends_at_cusp:
             g = min(g, seg.length)
@@ -241,7 +259,7 @@ class PathTracker:
         u = d * state.speed
         # Never above the reverse limit: the PID's few per cent of overshoot are cut by
         # commanding at most the acceleration that reaches the limit within this step.
-        upper = ((self.params.velocity.max_reverse_speed_mps - u) / dt) if d == -1 else None
+        upper = ((self.reverse_cap_mps - u) / dt) if d == -1 else None
         a_u = self.pid.update(vel.speed_mps, u, dt, vel.accel_mps2, upper)
         if self.pid.holding:
             # The holding brake acts against the motion; at rest it is no push at all (on a
