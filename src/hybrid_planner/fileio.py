@@ -2,8 +2,18 @@
 
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
+from typing import Any
+
+
+def dumps_json(data: Any, **kwargs: Any) -> str:
+    """``json.dumps`` that writes strict JSON (RFC 8259) only: a NaN or an infinity raises
+    ``ValueError`` instead of becoming ``NaN`` / ``Infinity``, which most parsers reject. Every
+    JSON the project writes goes through here; a quantity without a finite value is ``null``
+    in the data (e.g. ``min_clearance_m`` with nothing in range)."""
+    return json.dumps(data, allow_nan=False, **kwargs)
 
 
 def atomic_write_text(path: str | Path, text: str) -> None:

@@ -2,14 +2,14 @@
 
 from __future__ import annotations
 
-import json
+import math
 import os
 import sys
 from pathlib import Path
 from typing import Any
 
 from ..errors import InputError
-from ..fileio import atomic_write_text
+from ..fileio import atomic_write_text, dumps_json
 
 
 def prepare_out_dir(out: str, option: str = "--out") -> Path:
@@ -30,7 +30,7 @@ def prepare_out_dir(out: str, option: str = "--out") -> Path:
 
 
 def write_json_atomic(path: Path, data: Any) -> None:
-    atomic_write_text(path, json.dumps(data, indent=1) + "\n")
+    atomic_write_text(path, dumps_json(data, indent=1) + "\n")
 
 
 def drive(scenario: Any, out_dir: Path, seed: int, animation: bool, mcap: bool = False) -> int:
@@ -90,7 +90,8 @@ def summarise(result: Any, files: list[Path]) -> None:
     rtf = result.sim_time_s / result.wall_time_s if result.wall_time_s > 0 else float("inf")
     table.add_row("wall time", f"{result.wall_time_s:.2f} s ({rtf:.0f}x real time)")
     table.add_row("driven", f"{result.path_length_m:.2f} m")
-    table.add_row("min clearance", f"{result.min_clearance_m:.2f} m")
+    clear = result.min_clearance_m
+    table.add_row("min clearance", f"{clear:.2f} m" if math.isfinite(clear) else "none in range")
     table.add_row("max lateral error", f"{result.max_lateral_error_m:.2f} m")
     pt = result.to_dict(include_states=False)["plan_time_s"]
     table.add_row("plans", f"{result.replans} (p50 {pt['p50'] * 1e3:.1f} ms, "

@@ -4,11 +4,12 @@ summary and the report."""
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
 from typing import IO, Any
+
+from ..fileio import dumps_json
 
 MAX_TIME_LIMIT_S = 604800.0  # one week
 
@@ -237,7 +238,7 @@ def _evaluate(args: argparse.Namespace, tasks: list[Any], what: str, out: Path) 
     summary = summarize(result.records)
     summary["wall_time_s"] = round(wall, 3)
     summary["resumed"] = result.skipped
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    (out / "summary.json").write_text(dumps_json(summary, indent=2) + "\n", encoding="utf-8")
     notes = [what, f"{result.ran} run now, {result.skipped} already in results.jsonl; "
              f"wall time of this invocation {wall:.1f} s"]
     if result.torn_tail:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 
 HELP = "plan once from the ego pose to its goal among the scenario's static obstacles and road"
@@ -22,6 +21,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..errors import InputError
+    from ..fileio import dumps_json
     from ..planning.api import params_for, problem_from_scenario
     from ..planning.planner import plan_path, warm_up
     from ..scenario.io import load_scenario
@@ -35,7 +35,7 @@ def run(args: argparse.Namespace) -> int:
     warm_up()  # plan_time_s covers the planner call, not loading compiled code
     result = plan_path(problem, params)
     if args.json:
-        json.dump(result.to_dict(), sys.stdout)
+        sys.stdout.write(dumps_json(result.to_dict()))
         sys.stdout.write("\n")
         return 0
     line = (f"{args.file}: {result.status.value} in {result.plan_time_s * 1e3:.1f} ms, "

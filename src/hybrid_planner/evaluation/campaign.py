@@ -38,6 +38,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from ..errors import InputError
+from ..fileio import dumps_json
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..scenario.model import Scenario
@@ -264,7 +265,7 @@ def execute(task: Task, runner: Runner = simulate_runner,
         if not isinstance(result, Mapping):
             raise TypeError(f"the runner returned {type(result).__name__}, not a mapping")
         rec = compact_result(result)
-        json.dumps(rec, allow_nan=False)
+        dumps_json(rec)
     except TimeLimitExceeded:
         return error_record(task, f"exceeded the time limit of {time_limit_s:g} s",
                             time.perf_counter() - t0)
@@ -331,7 +332,7 @@ class ResultWriter:
         self._f = open(self.path, "ab")
 
     def append(self, record: Mapping[str, Any]) -> None:
-        line = json.dumps(_plain(record), allow_nan=False, separators=(",", ":")) + "\n"
+        line = dumps_json(_plain(record), separators=(",", ":")) + "\n"
         self._f.write(line.encode("utf-8"))
         self._f.flush()
         os.fsync(self._f.fileno())

@@ -18,7 +18,7 @@ import numpy as np
 import yaml
 
 from ..errors import ScenarioError
-from ..fileio import atomic_write_text
+from ..fileio import atomic_write_text, dumps_json
 from ..geometry import (
     FloatArray,
     Pose,
@@ -530,7 +530,7 @@ def load_scenario(path: str | Path) -> Scenario:
 def scenario_to_text(scenario: Scenario, as_json: bool = False) -> str:
     data = scenario.to_dict()
     if as_json:
-        return json.dumps(data, indent=2) + "\n"
+        return dumps_json(data, indent=2) + "\n"
     return yaml.safe_dump(data, sort_keys=False, default_flow_style=None, width=100)
 
 

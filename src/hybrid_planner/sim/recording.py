@@ -23,6 +23,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from ..fileio import dumps_json
 from ..geometry import FloatArray
 
 RECORDING_FILE = "recording.json.gz"
@@ -218,7 +219,7 @@ class Recording:
     def save(self, path: str | Path) -> Path:
         """Write the compact form, gzip-compressed JSON."""
         out = Path(path)
-        text = json.dumps(self.to_dict(), separators=(",", ":"))
+        text = dumps_json(self.to_dict(), separators=(",", ":"))
         with gzip.open(out, "wt", encoding="utf-8", compresslevel=5) as fh:
             fh.write(text)
         return out
