@@ -29,6 +29,8 @@ from hybrid_planner.evaluation.campaign import (
 from hybrid_planner.evaluation.summary import summarize
 from hybrid_planner.scenario.generate import write_generated
 
+from ._paths import ROOT
+
 # --- fake runners ---------------------------------------------------------------------------
 
 
@@ -281,3 +283,44 @@ def test_paper_validation_100_scenarios_collision_free(env: str, tmp_path: Path)
     s = summarize(run.records)
     assert s["errors"] == 0 and s["collisions"] == 0
     assert s["plans_over_real_time_limit"] == 0
+
+
+_WALL_CLOCK = ("wall_time_s", "plan_time_s", "plan_times_s")
+
+
+def test_save_results_keeps_each_full_result_equal_to_a_fresh_drive(tmp_path: Path) -> None:
+    """--save-results: DIR/results/<scenario>-seed<N>.json.gz is the full result.json (all
+    agents' states), equal to hp.simulate(...).to_dict() but for wall times; results.jsonl
+    stays slim and names the file; a resumed campaign keeps it and clears a killed worker's
+    temporary file."""
+    import hybrid_planner as hp
+    from hybrid_planner.evaluation.campaign import load_full_result
+
+    scenarios = tmp_path / "in"
+    scenarios.mkdir()
+    source = ROOT / "examples" / "fig10_unstructured.yaml"
+    (scenarios / source.name).write_bytes(source.read_bytes())
+    out = tmp_path / "out"
+    cmd = ["evaluate", str(scenarios), "--out", str(out), "--sim-seed", "2", "--save-results",
+           "--workers", "1", "--no-progress"]
+    assert main(cmd) == 0
+    scenario = hp.load_scenario(source)
+    saved_file = out / "results" / f"{scenario.name}-seed2.json.gz"
+    saved = load_full_result(saved_file)
+    fresh = hp.simulate(scenario, seed=2).to_dict()
+    assert saved["agents"] and saved["agents"][0]["states"]
+    for d in (saved, fresh):
+        for key in _WALL_CLOCK:
+            d.pop(key)
+    assert saved == fresh
+    (line,) = _lines(out)
+    assert "agents" not in line and line["result_file"] == f"results/{saved_file.name}"
+
+    stale = out / "results" / f".{saved_file.name}.999.tmp"
+    stale.write_bytes(b"half a file")
+    before = saved_file.read_bytes()
+    assert main(cmd) == 0
+    assert len(_lines(out)) == 1 and saved_file.read_bytes() == before
+    assert not stale.exists()
+    # Cluster workers may not share the folder: refused up front, one line.
+    assert main([*cmd, "--dask", "tcp://127.0.0.1:8786"]) == 2

@@ -16,13 +16,22 @@ def dumps_json(data: Any, **kwargs: Any) -> str:
     return json.dumps(data, allow_nan=False, **kwargs)
 
 
+TMP_SUFFIX = ".tmp"
+
+
 def atomic_write_text(path: str | Path, text: str) -> None:
-    """Write ``text`` beside ``path`` and rename it into place; on any failure no temporary
-    file is left behind and the error propagates."""
+    """Write ``text`` (UTF-8) atomically; see :func:`atomic_write_bytes`."""
+    atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def atomic_write_bytes(path: str | Path, data: bytes) -> None:
+    """Write ``data`` beside ``path`` (``.NAME.PID.tmp``) and rename it into place; on any
+    failure no temporary file is left behind and the error propagates. Only a killed process
+    can leave its temporary file; the next writer of that folder may remove it."""
     p = Path(path)
-    tmp = p.with_name(f".{p.name}.{os.getpid()}.tmp")
+    tmp = p.with_name(f".{p.name}.{os.getpid()}{TMP_SUFFIX}")
     try:
-        tmp.write_text(text, encoding="utf-8")
+        tmp.write_bytes(data)
         os.replace(tmp, p)
     finally:
         if tmp.exists():

@@ -35,6 +35,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--time-limit", type=float, default=120.0, metavar="SECONDS",
                         help="wall-time limit of one scenario; past it the scenario is an error "
                              "(default 120)")
+    parser.add_argument("--save-results", action="store_true",
+                        help="also keep every full result.json (all agents' states) as "
+                             "DIR/results/<scenario>-seed<N>.json.gz")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -195,6 +198,9 @@ def run(args: argparse.Namespace) -> int:
 
     if args.dask is not None:
         _check_dask_address(args.dask)
+        if args.save_results:
+            raise InputError("--save-results: not with --dask (the cluster's workers may not "
+                             "share the --out folder)")
     tasks, what = _tasks(args)
     # Timers overflow past about 1e9 s; a week is far beyond any one drive (default 120 s).
     if not (args.time_limit > 0 and args.time_limit <= MAX_TIME_LIMIT_S):
@@ -220,12 +226,20 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _evaluate(args: argparse.Namespace, tasks: list[Any], what: str, out: Path) -> int:
-    from ..evaluation.campaign import SimulateRunner, run_campaign
+    from ..evaluation.campaign import RESULTS_DIR, SimulateRunner, run_campaign
     from ..evaluation.report import FIGURES_DIR, write_report
     from ..evaluation.summary import summarize
+    from ..fileio import TMP_SUFFIX
 
     # Workers on a cluster may not see this folder; their figures are drawn afterwards.
-    runner = SimulateRunner(None if args.dask else str((out / FIGURES_DIR).resolve()))
+    results_dir = None
+    if args.save_results:
+        results_dir = out / RESULTS_DIR
+        results_dir.mkdir(exist_ok=True)
+        for stale in results_dir.glob(f".*{TMP_SUFFIX}"):  # left by a killed worker
+            stale.unlink(missing_ok=True)
+    runner = SimulateRunner(None if args.dask else str((out / FIGURES_DIR).resolve()),
+                            None if results_dir is None else str(results_dir.resolve()))
     progress = _Progress(enabled=not args.no_progress and sys.stderr.isatty())
     t0 = time.perf_counter()
     try:

@@ -23,6 +23,7 @@ that scenario runs again, so nothing is lost and nothing is duplicated.
 
 from __future__ import annotations
 
+import gzip
 import json
 import math
 import multiprocessing
@@ -38,7 +39,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from ..errors import InputError
-from ..fileio import dumps_json
+from ..fileio import atomic_write_bytes, dumps_json
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..scenario.model import Scenario
@@ -46,6 +47,7 @@ if TYPE_CHECKING:  # pragma: no cover
 Record = dict[str, Any]
 Runner = Callable[["Scenario", int], Mapping[str, Any]]
 RESULTS_FILE = "results.jsonl"
+RESULTS_DIR = "results"  # evaluate --save-results: one full result per run, gzip JSON
 SCENARIO_SUFFIXES = (".yaml", ".yml", ".json")
 # Fields of a result too bulky for one line per scenario (every agent's state every dt_s).
 BULKY_FIELDS = ("agents",)
@@ -151,25 +153,52 @@ def figure_filename(name: str, seed: int) -> str:
     return f"{name}-seed{seed}.png"
 
 
+def result_filename(name: str, seed: int) -> str:
+    """File name of a scenario's full result in a campaign's ``results/`` folder."""
+    return f"{name}-seed{seed}.json.gz"
+
+
+def save_full_result(path: str | Path, result: Mapping[str, Any]) -> None:
+    """Write a full ``result.json`` object gzip-compressed, atomically (a killed worker leaves
+    no half file under ``path``; a re-run overwrites it whole)."""
+    data = dumps_json(_plain(result), separators=(",", ":")).encode("utf-8")
+    atomic_write_bytes(path, gzip.compress(data, compresslevel=6, mtime=0))
+
+
+def load_full_result(path: str | Path) -> Any:
+    """Read a file of :func:`save_full_result`: the ``result.json`` object."""
+    return json.loads(gzip.decompress(Path(path).read_bytes()).decode("utf-8"))
+
+
 @dataclass(frozen=True)
 class SimulateRunner:
     """The default runner: the closed loop, as the ``result.json`` object.
 
     With ``figure_dir`` set, a run that did not reach its goal draws its figure there while
     the full result is still in memory (``figure`` in the record then names it); a failing
-    figure is noted (``figure_error``), never an error of the scenario.
+    figure is noted (``figure_error``), never an error of the scenario. With ``results_dir``
+    set, every run's full result (all agents' states) is kept there as
+    :func:`result_filename` (``result_file`` in the record names it).
     """
 
     figure_dir: str | None = None
+    results_dir: str | None = None
 
     def __call__(self, scenario: Scenario, seed: int) -> Record:
         from ..sim.loop import simulate
 
         result = simulate(scenario, seed=seed)
+        if self.results_dir is not None:
+            folder = Path(self.results_dir)
+            folder.mkdir(parents=True, exist_ok=True)
+            save_full_result(folder / result_filename(scenario.name, seed), result.to_dict())
         try:
             rec = dict(result.to_dict(include_states=False))
         except TypeError:
             rec = dict(result.to_dict())
+        if self.results_dir is not None:
+            rec["result_file"] = (f"{Path(self.results_dir).name}/"
+                                  f"{result_filename(scenario.name, seed)}")
         if self.figure_dir is not None and rec.get("outcome") != "reached_goal":
             name = figure_filename(scenario.name, seed)
             try:
