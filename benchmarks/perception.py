@@ -17,8 +17,9 @@ import time
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
-from hybrid_planner.geometry import Pose, footprint_corners, polygon_edges, ray_cast
+from hybrid_planner.geometry import FloatArray, Pose, footprint_corners, polygon_edges, ray_cast
 from hybrid_planner.geometry import rectangle_corners as rect
 from hybrid_planner.perception import DetectionParams, Tracker, TrackerParams, detect, fit_lshape
 from hybrid_planner.sensing import LidarParams, scan, world_segments
@@ -139,20 +140,262 @@ def bench_tracker(cases: int, seed: int) -> dict[str, Any]:
     return out
 
 
+# -- scene benchmark (issue 16): a parking aisle passed by the ego ---------------------------
+
+_SCENE_DT = 0.1
+_SCENE_SCANS = 30
+_EGO_SPEED = 2.0
+
+
+def _aisle_scene(rng: np.random.Generator) -> dict[str, Any]:
+    """A parking aisle along x: one row of 3-5 parked cars nose to tail (gaps 0.4-2.0 m) on
+    each side of the lane, 1-3 cars at random headings behind the rows or past their ends,
+    and one car driving along the other lane at 1-3 m/s. The ego drives along y = -0.8 at
+    2 m/s. Returns the parked cars' (4, 2) corners, the mover's start, heading, speed and
+    size, and the ego's start."""
+    from shapely.geometry import Polygon
+
+    parked: list[FloatArray] = []
+    for side in (1.0, -1.0):
+        x = rng.uniform(-8.0, -2.0)
+        y_edge = side * rng.uniform(2.0, 2.6)  # the row's near edge, beside the lane
+        for _ in range(int(rng.integers(3, 6))):
+            length, width = rng.uniform(4.0, 4.8), rng.uniform(1.7, 1.9)
+            cy = y_edge + side * (0.5 * width + rng.uniform(0.0, 0.2))
+            yaw = rng.uniform(-0.03, 0.03) + (0.0 if rng.random() < 0.5 else math.pi)
+            parked.append(rect(x + 0.5 * length, cy, length, width, yaw))
+            x += length + rng.uniform(0.4, 2.0)
+    polys = [Polygon(c).buffer(0.4) for c in parked]
+    lane = Polygon([(-50, -2.0), (50, -2.0), (50, 2.0), (-50, 2.0)])
+    n_random = int(rng.integers(1, 4))
+    placed = 0
+    for _ in range(200):
+        if placed == n_random:
+            break
+        cx, cy = rng.uniform(-6.0, 14.0), rng.choice([-1.0, 1.0]) * rng.uniform(4.5, 8.0)
+        yaw = rng.uniform(-math.pi, math.pi)
+        c = rect(cx, cy, rng.uniform(4.0, 4.8), rng.uniform(1.7, 1.9), yaw)
+        poly = Polygon(c)
+        if poly.intersects(lane):
+            continue
+        if any(poly.intersects(q) for q in polys):
+            continue
+        parked.append(c)
+        polys.append(poly.buffer(0.4))
+        placed += 1
+    mover_speed = rng.uniform(1.0, 3.0)
+    forward = rng.random() < 0.5
+    mover = {
+        "start": (rng.uniform(-4.0, 2.0) if forward else rng.uniform(6.0, 12.0), 0.9),
+        "yaw": 0.0 if forward else math.pi,
+        "speed": mover_speed,
+        "length": rng.uniform(4.0, 4.8),
+        "width": rng.uniform(1.7, 1.9),
+    }
+    return {"parked": parked, "mover": mover, "ego_start": (0.0, -0.8)}
+
+
+def _mover_corners(m: dict[str, Any], t: float) -> FloatArray:
+    x = m["start"][0] + m["speed"] * math.cos(m["yaw"]) * t
+    y = m["start"][1] + m["speed"] * math.sin(m["yaw"]) * t
+    return rect(x, y, m["length"], m["width"], m["yaw"])
+
+
+def _labels(points: FloatArray, cars: list[FloatArray], tol: float = 0.1) -> NDArray[np.int64]:
+    """Which car (index) each return lies on: the nearest outline within ``tol``, else -1."""
+    if points.shape[0] == 0:
+        return np.zeros(0, dtype=np.int64)
+    dist = np.full((points.shape[0], len(cars)), np.inf)
+    for k, c in enumerate(cars):
+        a, b = c, np.roll(c, -1, axis=0)
+        ab = b - a
+        ap = points[:, None, :] - a[None]
+        u = np.clip((ap * ab[None]).sum(-1) / (ab * ab).sum(-1)[None], 0.0, 1.0)
+        d = np.hypot(*(ap - u[..., None] * ab[None]).transpose(2, 0, 1))
+        dist[:, k] = d.min(axis=1)
+    lab = np.argmin(dist, axis=1)
+    lab[dist[np.arange(points.shape[0]), lab] > tol] = -1
+    return lab
+
+
+def _majority(points: FloatArray, cars: list[FloatArray]) -> int:
+    lab = _labels(points, cars)
+    lab = lab[lab >= 0]
+    if lab.size == 0:
+        return -1
+    return int(np.bincount(lab).argmax())
+
+
+def _overreach(box: Any, truth: Any) -> float:
+    """How far (m) the track's box reaches beyond the true outline: the largest distance of
+    a box corner outside the car (0 when the box lies inside it)."""
+    from shapely.geometry import Point
+
+    return max(truth.exterior.distance(Point(c)) if not truth.contains(Point(c)) else 0.0
+               for c in box.corners())
+
+
+def bench_scenes(n_seeds: int, seed: int) -> dict[str, Any]:
+    """Parking-aisle scenes (see ``_aisle_scene``): 1 deg / 10 m LiDAR with 0.02 m range
+    noise, 30 scans 0.1 s apart, the paper's detection and the default tracker."""
+    from shapely.geometry import Polygon
+
+    lidar = LidarParams(noise_std_m=0.02)
+    dparams = DetectionParams.for_sensor(lidar.resolution_deg, lidar.noise_std_m)
+    n_dets = n_merged = n_visible = n_split = n_stray = 0
+    ious: list[float] = []
+    overreach: list[float] = []
+    parked_speeds: list[float] = []
+    parked_moving = 0
+    mover_errors: list[float] = []
+    mover_speed_errors: list[float] = []
+    mover_missing = 0
+    times: list[float] = []
+    n_points: list[int] = []
+    n_objects: list[int] = []
+    for k in range(n_seeds):
+        rng = np.random.default_rng(seed * 1000 + k)
+        scene = _aisle_scene(rng)
+        parked = scene["parked"]
+        mover = scene["mover"]
+        truth = [Polygon(c) for c in parked]
+        tracker = Tracker(TrackerParams())
+        mover_first: float | None = None
+        mover_done = False
+        for i in range(_SCENE_SCANS):
+            t = i * _SCENE_DT
+            cars = [*parked, _mover_corners(mover, t)]
+            ego = Pose(scene["ego_start"][0] + _EGO_SPEED * t, scene["ego_start"][1], 0.0)
+            s = scan(ego, world_segments(footprints=cars), lidar, rng)
+            t0 = time.perf_counter()
+            dets = detect(s.points, dparams, origin=s.origin)
+            tracks = tracker.update(dets, t)
+            times.append((time.perf_counter() - t0) * 1e3)
+            n_points.append(s.n_points)
+            n_objects.append(len(dets))
+            labels = _labels(s.points, cars)
+            point_label = {tuple(p): int(lab) for p, lab in zip(s.points, labels, strict=True)}
+            # Merges: detections holding returns of two or more cars.
+            parts_of: dict[int, list[int]] = {}
+            for det in dets:
+                det_labels = np.array([point_label.get(tuple(p), -1) for p in det.points])
+                labs = set(det_labels.tolist()) - {-1}
+                n_dets += 1
+                n_merged += int(len(labs) > 1)
+                for lab in labs:
+                    parts_of.setdefault(lab, []).append(int((det_labels == lab).sum()))
+            # Splits: visible cars (>= 3 returns) whose returns fall into two detections of
+            # at least 2 of its returns each; a lone return apart (a grazing face) is a stray.
+            counts = np.bincount(labels[labels >= 0], minlength=len(cars))
+            for lab in np.flatnonzero(counts >= 3):
+                parts = parts_of.get(int(lab), [])
+                n_visible += 1
+                n_split += int(sum(x >= 2 for x in parts) > 1)
+                n_stray += int(len(parts) > 1 and min(parts) == 1)
+            mover_label = len(cars) - 1
+            if mover_first is None and counts[mover_label] >= 3:
+                mover_first = t
+            for tr in tracks:
+                if tr.time_since_update_s > 0:
+                    continue
+                lab = _majority(np.asarray(tr.points), cars)
+                if lab < 0:
+                    continue
+                if lab < len(parked):
+                    parked_speeds.append(tr.speed)
+                    parked_moving += int(tr.is_moving)
+                    if tr.hits >= 5:
+                        poly = Polygon(tr.box.corners())
+                        inter = poly.intersection(truth[lab]).area
+                        ious.append(inter / poly.union(truth[lab]).area)
+                        overreach.append(_overreach(tr.box, truth[lab]))
+            if mover_first is not None and not mover_done and t >= mover_first + 1.0 - 1e-9:
+                mover_done = True
+                on_mover = [tr for tr in tracks if tr.time_since_update_s == 0
+                            and _majority(np.asarray(tr.points), cars) == mover_label]
+                if not on_mover:
+                    mover_missing += 1
+                    continue
+                tr = max(on_mover, key=lambda x: x.points.shape[0])
+                v = mover["speed"] * np.array([math.cos(mover["yaw"]), math.sin(mover["yaw"])])
+                mover_errors.append(float(np.hypot(*(np.array(tr.velocity) - v))))
+                mover_speed_errors.append(abs(tr.speed - mover["speed"]))
+    speeds = np.asarray(parked_speeds)
+    return {
+        "scenes": n_seeds,
+        "scans": n_seeds * _SCENE_SCANS,
+        "detections": n_dets,
+        "merge_rate": round(n_merged / max(n_dets, 1), 4),
+        "visible_cars": n_visible,
+        "split_rate": round(n_split / max(n_visible, 1), 4),
+        "stray_return_rate": round(n_stray / max(n_visible, 1), 4),
+        "parked_track_iou": {
+            "reports": len(ious),
+            "median": round(float(np.median(ious)), 3),
+            "p10": round(float(np.percentile(ious, 10)), 3),
+        },
+        "parked_track_overreach_m": _stats(overreach, 3),
+        "parked_reports": int(speeds.size),
+        "parked_max_speed_mps": round(float(speeds.max()), 3),
+        "parked_share_above_0.5_mps": round(float(np.mean(speeds > 0.5)), 4),
+        "parked_reported_moving": parked_moving,
+        "mover_velocity_error_after_1s_mps": _stats(mover_errors, 3),
+        "mover_speed_error_after_1s_mps": _stats(mover_speed_errors, 3),
+        "movers_without_track_after_1s": mover_missing,
+        "per_scan_ms": _stats(times, 3),
+        "points_per_scan_median": float(np.median(n_points)),
+        "detections_per_scan_median": float(np.median(n_objects)),
+    }
+
+
+def bench_ring(repeats: int, seed: int) -> dict[str, Any]:
+    """Per-scan cost with a full scan: 10 parked cars on a ring 7.5 m around an ego driving
+    slowly inside it (about 330 returns, 10 objects); clustering + fits + tracking."""
+    rng = np.random.default_rng(seed)
+    cars = []
+    for k in range(10):
+        a = 2 * math.pi * k / 10 + rng.uniform(-0.02, 0.02)
+        cars.append(rect(7.5 * math.cos(a), 7.5 * math.sin(a), 4.2, 1.8, a + 0.5 * math.pi))
+    segs = world_segments(footprints=cars)
+    lidar = LidarParams(noise_std_m=0.02)
+    dparams = DetectionParams.for_sensor(lidar.resolution_deg, lidar.noise_std_m)
+    scans = [scan(Pose(0.02 * i, 0.0, 0.0), segs, lidar, rng) for i in range(30)]
+    times: list[float] = []
+    for rep in range(max(1, repeats // 30)):
+        tracker = Tracker(TrackerParams())
+        for i, s in enumerate(scans):
+            t0 = time.perf_counter()
+            tracker.update(detect(s.points, dparams, origin=s.origin), 0.1 * i)
+            if rep or i:  # the very first call pays for imports
+                times.append((time.perf_counter() - t0) * 1e3)
+    n_dets = len(detect(scans[0].points, dparams, origin=scans[0].origin))
+    return {
+        "points": scans[0].n_points,
+        "detections": n_dets,
+        "per_scan_ms": _stats(times, 3),
+    }
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cases", type=int, default=400, help="random boxes per L-shape variant")
     parser.add_argument("--tracks", type=int, default=40, help="random cars per noise level")
     parser.add_argument("--repeats", type=int, default=500, help="timed scans")
+    parser.add_argument("--scenes", type=int, default=20, help="parking-aisle scenes (seeds)")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--only", choices=("all", "scenes"), default="all",
+                        help="'scenes': only the parking-aisle scenes and the per-scan cost")
     args = parser.parse_args()
     t0 = time.perf_counter()
-    result = {
+    result: dict[str, Any] = {
         "machine": {"python": platform.python_version(), "numpy": np.__version__},
-        "lshape": bench_lshape(args.cases, args.seed),
-        "scan": bench_scan(args.repeats, args.seed),
-        "tracker": bench_tracker(args.tracks, args.seed),
     }
+    if args.only == "all":
+        result["lshape"] = bench_lshape(args.cases, args.seed)
+        result["scan"] = bench_scan(args.repeats, args.seed)
+        result["tracker"] = bench_tracker(args.tracks, args.seed)
+    result["scenes"] = bench_scenes(args.scenes, args.seed)
+    result["ring_cost"] = bench_ring(args.repeats, args.seed)
     result["wall_time_s"] = round(time.perf_counter() - t0, 1)
     print(json.dumps(result, indent=2))
 

@@ -96,7 +96,9 @@ def test_clusters_do_not_depend_on_point_order() -> None:
 
 def test_grazing_return_joins_its_object_but_a_lone_pole_stays() -> None:
     face = np.stack([np.linspace(4.0, 6.0, 20), np.full(20, 3.0)], axis=1)
-    grazing = np.array([[6.0, 3.8]])  # 0.8 m off the end of the face
+    # In the next bin beyond the end of the face (bearing 25.6 deg), farther away and 0.8 m
+    # off it: more than gap(7.5 m) = 0.74 m, so only the attachment joins it.
+    grazing = 7.497 * np.array([[math.cos(math.radians(25.6)), math.sin(math.radians(25.6))]])
     pole = np.array([[8.0, -2.0]])
     pts = np.concatenate([face, grazing, pole])
     clusters = cluster_points(pts, ClusterParams(), origin=(0.0, 0.0))

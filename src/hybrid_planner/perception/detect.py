@@ -34,6 +34,7 @@ class DetectionParams:
     min_extent_m: float = 0.1
     max_length_m: float = 7.0
     split_tolerance_m: float = 0.3
+    edge_spacing_m: float = 0.3
 
     def __post_init__(self) -> None:
         if not (0 < self.angle_step_deg <= 90):
@@ -46,20 +47,29 @@ class DetectionParams:
             raise ValueError("max_length_m and split_tolerance_m must be > 0")
 
     @classmethod
-    def for_sensor(cls, resolution_deg: float, noise_std_m: float = 0.0) -> DetectionParams:
+    def for_sensor(
+        cls, resolution_deg: float, noise_std_m: float = 0.0, dropout: float = 0.0
+    ) -> DetectionParams:
         """Default parameters with the clustering threshold matched to a LiDAR's bin width
-        (deg) and range noise (m), e.g. ``for_sensor(lidar.resolution_deg, lidar.noise_std_m)``."""
-        return cls(cluster=ClusterParams(resolution_deg=resolution_deg, noise_std_m=noise_std_m))
+        (deg) and range noise (m), e.g. ``for_sensor(lidar.resolution_deg, lidar.noise_std_m)``;
+        with ``dropout`` > 0 one empty bin inside an object is taken as a dropout."""
+        return cls(cluster=ClusterParams(resolution_deg=resolution_deg, noise_std_m=noise_std_m,
+                                         max_missing_bins=1 if dropout > 0 else 0))
 
 
 @dataclass(frozen=True, slots=True, eq=False)
 class Detection:
     """One detected object: its fitted ``box`` and the returns (K, 2) it was fitted to, and
-    the sensor ``origin`` they were seen from (``None`` when unknown)."""
+    the sensor ``origin`` they were seen from (``None`` when unknown). ``edge_points``
+    (0-2, 2) are the returns at the ends of the detection (in bearing) beyond which the
+    sensor saw past the object, to free space or a farther surface: there the outline of
+    the object ends (within one bin). An end next to a nearer return (an occluder) or an
+    empty bin that may be a dropout is not an edge: the object may go on behind it."""
 
     box: OrientedBox
     points: FloatArray
     origin: tuple[float, float] | None = None
+    edge_points: FloatArray = field(default_factory=lambda: np.zeros((0, 2)))
 
     @property
     def n_points(self) -> int:
@@ -80,14 +90,51 @@ def detect(
     o = None if origin is None else np.asarray(origin, dtype=float).reshape(2)
     o_t = None if o is None else (float(o[0]), float(o[1]))
     out: list[Detection] = []
+    edges = _Edges(p, o, prm) if o is not None else None
     for members in cluster_points(p, prm.cluster, o):
         cluster = p[members]
         for piece in _split(cluster, o, prm):
             box = fit_lshape(
                 piece, prm.angle_step_deg, refine=prm.refine, min_extent_m=prm.min_extent_m
             )
-            out.append(Detection(box=box, points=readonly(piece), origin=o_t))
+            edge = edges.of(piece) if edges is not None else np.zeros((0, 2))
+            out.append(Detection(box=box, points=readonly(piece), origin=o_t,
+                                 edge_points=readonly(edge)))
     return tuple(out)
+
+
+class _Edges:
+    """Which ends of a detection are silhouette edges (see ``Detection.edge_points``)."""
+
+    def __init__(self, p: FloatArray, o: FloatArray, prm: DetectionParams) -> None:
+        rel = p - o
+        self.o = o
+        self.prm = prm
+        self.bearing = np.arctan2(rel[:, 1], rel[:, 0])
+        self.range = np.hypot(rel[:, 0], rel[:, 1])
+        self.res = math.radians(prm.cluster.resolution_deg)
+
+    def of(self, piece: FloatArray) -> FloatArray:
+        if piece.shape[0] < 2:
+            return np.zeros((0, 2))
+        ordered = _ordered(piece, self.o)
+        out = []
+        tol = self.prm.cluster.concave_limit_m
+        for end, inner, side in ((ordered[0], ordered[1], -1.0), (ordered[-1], ordered[-2], 1.0)):
+            if math.hypot(*(end - inner)) > self.prm.edge_spacing_m:
+                continue  # a sparse grazing face: the corner may lie far beyond the return
+            rel = end - self.o
+            b = math.atan2(rel[1], rel[0]) + side * self.res
+            r = math.hypot(*rel)
+            d = np.abs(np.mod(self.bearing - b + math.pi, 2 * math.pi) - math.pi)
+            nb = d < 0.5 * self.res
+            if nb.any():
+                if (self.range[nb] < r - tol).any():
+                    continue  # a nearer surface: occluded
+            elif self.prm.cluster.max_missing_bins > 0:
+                continue  # an empty bin may be a dropout
+            out.append(end)
+        return np.array(out, dtype=float).reshape(-1, 2)
 
 
 def _ordered(points: FloatArray, origin: FloatArray | None) -> FloatArray:

@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -64,6 +64,14 @@ class TrackerParams:
     full_side_tolerance_m: float = 0.3
     min_hits_confirmed: int = 3
     heading_gain: float = 0.3
+    gate_margin_m: float = 0.3
+    gate_heading_deg: float = 20.0
+    motion_window_s: float = 1.0
+    motion_min_span_s: float = 0.4
+    motion_noise_m: float = 0.05
+    motion_t_min: float = 4.0
+    hidden_depth_m: float = 1.5
+    hidden_min_face_m: float = 1.0
 
     def __post_init__(self) -> None:
         for name in (
@@ -89,6 +97,14 @@ class TrackerParams:
             raise ValueError("min_hits_moving must be >= 1")
         if not (0 < self.heading_gain <= 1):
             raise ValueError("heading_gain must lie in (0, 1]")
+        for name in ("gate_margin_m", "motion_noise_m", "motion_t_min"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"{name} must be >= 0")
+        if not (0 < self.gate_heading_deg <= 45):
+            raise ValueError("gate_heading_deg must lie in (0, 45]")
+        if not (0 < self.motion_min_span_s <= self.motion_window_s):
+            raise ValueError("need 0 < motion_min_span_s <= motion_window_s")
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -100,6 +116,10 @@ class Track:
     ``hits`` the number of detections it absorbed, ``time_since_update_s`` how long it has
     been coasting (0 when seen in the latest scan); ``points`` the returns of its latest
     detection; ``is_structure`` marks objects longer than any vehicle (velocity 0).
+    ``velocity`` is the filter's estimate once the motion test has confirmed the track as
+    moving (``is_moving``) and (0, 0) otherwise; ``raw_velocity`` is the filter's estimate
+    at all times. ``motion_confidence`` is the motion test's statistic divided by its
+    threshold (>= 1 when the measured centres show consistent motion; module docstring).
     """
 
     id: int
@@ -112,6 +132,8 @@ class Track:
     time_since_update_s: float
     points: FloatArray
     is_structure: bool = False
+    raw_velocity: tuple[float, float] = (0.0, 0.0)
+    motion_confidence: float = 0.0
 
     @property
     def age(self) -> float:
@@ -135,18 +157,27 @@ class _State:
     moving: bool
     structure: bool
     points: FloatArray
+    hist_t: list[float]
+    hist_c: list[FloatArray]
+    confidence: float = 0.0
+    both_ends: list[bool] = field(default_factory=lambda: [False, False])
 
 
 @dataclass(frozen=True, slots=True)
 class _Measurement:
-    """A detection expressed in a track's frame: full-extent centre, aligned heading and
-    extents along the track's axes."""
+    """A detection expressed in a track's axes (u along the track's heading, v across):
+    the measured centre coordinate per axis (``None`` where neither end of the object is
+    seen on that axis), the aligned heading, the extents after this detection and the
+    interval the returns cover on each axis."""
 
-    center: FloatArray  # with the track's current extents
-    grown_center: FloatArray  # with the extents grown by this detection
+    z: tuple[float | None, float | None]
+    center: FloatArray  # measured centre, the predicted one on an axis without measurement
     yaw: float
-    length: float  # grown extent along yaw
+    length: float
     width: float
+    lo: FloatArray  # (2,) smallest projection of the returns on u, v
+    hi: FloatArray
+    both: tuple[bool, bool] = (False, False)  # both ends of the axis seen
 
 
 class Tracker:
@@ -186,18 +217,39 @@ class Tracker:
             meas: dict[tuple[int, int], _Measurement] = {}
             centres = np.array([det.box.center for det in dets], dtype=float)
             extents = np.array([max(det.box.length, det.box.width) for det in dets])
+            gate_cos = math.cos(math.radians(prm.gate_heading_deg))
             for i, s in enumerate(self._states):
                 # The grown measurement moves a centre by at most the two boxes' extents, so
                 # a detection farther than gate + extents cannot pass the gate: skip its cost.
                 reach = prm.gate_m + max(s.length, s.width) + extents
                 near = np.hypot(*(centres - s.x[:2]).T) <= reach
+                if not near.any():
+                    continue
+                pred = OrientedBox((float(s.x[0]), float(s.x[1])), s.length, s.width, s.yaw)
                 for j in np.flatnonzero(near):
                     det = dets[int(j)]
                     m = self._measure(s, det)
                     d = math.hypot(*(m.center - s.x[:2]))
-                    if d <= prm.gate_m:
+                    if d > prm.gate_m:
+                        continue
+                    if not s.structure:
+                        # Overlap: some of the returns lie on or near the predicted box, and
+                        # the heading agrees (mod 90 deg) when the detection shows it.
+                        inside = pred.contains(det.points, tol=prm.gate_margin_m)
+                        share = float(inside.mean())
+                        if share <= 0.0:
+                            continue
+                        if det.n_points >= 5 and s.hits >= prm.min_hits_confirmed:
+                            turn = abs(math.cos(2.0 * (det.box.yaw - s.yaw)))
+                            if turn < math.cos(2.0 * math.acos(gate_cos)):
+                                continue
+                        # A detection that measures an axis (shows an end of the object
+                        # on it) is preferred over a stray return that measures nothing.
+                        blind = sum(z is None for z in m.z)
+                        cost[i, j] = d + (1.0 - share + 0.5 * blind) * prm.gate_m
+                    else:
                         cost[i, j] = d
-                        meas[(i, int(j))] = m
+                    meas[(i, int(j))] = m
             from scipy.optimize import linear_sum_assignment
 
             rows, cols = linear_sum_assignment(cost)
@@ -242,14 +294,57 @@ class Tracker:
             self._adopt(s, det, t)
             return
         r2 = prm.measurement_std_m**2
-        S = s.P[:2, :2] + r2 * np.eye(2)
-        K = s.P[:, :2] @ np.linalg.inv(S)
-        s.x = s.x + K @ (m.center - s.x[:2])
-        s.P = (np.eye(4) - K[:, :2] @ np.eye(2, 4)) @ s.P
+        u = np.array([math.cos(m.yaw), math.sin(m.yaw)])
+        axes = (u, np.array([-u[1], u[0]]))
+        for axis, z in zip(axes, m.z, strict=True):
+            if z is None:
+                continue
+            h = np.array([axis[0], axis[1], 0.0, 0.0])
+            ph = s.P @ h
+            gain = ph / (float(h @ ph) + r2)
+            s.x = s.x + gain * (z - float(h @ s.x))
+            s.P = s.P - np.outer(gain, ph)
         s.P = 0.5 * (s.P + s.P.T)
-        # The size grew: move the centre with it, without touching the velocity.
-        s.x[:2] += m.grown_center - m.center
-        s.length, s.width = m.length, m.width
+        # The box covers every return: where the returns reach past it, it grows (and its
+        # centre moves with the growth, without touching the velocity).
+        extents = [m.length, m.width]
+        grow = np.zeros(2)
+        tol = 2.0 * prm.measurement_std_m
+        for k, axis in enumerate(axes):
+            c = float(axis @ s.x[:2])
+            lo, hi = c - 0.5 * extents[k], c + 0.5 * extents[k]
+            new_lo, new_hi = min(lo, float(m.lo[k]) + tol), max(hi, float(m.hi[k]) - tol)
+            if new_hi - new_lo > extents[k]:
+                extents[k] = new_hi - new_lo
+                grow += (0.5 * (new_lo + new_hi) - c) * axis
+        # A side never seen from its far end is at least ``hidden_depth_m`` deep once a
+        # face of car size is seen: the hidden part grows away from the sensor.
+        if det.origin is not None and max(extents) >= prm.hidden_min_face_m:
+            o = np.asarray(det.origin, dtype=float)
+            for k, axis in enumerate(axes):
+                if m.both[k]:
+                    s.both_ends[k] = True
+                if s.both_ends[k] or extents[k] >= prm.hidden_depth_m:
+                    continue
+                away = 1.0 if float(axis @ (s.x[:2] + grow - o)) >= 0 else -1.0
+                grow += 0.5 * away * (prm.hidden_depth_m - extents[k]) * axis
+                extents[k] = prm.hidden_depth_m
+        s.x[:2] += grow
+        s.hist_c = [c + grow for c in s.hist_c]
+        s.hist_t.append(t)
+        # The motion test sees only what was measured: an axis without a measurement keeps
+        # the previous centre's coordinate (no motion), not the filter's prediction.
+        seen = np.asarray(m.center + grow, dtype=float)
+        if s.hist_c:
+            last = s.hist_c[-1]
+            for axis, z in zip(axes, m.z, strict=True):
+                if z is None:
+                    seen = seen + float(axis @ (last - seen)) * axis
+        s.hist_c.append(seen)
+        while s.hist_t and s.hist_t[0] < t - self.params.motion_window_s - 1e-9:
+            s.hist_t.pop(0)
+            s.hist_c.pop(0)
+        s.length, s.width = extents
         s.yaw = float(wrap_angle(s.yaw + prm.heading_gain * float(wrap_angle(m.yaw - s.yaw))))
         s.last_t = t
         s.hits += 1
@@ -259,10 +354,15 @@ class Tracker:
     def _classify(self, s: _State) -> None:
         prm = self.params
         speed = math.hypot(s.x[2], s.x[3])
+        s.confidence = self._motion_confidence(s)
         if s.moving:
             s.moving = speed > prm.static_speed_mps
         else:
-            s.moving = speed > prm.moving_speed_mps and s.hits >= prm.min_hits_moving
+            s.moving = (
+                speed > prm.moving_speed_mps
+                and s.hits >= prm.min_hits_moving
+                and s.confidence >= 1.0
+            )
         if s.moving:
             heading = math.atan2(s.x[3], s.x[2])
             off = abs(float(wrap_angle(heading - s.yaw)))
@@ -273,6 +373,40 @@ class Tracker:
             if abs(float(wrap_angle(heading - s.yaw))) > _HALF_PI:
                 # Point the heading along the motion (a box is symmetric under a half turn).
                 s.yaw = float(wrap_angle(s.yaw + math.pi))
+
+    def _motion_confidence(self, s: _State) -> float:
+        """The motion test (module docstring): straight-line fits of the measured centres
+        over the window, in each half of it and over all of it. Moving needs the same
+        motion in both halves (a parked car's centre jumps once when a new face shows, it
+        does not drift) and a fitted speed above ``moving_speed_mps`` that is
+        ``motion_t_min`` standard errors clear of zero. Returns that t statistic divided
+        by ``motion_t_min`` (0 when a condition fails or the window is too short)."""
+        prm = self.params
+        n = len(s.hist_t)
+        if n < 6 or s.hist_t[-1] - s.hist_t[0] < prm.motion_min_span_s - 1e-9:
+            return 0.0
+        t = np.asarray(s.hist_t)
+        c = np.asarray(s.hist_c)
+
+        def fit(tt: FloatArray, cc: FloatArray) -> tuple[FloatArray, float]:
+            tm = tt - tt.mean()
+            stt = float(tm @ tm)
+            v = (tm @ (cc - cc.mean(axis=0))) / stt
+            res = cc - cc.mean(axis=0) - np.outer(tm, v)
+            dof = max(1, 2 * (tt.shape[0] - 2))
+            sigma = max(math.sqrt(float((res * res).sum()) / dof), prm.motion_noise_m)
+            return v, sigma / math.sqrt(stt)
+
+        v, se = fit(t, c)
+        speed = math.hypot(*v)
+        half = n // 2
+        v1, _ = fit(t[:half], c[:half])
+        v2, _ = fit(t[half:], c[half:])
+        unit = v / max(speed, 1e-12)
+        lo = 0.5 * prm.moving_speed_mps
+        if speed <= prm.moving_speed_mps or float(v1 @ unit) < lo or float(v2 @ unit) < lo:
+            return 0.0
+        return speed / se / prm.motion_t_min if prm.motion_t_min > 0 else math.inf
 
     def _adopt(self, s: _State, det: Detection, t: float) -> None:
         """Structure: the latest detection, standing still."""
@@ -301,6 +435,8 @@ class Tracker:
             moving=False,
             structure=b.length > prm.max_length_m,
             points=det.points,
+            hist_t=[t],
+            hist_c=[np.array(b.center, dtype=float)],
         )
         if s.structure:
             s.P[2:, 2:] = np.diag([1e-6, 1e-6])
@@ -310,48 +446,70 @@ class Tracker:
     # -- measurement ----------------------------------------------------------------------
 
     def _measure(self, s: _State, det: Detection) -> _Measurement:
-        """Express ``det`` as a full-extent box in the track's axes (module docstring)."""
+        """Express ``det`` in the track's axes (module docstring): per axis, the ends of the
+        object the returns show (a face towards the sensor, or a silhouette edge), the
+        extent, and the centre those ends give."""
         prm = self.params
         b = det.box
         k = round(float(wrap_angle(s.yaw - b.yaw)) / _HALF_PI)
         yaw = float(wrap_angle(b.yaw + k * _HALF_PI))
-        along, across = (b.width, b.length) if k % 2 else (b.length, b.width)
-        length = max(s.length, along)
-        width = max(s.width, across)
-        center = np.array(b.center, dtype=float)
-        if det.origin is None:
-            return _Measurement(center, center, yaw, length, width)
-        origin = np.array(det.origin, dtype=float)
-        corners = b.corners()
-        c0 = corners[int(np.argmin(np.hypot(*(corners - origin).T)))]
         u = np.array([math.cos(yaw), math.sin(yaw)])
         v = np.array([-u[1], u[0]])
-        axes = ((u, along), (v, across))
-        signs = []
-        for axis, extent in axes:
-            ref = (center - c0) if extent > prm.thin_m else (center - origin)
-            signs.append(1.0 if float(ref @ axis) >= 0 else -1.0)
-
-        def anchored(ext_u: float, ext_v: float) -> FloatArray:
-            # Per axis: a side seen (almost) whole is centred where the fit says, which
-            # averages the sampling error of both ends and never switches anchors; a side
-            # seen in part is laid out from the corner nearest the sensor.
-            out = np.zeros(2)
-            for (axis, extent), sign, full in zip(axes, signs, (ext_u, ext_v), strict=True):
-                if extent > prm.thin_m and extent >= full - prm.full_side_tolerance_m:
-                    out += float(center @ axis) * axis
+        pts = np.asarray(det.points, dtype=float)
+        proj = np.stack([pts @ u, pts @ v], axis=1)
+        lo, hi = proj.min(axis=0), proj.max(axis=0)
+        pred = np.array([float(s.x[:2] @ u), float(s.x[:2] @ v)])
+        prev = (s.length, s.width)
+        if det.origin is None:
+            along, across = (b.width, b.length) if k % 2 else (b.length, b.width)
+            c = np.array(b.center, dtype=float)
+            return _Measurement((float(c @ u), float(c @ v)), c, yaw, max(s.length, along),
+                                max(s.width, across), lo, hi, (True, True))
+        o = np.array(det.origin, dtype=float)
+        op = np.array([float(o @ u), float(o @ v)])
+        edges = np.asarray(det.edge_points, dtype=float).reshape(-1, 2)
+        ep = np.stack([edges @ u, edges @ v], axis=1) if edges.shape[0] else np.zeros((0, 2))
+        tol = max(prm.thin_m, 0.0) * 0.5
+        z: list[float | None] = []
+        ext_out: list[float] = []
+        both: list[bool] = []
+        for a in range(2):
+            other = 1 - a
+            ext = float(hi[a] - lo[a])
+            real = [False, False]
+            for end, val in ((0, lo[a]), (1, hi[a])):
+                toward = op[a] < val if end == 0 else op[a] > val
+                if ext <= prm.thin_m and not toward:
+                    continue  # a thin detection: only its side towards the sensor is an end
+                near = np.abs(proj[:, a] - val) <= tol
+                face = toward and float(np.ptp(proj[near, other])) > prm.thin_m
+                edge = bool(ep.shape[0]) and bool((np.abs(ep[:, a] - val) <= tol).any())
+                real[end] = face or edge
+            both.append(real[0] and real[1])
+            if real[0] and real[1]:
+                extent = ext
+                z.append(0.5 * float(lo[a] + hi[a]))
+            else:
+                # One end seen: the centre lies half the known extent from it; returns
+                # beyond the known extent grow the box after the update (in _correct), so
+                # that growing knowledge of the size never reads as motion.
+                extent = prev[a]
+                if real[0]:
+                    z.append(float(lo[a]) + 0.5 * extent)
+                elif real[1]:
+                    z.append(float(hi[a]) - 0.5 * extent)
                 else:
-                    out += (float(c0 @ axis) + 0.5 * sign * full) * axis
-            return out
-
-        grown = anchored(length, width)
-        # Growing the extent moves the centre away from the sensor (the seen corner stays);
-        # the same shift is applied to the state after the update, so it never reads as motion.
-        shift = 0.5 * (length - s.length) * signs[0] * u + 0.5 * (width - s.width) * signs[1] * v
-        return _Measurement(np.asarray(grown - shift), grown, yaw, length, width)
+                    z.append(None)
+            ext_out.append(extent)
+        cu = z[0] if z[0] is not None else pred[0]
+        cv = z[1] if z[1] is not None else pred[1]
+        center = cu * u + cv * v
+        return _Measurement((z[0], z[1]), center, yaw, ext_out[0], ext_out[1], lo, hi,
+                            (both[0], both[1]))
 
     def _export(self, s: _State, t: float) -> Track:
-        vx, vy = (0.0, 0.0) if s.structure else (float(s.x[2]), float(s.x[3]))
+        raw = (0.0, 0.0) if s.structure else (float(s.x[2]), float(s.x[3]))
+        vx, vy = raw if s.moving else (0.0, 0.0)
         return Track(
             id=s.id,
             box=OrientedBox((float(s.x[0]), float(s.x[1])), s.length, s.width, s.yaw),
@@ -363,4 +521,6 @@ class Tracker:
             time_since_update_s=t - s.last_t,
             points=readonly(s.points),
             is_structure=s.structure,
+            raw_velocity=raw,
+            motion_confidence=s.confidence,
         )

@@ -1,0 +1,141 @@
+"""Scenes with many objects and known answers (issue 16): cars a few decimetres apart, a car
+behind another's corner, a passing ego beside parked cars, crossing and side-by-side movers.
+Ownership of every return is checked against the true outlines with shapely."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from shapely.geometry import Point, Polygon
+
+from hybrid_planner.geometry import Pose, rectangle_corners
+from hybrid_planner.perception import DetectionParams, Tracker, TrackerParams, detect
+from hybrid_planner.perception.tracking import Track
+from hybrid_planner.sensing import LidarParams, scan, world_segments
+
+NOISE = 0.02
+LIDAR = LidarParams(noise_std_m=NOISE)
+DPARAMS = DetectionParams.for_sensor(LIDAR.resolution_deg, NOISE)
+
+
+def owner(points: np.ndarray, cars: list[np.ndarray], tol: float = 0.1) -> np.ndarray:
+    """Index of the car outline each return lies on (-1: none within ``tol``)."""
+    polys = [Polygon(c).exterior for c in cars]
+    out = np.full(len(points), -1)
+    for i, p in enumerate(points):
+        d = [poly.distance(Point(p)) for poly in polys]
+        k = int(np.argmin(d))
+        if d[k] <= tol:
+            out[i] = k
+    return out
+
+
+def detections_per_car(ego: Pose, cars: list[np.ndarray], seed: int = 0) -> tuple[list, list]:
+    """For one scan: the set of cars each detection holds returns of, and the number of
+    detections (with >= 2 of its returns) each car is seen in."""
+    rng = np.random.default_rng(seed)
+    s = scan(ego, world_segments(footprints=cars), LIDAR, rng)
+    dets = detect(s.points, DPARAMS, origin=s.origin)
+    holders = [set(owner(d.points, cars).tolist()) - {-1} for d in dets]
+    per_car = []
+    for k in range(len(cars)):
+        per_car.append(sum(int((owner(d.points, cars) == k).sum() >= 2) for d in dets))
+    return holders, per_car
+
+
+@pytest.mark.parametrize("ego_x", [-6.0, -2.0, 2.0, 6.0])
+def test_two_cars_nose_to_tail_0_4_m_apart_are_two_detections(ego_x: float) -> None:
+    # A row beside the lane, 0.4 m between the cars: at 3-8 m gap(r) is 0.4-0.8 m, so the
+    # Euclidean threshold alone would join them; the empty bins through the gap (or the
+    # farther end face seen through it) separate them.
+    a = rectangle_corners(-2.45, 3.4, 4.5, 1.8, 0.0)
+    b = rectangle_corners(2.45, 3.4, 4.5, 1.8, 0.0)
+    holders, per_car = detections_per_car(Pose(ego_x, 0.0, 0.0), [a, b], seed=int(ego_x) + 7)
+    assert all(len(h) <= 1 for h in holders)
+    assert per_car == [1, 1]
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_car_behind_a_cars_corner_is_its_own_detection(seed: int) -> None:
+    # The near car's corner hides part of the far car's side; the far car's returns on both
+    # sides of the near car stay one detection, the near car another.
+    near = rectangle_corners(5.0, 0.6, 4.0, 1.8, math.radians(35.0))
+    far = rectangle_corners(8.2, 1.5, 4.5, 1.8, math.radians(95.0))
+    holders, per_car = detections_per_car(Pose(0.0, 0.0, 0.0), [near, far], seed=seed)
+    assert all(len(h) <= 1 for h in holders)
+    assert per_car == [1, 1]
+
+
+def aisle(gaps: tuple[float, ...], y_near: float = 2.2) -> list[np.ndarray]:
+    """A row of 4.5 m x 1.8 m cars nose to tail from x = -8, its near side at y_near."""
+    cars, x = [], -8.0
+    for gap in (*gaps, 0.0):
+        cars.append(rectangle_corners(x + 2.25, y_near + 0.9, 4.5, 1.8, 0.0))
+        x += 4.5 + gap
+    return cars
+
+
+def run(cars_at, n: int, dt: float, ego_speed: float, seed: int) -> list[tuple[Track, ...]]:
+    rng = np.random.default_rng(seed)
+    tracker = Tracker(TrackerParams())
+    out = []
+    for k in range(n):
+        t = k * dt
+        s = scan(Pose(-4.0 + ego_speed * t, -0.8, 0.0), world_segments(footprints=cars_at(t)),
+                 LIDAR, rng)
+        out.append(tracker.update(detect(s.points, DPARAMS, origin=s.origin), t))
+    return out
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_parked_cars_seen_from_a_passing_ego_stay_at_speed_zero(seed: int) -> None:
+    cars = aisle((0.4, 1.2, 0.8))
+    history = run(lambda t: cars, 30, 0.1, 2.0, seed)
+    reports = [tr for tracks in history for tr in tracks if tr.time_since_update_s == 0]
+    on_cars = [tr for tr in reports if (owner(tr.points, cars) >= 0).all()]
+    assert len(on_cars) > 60
+    assert not any(tr.is_moving for tr in on_cars)
+    assert max(tr.speed for tr in on_cars) == 0.0  # reported velocity of a static track
+    assert max(tr.motion_confidence for tr in on_cars) < 1.0
+    # Boxes never reach into the lane beside the row (free space seen by the sensor) by
+    # more than the noise and a heading error of about 1 deg over the 4.5 m side.
+    for tr in on_cars:
+        assert tr.box.corners()[:, 1].min() > 2.2 - 0.15
+
+
+def test_crossing_car_velocity_converges_within_a_second() -> None:
+    speed, yaw = 1.5, math.radians(90.0)
+
+    def cars_at(t: float) -> list[np.ndarray]:
+        return [rectangle_corners(2.0, -6.0 + speed * t, 4.5, 1.8, yaw)]
+
+    history = run(cars_at, 12, 0.1, 0.0, 3)
+    seen = [tr for tr in history[-1] if tr.time_since_update_s == 0 and tr.points.shape[0] > 5]
+    assert len(seen) == 1
+    tr = seen[0]
+    assert tr.is_moving and tr.motion_confidence >= 1.0
+    truth = speed * np.array([math.cos(yaw), math.sin(yaw)])
+    assert np.hypot(*(np.array(tr.velocity) - truth)) < 0.2
+
+
+def test_association_never_swaps_two_nearby_cars() -> None:
+    # Two cars side by side 0.6 m apart, one overtaking the other at 1 m/s more: every
+    # track keeps to the car whose returns it started with.
+    def cars_at(t: float) -> list[np.ndarray]:
+        return [rectangle_corners(2.0 + 1.0 * t, 4.0, 4.5, 1.8, 0.0),
+                rectangle_corners(0.0 + 2.0 * t, 6.4, 4.5, 1.8, 0.0)]
+
+    history = run(cars_at, 30, 0.1, 0.0, 4)
+    car_of: dict[int, int] = {}
+    for k, tracks in enumerate(history):
+        cars = cars_at(k * 0.1)
+        for tr in tracks:
+            if tr.time_since_update_s > 0 or tr.points.shape[0] < 3:
+                continue
+            lab = owner(tr.points, cars)
+            assert len(set(lab.tolist()) - {-1}) <= 1
+            major = int(np.bincount(lab[lab >= 0]).argmax())
+            assert car_of.setdefault(tr.id, major) == major
+    assert set(car_of.values()) == {0, 1}
