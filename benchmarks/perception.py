@@ -235,9 +235,10 @@ def _overreach(box: Any, truth: Any) -> float:
                for c in box.corners())
 
 
-def bench_scenes(n_seeds: int, seed: int) -> dict[str, Any]:
+def bench_scenes(n_seeds: int, seed: int, tparams: TrackerParams | None = None) -> dict[str, Any]:
     """Parking-aisle scenes (see ``_aisle_scene``): 1 deg / 10 m LiDAR with 0.02 m range
-    noise, 30 scans 0.1 s apart, the paper's detection and the default tracker."""
+    noise, 30 scans 0.1 s apart, the default detection and the tracker with ``tparams``
+    (default parameters when None)."""
     from shapely.geometry import Polygon
 
     lidar = LidarParams(noise_std_m=0.02)
@@ -259,7 +260,7 @@ def bench_scenes(n_seeds: int, seed: int) -> dict[str, Any]:
         parked = scene["parked"]
         mover = scene["mover"]
         truth = [Polygon(c) for c in parked]
-        tracker = Tracker(TrackerParams())
+        tracker = Tracker(tparams if tparams is not None else TrackerParams())
         mover_first: float | None = None
         mover_done = False
         for i in range(_SCENE_SCANS):
@@ -395,6 +396,11 @@ def main() -> None:
         result["scan"] = bench_scan(args.repeats, args.seed)
         result["tracker"] = bench_tracker(args.tracks, args.seed)
     result["scenes"] = bench_scenes(args.scenes, args.seed)
+    prior = bench_scenes(args.scenes, args.seed, TrackerParams(hidden_depth_m=1.5))
+    result["scenes_with_hidden_depth_1.5m"] = {
+        k: prior[k] for k in ("parked_track_iou", "parked_track_overreach_m",
+                              "parked_max_speed_mps", "parked_reported_moving")
+    }
     result["ring_cost"] = bench_ring(args.repeats, args.seed)
     result["wall_time_s"] = round(time.perf_counter() - t0, 1)
     print(json.dumps(result, indent=2))

@@ -35,6 +35,7 @@ class DetectionParams:
     max_length_m: float = 7.0
     split_tolerance_m: float = 0.3
     edge_spacing_m: float = 0.3
+    range_m: float = 10.0
 
     def __post_init__(self) -> None:
         if not (0 < self.angle_step_deg <= 90):
@@ -43,18 +44,26 @@ class DetectionParams:
             raise ValueError("refine must be >= 0")
         if not (self.min_extent_m >= 0):
             raise ValueError("min_extent_m must be >= 0")
+        if not (math.isfinite(self.range_m) and self.range_m > 0 and self.edge_spacing_m > 0):
+            raise ValueError("range_m and edge_spacing_m must be > 0")
         if not (self.max_length_m > 0 and self.split_tolerance_m > 0):
             raise ValueError("max_length_m and split_tolerance_m must be > 0")
 
     @classmethod
     def for_sensor(
-        cls, resolution_deg: float, noise_std_m: float = 0.0, dropout: float = 0.0
+        cls,
+        resolution_deg: float,
+        noise_std_m: float = 0.0,
+        dropout: float = 0.0,
+        range_m: float = 10.0,
     ) -> DetectionParams:
         """Default parameters with the clustering threshold matched to a LiDAR's bin width
         (deg) and range noise (m), e.g. ``for_sensor(lidar.resolution_deg, lidar.noise_std_m)``;
-        with ``dropout`` > 0 one empty bin inside an object is taken as a dropout."""
+        with ``dropout`` > 0 one empty bin inside an object is taken as a dropout; ``range_m``
+        is the sensor's range (an empty bin next to a return near it is no edge)."""
         return cls(cluster=ClusterParams(resolution_deg=resolution_deg, noise_std_m=noise_std_m,
-                                         max_missing_bins=1 if dropout > 0 else 0))
+                                         max_missing_bins=1 if dropout > 0 else 0),
+                   range_m=range_m)
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -63,8 +72,9 @@ class Detection:
     the sensor ``origin`` they were seen from (``None`` when unknown). ``edge_points``
     (0-2, 2) are the returns at the ends of the detection (in bearing) beyond which the
     sensor saw past the object, to free space or a farther surface: there the outline of
-    the object ends (within one bin). An end next to a nearer return (an occluder) or an
-    empty bin that may be a dropout is not an edge: the object may go on behind it."""
+    the object ends (within one bin). An end next to a nearer return (an occluder), an
+    empty bin that may be a dropout, or an empty bin next to a return within ``max_gap_m``
+    of the sensor's range is not an edge: the object may go on behind it or out of range."""
 
     box: OrientedBox
     points: FloatArray
@@ -133,6 +143,8 @@ class _Edges:
                     continue  # a nearer surface: occluded
             elif self.prm.cluster.max_missing_bins > 0:
                 continue  # an empty bin may be a dropout
+            elif r > self.prm.range_m - self.prm.cluster.max_gap_m:
+                continue  # the surface may go on beyond the sensor's range
             out.append(end)
         return np.array(out, dtype=float).reshape(-1, 2)
 

@@ -8,20 +8,37 @@ with white-acceleration process noise (std ``accel_std_mps2``) and a position me
 
 The measured centre is not the centre of the fitted box. A car seen on one side gives a thin
 box whose centre lies on the visible side, and the visible part changes as the car or the
-ego moves; taken as is, that would read as motion. Each track keeps the largest extent seen
-along its own axes, and a detection is turned into a full-size box: along a side seen whole
-(within ``full_side_tolerance_m`` of the track's extent) the fitted centre is kept; along a
-side seen in part the box is anchored at the detection's corner nearest the sensor (the
-corner of the L, the most reliable part of the fit) and grows away from the sensor, where
-the hidden part of the object is. When the
-extent grows, the filter is updated with the centre the old extent gives and the state is
-then shifted by the change, so growing knowledge of the size never shows up as velocity.
+ego moves, or as occluders pass in front of it; taken as is, that would read as motion.
+Each detection is therefore measured per axis of the track (u along its heading, v across):
+an end of the object is seen on an axis where a face towards the sensor shows there, or a
+silhouette edge of the detection (``Detection.edge_points``: the sensor saw past the object
+there) lies there. Both ends seen give the centre and the extent on that axis; one end seen
+gives the centre half the known extent from it (the anchor); an axis on which the object
+runs into occluders at both ends gets no position measurement at all. After the update, the
+box grows to cover every return and its centre moves with the growth, without touching the
+velocity: growing knowledge of the size never reads as motion. Optionally
+(``hidden_depth_m`` > 0, off by default) a side never seen from its far end is given that
+depth, grown away from the sensor.
+
+Association is one-to-one (Hungarian) within three gates: the centre distance
+(``gate_m``), box overlap (some returns within ``gate_margin_m`` of the predicted box, so
+a track never reaches over to a neighbour's returns) and, for confirmed tracks and
+detections of 5 or more returns, the heading modulo 90 deg (``gate_heading_deg``). A
+detection outside every gate starts a new track: a jump is never given to a track as
+velocity.
+
+Motion needs evidence: the measured centres of the last ``motion_window_s`` are fitted with
+straight lines, over the whole window and over each half. A track is moving when both halves
+move the same way, the fitted speed exceeds ``moving_speed_mps`` by ``motion_t_min``
+standard errors, the filter speed exceeds it too, and the track has ``min_hits_moving``
+detections; ``velocity`` is reported only for moving tracks ((0, 0) otherwise, the filter
+estimate is ``raw_velocity``).
 
 Headings are stable: a detection's yaw (known modulo 90 deg) is turned by the multiple of
 90 deg closest to the track's heading and then smoothed. Once a track moves, its length axis
 is the one nearest its velocity (a car first seen from behind gets its axes swapped) and
-its heading points along the velocity. ``is_moving`` switches on above ``moving_speed_mps``
-and off below ``static_speed_mps`` (hysteresis against noise). A track that misses scans for
+its heading points along the velocity. ``is_moving`` switches off below
+``static_speed_mps`` (hysteresis against noise). A track that misses scans for
 longer than ``max_missed_s`` is dropped, one with fewer than ``min_hits_confirmed``
 detections at its first miss. Objects longer than ``max_length_m`` (walls, road
 boundaries) are structure: their box is the latest detection and their velocity is zero,
@@ -70,7 +87,7 @@ class TrackerParams:
     motion_min_span_s: float = 0.4
     motion_noise_m: float = 0.05
     motion_t_min: float = 4.0
-    hidden_depth_m: float = 1.5
+    hidden_depth_m: float = 0.0
     hidden_min_face_m: float = 1.0
 
     def __post_init__(self) -> None:
@@ -97,7 +114,8 @@ class TrackerParams:
             raise ValueError("min_hits_moving must be >= 1")
         if not (0 < self.heading_gain <= 1):
             raise ValueError("heading_gain must lie in (0, 1]")
-        for name in ("gate_margin_m", "motion_noise_m", "motion_t_min"):
+        for name in ("gate_margin_m", "motion_noise_m", "motion_t_min", "hidden_depth_m",
+                     "hidden_min_face_m"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"{name} must be >= 0")
@@ -178,6 +196,8 @@ class _Measurement:
     lo: FloatArray  # (2,) smallest projection of the returns on u, v
     hi: FloatArray
     both: tuple[bool, bool] = (False, False)  # both ends of the axis seen
+    # (new extent, +1 / -1: the side it changes on) for a shape correction, per axis
+    resize: tuple[tuple[float, float] | None, tuple[float, float] | None] = (None, None)
 
 
 class Tracker:
@@ -309,9 +329,14 @@ class Tracker:
         # centre moves with the growth, without touching the velocity).
         extents = [m.length, m.width]
         grow = np.zeros(2)
+        for k, axis in enumerate(axes):
+            fix = m.resize[k]
+            if fix is not None:
+                grow += 0.5 * fix[1] * (fix[0] - extents[k]) * axis
+                extents[k] = fix[0]
         tol = 2.0 * prm.measurement_std_m
         for k, axis in enumerate(axes):
-            c = float(axis @ s.x[:2])
+            c = float(axis @ (s.x[:2] + grow))
             lo, hi = c - 0.5 * extents[k], c + 0.5 * extents[k]
             new_lo, new_hi = min(lo, float(m.lo[k]) + tol), max(hi, float(m.hi[k]) - tol)
             if new_hi - new_lo > extents[k]:
@@ -319,7 +344,8 @@ class Tracker:
                 grow += (0.5 * (new_lo + new_hi) - c) * axis
         # A side never seen from its far end is at least ``hidden_depth_m`` deep once a
         # face of car size is seen: the hidden part grows away from the sensor.
-        if det.origin is not None and max(extents) >= prm.hidden_min_face_m:
+        if (prm.hidden_depth_m > 0 and det.origin is not None
+                and max(extents) >= prm.hidden_min_face_m):
             o = np.asarray(det.origin, dtype=float)
             for k, axis in enumerate(axes):
                 if m.both[k]:
@@ -473,6 +499,7 @@ class Tracker:
         z: list[float | None] = []
         ext_out: list[float] = []
         both: list[bool] = []
+        resize: list[tuple[float, float] | None] = []
         for a in range(2):
             other = 1 - a
             ext = float(hi[a] - lo[a])
@@ -486,10 +513,25 @@ class Tracker:
                 edge = bool(ep.shape[0]) and bool((np.abs(ep[:, a] - val) <= tol).any())
                 real[end] = face or edge
             both.append(real[0] and real[1])
-            if real[0] and real[1]:
+            if real[0] and real[1] and abs(ext - prev[a]) > prm.full_side_tolerance_m:
+                # Both ends seen, and the extent differs from the track's: a shape
+                # correction. The end that agrees with the prediction is the anchor; the
+                # centre is measured from it with the old extent, and the change of extent
+                # is applied afterwards (in _correct) as a shift, not as motion.
+                p_lo, p_hi = pred[a] - 0.5 * prev[a], pred[a] + 0.5 * prev[a]
+                if abs(float(lo[a]) - p_lo) <= abs(float(hi[a]) - p_hi):
+                    z.append(float(lo[a]) + 0.5 * prev[a])
+                    resize.append((ext, 1.0))
+                else:
+                    z.append(float(hi[a]) - 0.5 * prev[a])
+                    resize.append((ext, -1.0))
+                extent = prev[a]
+            elif real[0] and real[1]:
                 extent = ext
                 z.append(0.5 * float(lo[a] + hi[a]))
+                resize.append(None)
             else:
+                resize.append(None)
                 # One end seen: the centre lies half the known extent from it; returns
                 # beyond the known extent grow the box after the update (in _correct), so
                 # that growing knowledge of the size never reads as motion.
@@ -505,7 +547,7 @@ class Tracker:
         cv = z[1] if z[1] is not None else pred[1]
         center = cu * u + cv * v
         return _Measurement((z[0], z[1]), center, yaw, ext_out[0], ext_out[1], lo, hi,
-                            (both[0], both[1]))
+                            (both[0], both[1]), (resize[0], resize[1]))
 
     def _export(self, s: _State, t: float) -> Track:
         raw = (0.0, 0.0) if s.structure else (float(s.x[2]), float(s.x[3]))
