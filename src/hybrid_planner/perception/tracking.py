@@ -237,38 +237,45 @@ class Tracker:
             meas: dict[tuple[int, int], _Measurement] = {}
             centres = np.array([det.box.center for det in dets], dtype=float)
             extents = np.array([max(det.box.length, det.box.width) for det in dets])
-            gate_cos = math.cos(math.radians(prm.gate_heading_deg))
+            all_pts = np.concatenate([np.asarray(det.points, dtype=float) for det in dets])
+            owner = np.repeat(np.arange(n_d), [det.n_points for det in dets])
+            n_pts = np.array([det.n_points for det in dets], dtype=float)
+            cos_gate = math.cos(2.0 * math.radians(prm.gate_heading_deg))
             for i, s in enumerate(self._states):
-                # The grown measurement moves a centre by at most the two boxes' extents, so
-                # a detection farther than gate + extents cannot pass the gate: skip its cost.
+                # The measured centre lies within half the track's and half the detection's
+                # extent of the detection: farther detections cannot pass the centre gate.
                 reach = prm.gate_m + max(s.length, s.width) + extents
                 near = np.hypot(*(centres - s.x[:2]).T) <= reach
                 if not near.any():
                     continue
-                pred = OrientedBox((float(s.x[0]), float(s.x[1])), s.length, s.width, s.yaw)
-                for j in np.flatnonzero(near):
+                if s.structure:
+                    share = near.astype(float)
+                else:
+                    # Overlap: the share of each detection's returns on or near the
+                    # predicted box (one test for all returns of the scan).
+                    pred = OrientedBox((float(s.x[0]), float(s.x[1])), s.length, s.width, s.yaw)
+                    sel = near[owner]
+                    inside = np.zeros(n_d)
+                    hit = pred.contains(all_pts[sel], tol=prm.gate_margin_m)
+                    np.add.at(inside, owner[sel][hit], 1.0)
+                    share = inside / n_pts
+                for j in np.flatnonzero(share > 0.0):
                     det = dets[int(j)]
+                    if (not s.structure and det.n_points >= 5
+                            and s.hits >= prm.min_hits_confirmed
+                            and abs(math.cos(2.0 * (det.box.yaw - s.yaw))) < cos_gate):
+                        continue  # the heading (mod 90 deg) disagrees
                     m = self._measure(s, det)
                     d = math.hypot(*(m.center - s.x[:2]))
                     if d > prm.gate_m:
                         continue
-                    if not s.structure:
-                        # Overlap: some of the returns lie on or near the predicted box, and
-                        # the heading agrees (mod 90 deg) when the detection shows it.
-                        inside = pred.contains(det.points, tol=prm.gate_margin_m)
-                        share = float(inside.mean())
-                        if share <= 0.0:
-                            continue
-                        if det.n_points >= 5 and s.hits >= prm.min_hits_confirmed:
-                            turn = abs(math.cos(2.0 * (det.box.yaw - s.yaw)))
-                            if turn < math.cos(2.0 * math.acos(gate_cos)):
-                                continue
+                    if s.structure:
+                        cost[i, j] = d
+                    else:
                         # A detection that measures an axis (shows an end of the object
                         # on it) is preferred over a stray return that measures nothing.
                         blind = sum(z is None for z in m.z)
-                        cost[i, j] = d + (1.0 - share + 0.5 * blind) * prm.gate_m
-                    else:
-                        cost[i, j] = d
+                        cost[i, j] = d + (1.0 - float(share[j]) + 0.5 * blind) * prm.gate_m
                     meas[(i, int(j))] = m
             from scipy.optimize import linear_sum_assignment
 
@@ -334,7 +341,7 @@ class Tracker:
             if fix is not None:
                 grow += 0.5 * fix[1] * (fix[0] - extents[k]) * axis
                 extents[k] = fix[0]
-        tol = 2.0 * prm.measurement_std_m
+        tol = prm.measurement_std_m
         for k, axis in enumerate(axes):
             c = float(axis @ (s.x[:2] + grow))
             lo, hi = c - 0.5 * extents[k], c + 0.5 * extents[k]
@@ -527,8 +534,15 @@ class Tracker:
                     resize.append((ext, -1.0))
                 extent = prev[a]
             elif real[0] and real[1]:
-                extent = ext
-                z.append(0.5 * float(lo[a] + hi[a]))
+                # Within the tolerance the larger extent stands: the outermost returns lie up
+                # to one bin inside the true corners, so a smaller extent is sampling, not
+                # shape. The centre is measured from the end that agrees with the prediction.
+                extent = max(ext, prev[a])
+                p_lo, p_hi = pred[a] - 0.5 * extent, pred[a] + 0.5 * extent
+                if abs(float(lo[a]) - p_lo) <= abs(float(hi[a]) - p_hi):
+                    z.append(float(lo[a]) + 0.5 * extent)
+                else:
+                    z.append(float(hi[a]) - 0.5 * extent)
                 resize.append(None)
             else:
                 resize.append(None)
