@@ -179,6 +179,8 @@ class _State:
     hist_c: list[FloatArray]
     confidence: float = 0.0
     both_ends: list[bool] = field(default_factory=lambda: [False, False])
+    # per axis (u, v): which ends (low, high) the last detection showed
+    ends_real: tuple[tuple[bool, bool], tuple[bool, bool]] = ((False, False), (False, False))
 
 
 @dataclass(frozen=True, slots=True)
@@ -198,6 +200,7 @@ class _Measurement:
     both: tuple[bool, bool] = (False, False)  # both ends of the axis seen
     # (new extent, +1 / -1: the side it changes on) for a shape correction, per axis
     resize: tuple[tuple[float, float] | None, tuple[float, float] | None] = (None, None)
+    ends: tuple[tuple[bool, bool], tuple[bool, bool]] = ((False, False), (False, False))
 
 
 class Tracker:
@@ -378,6 +381,7 @@ class Tracker:
             s.hist_t.pop(0)
             s.hist_c.pop(0)
         s.length, s.width = extents
+        s.ends_real = m.ends
         s.yaw = float(wrap_angle(s.yaw + prm.heading_gain * float(wrap_angle(m.yaw - s.yaw))))
         s.last_t = t
         s.hits += 1
@@ -507,6 +511,7 @@ class Tracker:
         ext_out: list[float] = []
         both: list[bool] = []
         resize: list[tuple[float, float] | None] = []
+        ends: list[tuple[bool, bool]] = []
         for a in range(2):
             other = 1 - a
             ext = float(hi[a] - lo[a])
@@ -520,48 +525,50 @@ class Tracker:
                 edge = bool(ep.shape[0]) and bool((np.abs(ep[:, a] - val) <= tol).any())
                 real[end] = face or edge
             both.append(real[0] and real[1])
-            if real[0] and real[1] and abs(ext - prev[a]) > prm.full_side_tolerance_m:
-                # Both ends seen, and the extent differs from the track's: a shape
-                # correction. The end that agrees with the prediction is the anchor; the
-                # centre is measured from it with the old extent, and the change of extent
-                # is applied afterwards (in _correct) as a shift, not as motion.
+            if real[0] and real[1]:
+                # Both ends seen. The centre is measured from the end that agrees with the
+                # prediction, with the track's extent; a new extent is applied afterwards
+                # (in _correct) as a shift away from that end, never as motion. A change
+                # beyond ``full_side_tolerance_m`` is a shape correction (the extent is
+                # replaced); within it the larger one stands, since the outermost returns
+                # lie up to one bin inside the true corners.
                 p_lo, p_hi = pred[a] - 0.5 * prev[a], pred[a] + 0.5 * prev[a]
+                new = ext if abs(ext - prev[a]) > prm.full_side_tolerance_m else max(ext, prev[a])
                 if abs(float(lo[a]) - p_lo) <= abs(float(hi[a]) - p_hi):
                     z.append(float(lo[a]) + 0.5 * prev[a])
-                    resize.append((ext, 1.0))
+                    resize.append((new, 1.0))
                 else:
                     z.append(float(hi[a]) - 0.5 * prev[a])
-                    resize.append((ext, -1.0))
+                    resize.append((new, -1.0))
                 extent = prev[a]
-            elif real[0] and real[1]:
-                # Within the tolerance the larger extent stands: the outermost returns lie up
-                # to one bin inside the true corners, so a smaller extent is sampling, not
-                # shape. The centre is measured from the end that agrees with the prediction.
-                extent = max(ext, prev[a])
-                p_lo, p_hi = pred[a] - 0.5 * extent, pred[a] + 0.5 * extent
-                if abs(float(lo[a]) - p_lo) <= abs(float(hi[a]) - p_hi):
-                    z.append(float(lo[a]) + 0.5 * extent)
-                else:
-                    z.append(float(hi[a]) - 0.5 * extent)
-                resize.append(None)
+                ends.append((True, True))
             else:
                 resize.append(None)
                 # One end seen: the centre lies half the known extent from it; returns
                 # beyond the known extent grow the box after the update (in _correct), so
                 # that growing knowledge of the size never reads as motion.
+                # An end seen beyond the track's box is newly revealed (the box was short on
+                # that side): the box grows to it, and the centre is not measured.
+                # An end seen for the first time beyond the track's box is newly revealed
+                # (the box was short on that side): the box grows to it, and the centre is
+                # not measured. An end seen in the previous update too is measured wherever
+                # it is (a car coming towards the sensor shows its front all along).
                 extent = prev[a]
-                if real[0]:
+                beyond = prm.full_side_tolerance_m
+                known = s.ends_real[a]
+                if real[0] and (known[0] or float(lo[a]) >= pred[a] - 0.5 * extent - beyond):
                     z.append(float(lo[a]) + 0.5 * extent)
-                elif real[1]:
+                elif real[1] and (known[1] or float(hi[a]) <= pred[a] + 0.5 * extent + beyond):
                     z.append(float(hi[a]) - 0.5 * extent)
                 else:
                     z.append(None)
+            ends.append((real[0], real[1]))
             ext_out.append(extent)
         cu = z[0] if z[0] is not None else pred[0]
         cv = z[1] if z[1] is not None else pred[1]
         center = cu * u + cv * v
         return _Measurement((z[0], z[1]), center, yaw, ext_out[0], ext_out[1], lo, hi,
-                            (both[0], both[1]), (resize[0], resize[1]))
+                            (both[0], both[1]), (resize[0], resize[1]), (ends[0], ends[1]))
 
     def _export(self, s: _State, t: float) -> Track:
         raw = (0.0, 0.0) if s.structure else (float(s.x[2]), float(s.x[3]))
