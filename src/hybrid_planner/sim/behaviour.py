@@ -49,6 +49,7 @@ class ReplanReason(StrEnum):
     """Why a plan was asked for (``plans[].reason`` of a run)."""
 
     BLOCKED = "blocked"  # a static return inside the swept footprint (+ margin) ahead
+    MAP = "map"  # the path ahead crosses a known road boundary or the scenario bounds
     TRAFFIC = "traffic"  # a moving vehicle has blocked the path for yield_before_replan_s
     DEVIATION = "deviation"  # the lateral error exceeds deviation_replan_m
     RETRY = "retry"  # the last plan failed: try again at the retry rate
@@ -59,6 +60,7 @@ class StopReason(StrEnum):
     """Why a drive ended ``stopped``."""
 
     NO_PATH = "no_path"  # blocked by static objects and the planner found no way
+    MAP = "map"  # the path crosses the known map (road boundary, bounds) and no plan avoids it
 
 
 @dataclass(frozen=True)
@@ -91,11 +93,13 @@ class Danger:
 
     ``blocked``: a static return inside the swept footprint grown by the block margin;
     ``hard``: ... inside the footprint grown only by the hard margin (blocked for real);
-    ``by_traffic``: not blocked, but a moving track's return inside the grown footprint."""
+    ``by_traffic``: not blocked, but a moving track's return inside the grown footprint;
+    ``crosses_map``: the path crosses the known map (blocked and hard too)."""
 
     blocked: bool = False
     hard: bool = False
     by_traffic: bool = False
+    crosses_map: bool = False  # the footprint crosses a known road boundary or the bounds
 
 
 @dataclass(frozen=True)
@@ -143,6 +147,7 @@ class BehaviourState:
     last_try_t: float = -math.inf
     thin_until_s: float = -math.inf  # a thin plan is driven slowly up to this arc length
     pending: ReplanReason | None = None  # the reason of the plan being made
+    stop_cause: StopReason = StopReason.NO_PATH  # why the last plan that failed was needed
 
     @property
     def no_path(self) -> bool:
@@ -183,7 +188,9 @@ def behave(state: BehaviourState, obs: Observation, p: BehaviourParams
 
     reason: ReplanReason | None = None
     waited = t - state.last_try_t
-    if d.blocked:
+    if d.crosses_map:
+        reason = ReplanReason.MAP
+    elif d.blocked:
         reason = ReplanReason.BLOCKED
     elif (d.by_traffic and state.traffic_block_since is not None
           and t - state.traffic_block_since >= p.yield_before_replan_s):
@@ -230,7 +237,11 @@ def after_plan(state: BehaviourState, obs: Observation, outcome: PlanOutcome,
         # blocked only within the margin: the path is still free, just tighter than wanted
         return _to(state, Behaviour.CREEP, t, "no plan; path free within the margin",
                    out), tuple(out)
-    if reason in (ReplanReason.BLOCKED, ReplanReason.RETRY, ReplanReason.DEVIATION):
+    if reason in (ReplanReason.BLOCKED, ReplanReason.MAP, ReplanReason.RETRY,
+                  ReplanReason.DEVIATION):
+        if reason is not ReplanReason.RETRY:
+            cause = StopReason.MAP if reason is ReplanReason.MAP else StopReason.NO_PATH
+            state = replace(state, stop_cause=cause)
         mode = Behaviour.WAIT_FOR_GAP if obs.traffic_in_view else Behaviour.SAFE_STOP
         why = "no plan; traffic in view" if obs.traffic_in_view else "no plan"
         return _to(state, mode, t, why, out), tuple(out)

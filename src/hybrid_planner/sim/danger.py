@@ -1,12 +1,16 @@
-"""The danger check of the closed loop: is the path ahead free of what the ego has seen?
+"""The danger check of the closed loop: is the path ahead free of what the ego has seen and
+of what it knows (the map)? How fast may it go so that it can stop inside what it has seen?
 
-Pure geometry on values: the path's poses ahead, the LiDAR returns, the tracks. Static things
-are judged by their returns (as the velocity planner judges them: a static track's box, grown
-from several views, would outgrow the object); returns near a moving track's box belong to
-that track and count as traffic."""
+Pure geometry on values: the path's poses ahead, the LiDAR returns, the tracks, points along
+the known road boundaries and the scenario bounds. Static things are judged by their returns
+(as the velocity planner judges them: a static track's box, grown from several views, would
+outgrow the object); returns near a moving track's box belong to that track and count as
+traffic. The map blocks a path only where the footprint (grown by the hard margin) actually
+crosses it: lanes are often only a little wider than the car."""
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -29,11 +33,21 @@ class DangerParams:
     block_margin_m: float = 0.05
     hard_margin_m: float = 0.02
     path_step_m: float = 0.25
+    # Never outdrive the sensor: the ego can always stop, braking at braking_mps2 after a
+    # reaction of reaction_s (one planning period), stop_buffer_m short of the first return
+    # or map crossing on its path, and of the end of its sensor's range along the path.
+    braking_mps2: float = 3.0  # 3/4 of the vehicle's 4 m/s^2: room for the PID's lag
+    reaction_s: float = 0.2
+    stop_buffer_m: float = 0.5
+    map_step_m: float = 0.1  # spacing of the points sampled along the known map
 
     def __post_init__(self) -> None:
-        for name in ("lookahead_m", "path_step_m"):
+        for name in ("lookahead_m", "path_step_m", "braking_mps2", "map_step_m"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name}: must be > 0, got {getattr(self, name)!r}")
+        for name in ("reaction_s", "stop_buffer_m"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"{name}: must be >= 0, got {getattr(self, name)!r}")
         if not 0 <= self.hard_margin_m < self.block_margin_m:
             raise ValueError("hard_margin_m/block_margin_m: need 0 <= hard < block margin")
 
@@ -65,17 +79,65 @@ def moving_returns(points: FloatArray, tracks: Sequence[Track], track_margin_m: 
 
 
 def assess(ahead: FloatArray, points: FloatArray, tracks: Sequence[Track],
-           geom: VehicleGeometry, p: DangerParams, track_margin_m: float) -> Danger:
-    """The :class:`Danger` of following the poses ``ahead`` among ``points`` and ``tracks``."""
+           geom: VehicleGeometry, p: DangerParams, track_margin_m: float,
+           map_points: FloatArray | None = None) -> Danger:
+    """The :class:`Danger` of following the poses ``ahead`` among ``points`` and ``tracks``,
+    and across the known ``map_points``."""
     moving = moving_returns(points, tracks, track_margin_m)
     static_pts = points[~moving]
     g = geom
-    blocked = points_in_swept_footprint(ahead, static_pts, g.length, g.width, g.rear_overhang,
-                                        p.block_margin_m)
+    crosses_map = map_points is not None and points_in_swept_footprint(
+        ahead, map_points, g.length, g.width, g.rear_overhang, p.hard_margin_m)
+    blocked = crosses_map or points_in_swept_footprint(
+        ahead, static_pts, g.length, g.width, g.rear_overhang, p.block_margin_m)
     # Blocked only within the margin (not inside the footprint itself): the path is still
     # free, just tighter than wanted.
-    hard = blocked and points_in_swept_footprint(ahead, static_pts, g.length, g.width,
-                                                 g.rear_overhang, p.hard_margin_m)
+    hard = blocked and (crosses_map or points_in_swept_footprint(
+        ahead, static_pts, g.length, g.width, g.rear_overhang, p.hard_margin_m))
     by_traffic = not blocked and points_in_swept_footprint(
         ahead, points[moving], g.length, g.width, g.rear_overhang, p.block_margin_m)
-    return Danger(blocked=blocked, hard=hard, by_traffic=by_traffic)
+    return Danger(blocked=blocked, hard=hard, by_traffic=by_traffic, crosses_map=crosses_map)
+
+
+def first_contact_s(poses: FloatArray, s_values: FloatArray, points: FloatArray,
+                    geom: VehicleGeometry, margin: float) -> float:
+    """Arc length of the first of ``poses`` (at ``s_values``) whose footprint, grown by
+    ``margin``, holds one of ``points`` (``inf`` when none does)."""
+    if len(points) == 0 or len(poses) == 0:
+        return float("inf")
+    g = geom
+    c = np.cos(poses[:, 2])[:, None]
+    sn = np.sin(poses[:, 2])[:, None]
+    dx = points[None, :, 0] - poses[:, 0:1]
+    dy = points[None, :, 1] - poses[:, 1:2]
+    u = c * dx + sn * dy
+    v = -sn * dx + c * dy
+    inside = ((u >= -g.rear_overhang - margin) & (u <= g.length - g.rear_overhang + margin)
+              & (np.abs(v) <= 0.5 * g.width + margin)).any(axis=1)
+    hit = np.flatnonzero(inside)
+    return float(s_values[hit[0]]) if len(hit) else float("inf")
+
+
+def stopping_speed(free_m: float, p: DangerParams) -> float:
+    """The highest speed from which the ego stops within ``free_m`` (m) less the buffer:
+    v * reaction + v^2 / (2 braking) = free - buffer."""
+    d = free_m - p.stop_buffer_m
+    if d <= 0:
+        return 0.0
+    if not np.isfinite(d):
+        return float("inf")
+    a, t = p.braking_mps2, p.reaction_s
+    return float(-a * t + np.sqrt((a * t) ** 2 + 2.0 * a * d))
+
+
+def sample_polylines(lines: Sequence[FloatArray], step_m: float) -> FloatArray:
+    """Points every ``step_m`` (or closer) along polylines (N, 2) (for the known map)."""
+    out = []
+    for line in lines:
+        pts = np.asarray(line, dtype=float)
+        for a, b in itertools.pairwise(pts):
+            n = max(1, int(np.ceil(np.hypot(*(b - a)) / step_m)))
+            out.append(a + (b - a) * (np.arange(n)[:, None] / n))
+        if len(pts):
+            out.append(pts[-1:])
+    return np.concatenate(out, axis=0) if out else np.zeros((0, 2))

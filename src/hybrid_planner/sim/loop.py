@@ -44,7 +44,14 @@ from .behaviour import (
     preferred_speed,
     standing_for,
 )
-from .danger import DangerParams, assess
+from .danger import (
+    DangerParams,
+    assess,
+    first_contact_s,
+    moving_returns,
+    sample_polylines,
+    stopping_speed,
+)
 from .ladder import LadderParams, LadderResult, MarginLadder
 from .recording import Frame as StepFrame
 from .recording import PlanFrame, Recorder, TrackView, track_view
@@ -269,6 +276,13 @@ class ClosedLoop:
         self.semi = scenario.environment == "semistructured" and scenario.road is not None
         self.boundaries = scenario.road_boundaries if self.semi else ()
         self.goal = goal = scenario.ego.goal
+        # The known map, as points: road boundaries (semistructured) and the scenario bounds.
+        x0, y0, x1, y1 = scenario.bounds
+        frame = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1], [x0, y0]], dtype=float)
+        self.map_pts = sample_polylines([*self.boundaries, frame], p.danger.map_step_m)
+        # how far along its path the ego's sensor sees from the rear axle's point of view
+        self.sensor_reach_m = (scenario.sensor.range_m + self.lidar.mount_x_m
+                               - (ego_geom.length - ego_geom.rear_overhang))
 
         ref_poses = _densify(np.asarray(scenario.ego.path), p.danger.path_step_m)
         # the reference path ends at the goal pose
@@ -341,6 +355,7 @@ class ClosedLoop:
         self.first_seen: dict[int, tuple[float, float]] = {}
         self.ever_moved: set[int] = set()  # tracks once confirmed moving (vehicles)
         self.pts: FloatArray = np.zeros((0, 2))
+        self.static_pts: FloatArray = np.zeros((0, 2))  # returns of no moving track
         self.tracks: tuple[Track, ...] = ()
         self.proj = self.follow.path.project(e.x, e.y)
 
@@ -395,7 +410,7 @@ class ClosedLoop:
         else:
             if self.state.mode is Behaviour.SAFE_STOP and abs(self.ego.speed) \
                     < self.p.end.stop_speed_mps:
-                self.outcome, self.stop_reason = Outcome.STOPPED, StopReason.NO_PATH
+                self.outcome, self.stop_reason = Outcome.STOPPED, self.state.stop_cause
         return self.result()
 
     def sense(self) -> None:
@@ -418,6 +433,8 @@ class ClosedLoop:
         self.tracks = _confirm_motion(self.tracker.update(dets, self.t), self.first_seen,
                                       self.p.perception.moving_confirm_m)
         self.ever_moved.update(tr.id for tr in self.tracks if tr.is_moving)
+        moving = moving_returns(self.pts, self.tracks, self.velocity_params.track_margin_m)
+        self.static_pts = self.pts[~moving]
         if self.recorder is not None:
             self.dets = tuple(d.box.corners() for d in dets)
 
@@ -436,13 +453,36 @@ class ClosedLoop:
         self.proj = self.follow.path.project(self.ego.x, self.ego.y, hint=self.follow.s)
         self.follow.s = self.proj.s
 
+    def near_map(self) -> FloatArray:
+        """The known map's points within reach of the path ahead."""
+        e, reach = self.ego, self.p.danger.lookahead_m + self.ego_geom.length
+        m = self.map_pts
+        return m[np.abs(m[:, 0] - e.x) + np.abs(m[:, 1] - e.y) <= 1.5 * reach]
+
+    def ahead(self) -> tuple[FloatArray, FloatArray]:
+        """Poses (and their arc lengths) of the path being followed, over the look-ahead."""
+        f = self.follow
+        sel = (f.path.s >= f.s - 0.5) & (f.path.s <= f.s + self.p.danger.lookahead_m)
+        return f.poses[sel], f.path.s[sel]
+
+    def sensor_speed_limit(self) -> float:
+        """Never outdrive the sensor: the speed from which the ego stops before the first
+        static return or map crossing on its path and before the end of its sensor's reach
+        along the path (sim/danger.py)."""
+        poses, s_vals = self.ahead()
+        front = s_vals >= self.follow.s
+        pts = np.concatenate([self.static_pts, self.near_map()], axis=0)
+        contact = first_contact_s(poses[front], s_vals[front], pts, self.ego_geom, 0.0)
+        free = min(contact - self.follow.s, self.sensor_reach_m)
+        return stopping_speed(free, self.p.danger)
+
     def observe(self) -> Observation:
         """The behaviour layer's view of this period: the danger assessment of the path ahead
         and what is in view."""
         p, f, ego = self.p, self.follow, self.ego
-        ahead = f.poses[(f.path.s >= f.s - 0.5) & (f.path.s <= f.s + p.danger.lookahead_m)]
+        ahead, _ = self.ahead()
         danger = assess(ahead, self.pts, self.tracks, self.ego_geom, p.danger,
-                        self.velocity_params.track_margin_m)
+                        self.velocity_params.track_margin_m, self.near_map())
         settle = p.behaviour.track_settle_s
         settled = not any(
             tr.age_s < settle and math.hypot(tr.box.center[0] - ego.x, tr.box.center[1] - ego.y)
@@ -488,8 +528,9 @@ class ClosedLoop:
         """Velocity planning, PID and Stanley: (acceleration, steering) for this step."""
         p, t, ego = self.p, self.t, self.ego
         movers = [tr for tr in self.tracks if tr.is_moving]
-        v_pref = preferred_speed(self.state, self.follow.s, self.scenario.ego.desired_speed,
-                                 p.behaviour)
+        v_pref = min(preferred_speed(self.state, self.follow.s,
+                                     self.scenario.ego.desired_speed, p.behaviour),
+                     self.sensor_speed_limit())
         cmd = self.control_tracker.command(ego, self.dt, self.pts, movers,
                                            preferred_speed_mps=v_pref)
         standing = abs(ego.speed) < p.end.stop_speed_mps
@@ -586,7 +627,7 @@ class ClosedLoop:
         if abs(ego.speed) < end.stop_speed_mps and self.state.no_path:
             self.standing_since = t if self.standing_since is None else self.standing_since
             if is_stopped(self.state, t, self.standing_since, self.p.behaviour):
-                self.outcome, self.stop_reason = Outcome.STOPPED, StopReason.NO_PATH
+                self.outcome, self.stop_reason = Outcome.STOPPED, self.state.stop_cause
                 return True
         else:
             self.standing_since = None
