@@ -137,7 +137,7 @@ def test_thin_plan_is_a_slow_manoeuvre_through_its_tight_start() -> None:
     assert preferred_speed(state, 1.0 + P.thin_slow_m - 0.1, 2.0, P) == P.creep_speed_mps
     assert preferred_speed(state, 1.0 + P.thin_slow_m + 0.1, 2.0, P) == 2.0
     state, _, changes = behave(state, obs(t=2.0, s=1.0 + P.thin_slow_m), P)
-    assert state.mode is Behaviour.FOLLOW and changes[0].reason == "through the tight part"
+    assert state.mode is Behaviour.FOLLOW and changes[0].reason == "manoeuvre done"
 
 
 def test_no_plan_with_traffic_in_view_waits_and_never_ends_stopped() -> None:

@@ -102,7 +102,11 @@ def test_every_drive_records_its_behaviour_changes(results: dict) -> None:
         assert all(a.to == b.from_ for a, b in itertools.pairwise(changes)), name
         if result.reached_goal:
             assert changes[-1].to == "arrived" and result.stop_reason is None, name
-        assert result.direction_changes == 0, name  # forward-only drives
+        # the ego drives backwards only in a reverse manoeuvre the behaviour layer planned
+        reversed_ = bool(np.any(result.agents[0].states[:, 4] < -0.05))
+        planned = any(c.reason == "planned a reverse manoeuvre" for c in changes)
+        assert (result.direction_changes > 0) == reversed_, name
+        assert not reversed_ or planned, name
 
 
 def test_fig10_replans_around_the_obstacle(results: dict) -> None:

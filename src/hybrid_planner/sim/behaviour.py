@@ -75,6 +75,7 @@ class BehaviourParams:
     stuck_replan_s: float = 3.0  # held before an object this long: plan again
     track_settle_s: float = 0.6  # a plan waits until new tracks nearby are this old
     stopped_after_s: float = 10.0  # standing in SAFE_STOP this long: the drive is stopped
+    reverse_after_s: float = 1.0  # standing without a plan this long: plans may reverse
 
     def __post_init__(self) -> None:
         for name in ("creep_speed_mps", "deviation_replan_m", "retry_period_s",
@@ -82,7 +83,7 @@ class BehaviourParams:
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name}: must be > 0, got {getattr(self, name)!r}")
         for name in ("thin_slow_m", "yield_before_replan_s", "stuck_replan_s",
-                     "track_settle_s"):
+                     "track_settle_s", "reverse_after_s"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"{name}: must be >= 0, got {getattr(self, name)!r}")
 
@@ -123,6 +124,7 @@ class PlanOutcome:
     thin: bool = False  # found only with a margin thinner than R_coll
     s_m: float = 0.0  # where the ego is on the new path (when found)
     refused: bool = False  # found, but the loop did not take it (a long way round traffic)
+    manoeuvre_until_s: float = 0.0  # arc length of the last cusp on the new path (0: none)
 
 
 @dataclass(frozen=True)
@@ -146,6 +148,7 @@ class BehaviourState:
     still_since: float | None = None  # standing, for whatever reason
     last_try_t: float = -math.inf
     thin_until_s: float = -math.inf  # a thin plan is driven slowly up to this arc length
+    manoeuvre_until_s: float = -math.inf  # a reverse manoeuvre lasts up to its last cusp
     pending: ReplanReason | None = None  # the reason of the plan being made
     stop_cause: StopReason = StopReason.NO_PATH  # why the last plan that failed was needed
 
@@ -159,6 +162,7 @@ class Action:
     """What the loop does this period: plan (``replan`` not None) or follow what it follows."""
 
     replan: ReplanReason | None = None
+    reverse: bool = False  # the plan may drive backwards (a reverse manoeuvre)
 
 
 def _to(state: BehaviourState, mode: Behaviour, t: float, reason: str,
@@ -183,8 +187,9 @@ def behave(state: BehaviourState, obs: Observation, p: BehaviourParams
         state = replace(state, traffic_block_since=None)
         if state.mode is Behaviour.YIELD:
             state = _to(state, Behaviour.FOLLOW, t, "traffic cleared", out)
-    if state.mode is Behaviour.MANOEUVRE and obs.s_m >= state.thin_until_s:
-        state = _to(state, Behaviour.FOLLOW, t, "through the tight part", out)
+    if state.mode is Behaviour.MANOEUVRE and obs.s_m >= max(state.thin_until_s,
+                                                            state.manoeuvre_until_s):
+        state = _to(state, Behaviour.FOLLOW, t, "manoeuvre done", out)
 
     reason: ReplanReason | None = None
     waited = t - state.last_try_t
@@ -213,7 +218,10 @@ def behave(state: BehaviourState, obs: Observation, p: BehaviourParams
             state = _to(state, Behaviour.FOLLOW, t, "path ahead clear", out)
         return state, Action(), tuple(out)
     state = replace(state, last_try_t=t, pending=reason)
-    return state, Action(replan=reason), tuple(out)
+    # Reverse manoeuvres once standing without a plan (forward search failed) for a while:
+    # backing up out of a dead end, into the goal heading, or out of the oncoming lane.
+    reverse = state.no_path and standing_for(state, t) >= p.reverse_after_s
+    return state, Action(replan=reason, reverse=reverse), tuple(out)
 
 
 def after_plan(state: BehaviourState, obs: Observation, outcome: PlanOutcome,
@@ -225,7 +233,13 @@ def after_plan(state: BehaviourState, obs: Observation, outcome: PlanOutcome,
     if reason is ReplanReason.TRAFFIC:
         state = replace(state, traffic_block_since=t)  # yield again before the next attempt
     if outcome.found and not outcome.refused:
-        if outcome.thin:
+        state = replace(state, manoeuvre_until_s=outcome.manoeuvre_until_s
+                        if outcome.manoeuvre_until_s > 0 else -math.inf)
+        if outcome.manoeuvre_until_s > 0:
+            state = replace(state, thin_until_s=outcome.s_m + p.thin_slow_m
+                            if outcome.thin else -math.inf)
+            state = _to(state, Behaviour.MANOEUVRE, t, "planned a reverse manoeuvre", out)
+        elif outcome.thin:
             state = replace(state, thin_until_s=outcome.s_m + p.thin_slow_m)
             state = _to(state, Behaviour.MANOEUVRE, t, "planned with a thin margin", out)
         else:

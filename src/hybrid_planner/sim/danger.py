@@ -141,3 +141,18 @@ def sample_polylines(lines: Sequence[FloatArray], step_m: float) -> FloatArray:
         if len(pts):
             out.append(pts[-1:])
     return np.concatenate(out, axis=0) if out else np.zeros((0, 2))
+
+
+def contact_ahead(pose: tuple[float, float, float], direction: int, distance_m: float,
+                  points: FloatArray, geom: VehicleGeometry, step_m: float = 0.05) -> bool:
+    """Whether the footprint, moved straight on by up to ``distance_m`` in ``direction``
+    (+1 forwards, -1 backwards) from ``pose``, touches one of ``points``: the last guard
+    against motion the path does not foresee (overshooting a cusp, rolling on noise)."""
+    if len(points) == 0 or direction == 0:
+        return False
+    x, y, yaw = pose
+    n = max(1, int(np.ceil(distance_m / step_m)))
+    d = direction * np.linspace(0.0, distance_m, n + 1)
+    poses = np.column_stack([x + d * np.cos(yaw), y + d * np.sin(yaw), np.full(n + 1, yaw)])
+    g = geom
+    return points_in_swept_footprint(poses, points, g.length, g.width, g.rear_overhang, 0.0)

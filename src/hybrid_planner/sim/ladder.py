@@ -57,10 +57,13 @@ class MarginLadder:
         self.base, self.p = base, p
 
     def plan(self, problem: PlanningProblem, optional: bool = False,
-             standing_s: float = 0.0) -> LadderResult:
+             standing_s: float = 0.0, reverse: bool = False) -> LadderResult:
         """Plan ``problem``; ``optional`` plans get a small expansion budget and no last resort;
-        ``standing_s`` is how long the ego has stood still."""
+        ``standing_s`` is how long the ego has stood still; ``reverse`` allows reverse
+        driving (Reeds-Shepp, the planner's reverse costs) on every rung."""
         p, prm = self.p, self.base
+        if reverse:
+            prm = prm.replace(reverse=True)
         if optional:
             prm = prm.replace(max_expansions=min(prm.max_expansions, p.optional_expansions))
         res = plan_path(problem, prm)

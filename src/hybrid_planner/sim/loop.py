@@ -19,7 +19,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ..control import PathTracker, TrackPath, VelocityParams
+from ..control import DrivingPath, PathTracker, TrackPath, VelocityParams
 from ..control import TrackerParams as ControlParams
 from ..geometry import FloatArray, Pose, points_min_distance, wrap_angle
 from ..perception import DetectionParams, Track, Tracker, TrackerParams, detect
@@ -47,6 +47,7 @@ from .behaviour import (
 from .danger import (
     DangerParams,
     assess,
+    contact_ahead,
     first_contact_s,
     moving_returns,
     sample_polylines,
@@ -223,13 +224,45 @@ def simulate(scenario: Scenario, seed: int = 0, params: SimParams | None = None,
     return ClosedLoop(scenario, seed, params, planner_params, recorder).run()
 
 
-@dataclass
 class _Following:
-    """The path the ego follows, and where it is on it."""
+    """The path the ego follows, and where it is on it (``s`` arc length, ``lateral`` error).
+    A forward path is one TrackPath (projected with a hint, as always); a path with reverse
+    segments (cusps) is a DrivingPath, located on the segment the tracker drives."""
 
-    path: TrackPath
-    poses: FloatArray
-    s: float = 0.0
+    def __init__(self, poses: FloatArray, directions: FloatArray | None = None) -> None:
+        self.poses = poses = np.asarray(poses, dtype=float)
+        steps = np.hypot(*np.diff(poses[:, :2], axis=0).T)
+        self.s_values = np.concatenate([[0.0], np.cumsum(steps)])
+        self.reverse = directions is not None and bool(np.any(directions[1:] < 0))
+        self.path: TrackPath | None = None
+        if self.reverse:
+            self.driving = DrivingPath(poses, directions)
+            # a cusp's arc length: the manoeuvre is over past the last one
+            self.last_cusp_s = self.driving.cusp_s[-1] if self.driving.cusp_s else 0.0
+        else:
+            self.path = TrackPath(poses)
+            self.s_values = np.asarray(self.path.s)  # (the same, duplicates dropped)
+            self.poses = poses[np.concatenate([[True], steps > 1e-9])] \
+                if len(self.s_values) != len(poses) else poses
+            self.driving = DrivingPath.forward(self.path)
+            self.last_cusp_s = 0.0
+        self.length = self.driving.length
+        self.s = 0.0
+        self.lateral = 0.0
+
+    @property
+    def follow_path(self) -> TrackPath | DrivingPath:
+        """What the tracker follows."""
+        return self.path if self.path is not None else self.driving
+
+    def locate(self, x: float, y: float, segment: int, hint: bool = True) -> None:
+        if self.path is not None:
+            proj = self.path.project(x, y, hint=self.s) if hint else self.path.project(x, y)
+            self.s, self.lateral = proj.s, proj.lateral
+            return
+        seg = self.driving.segments[min(segment, len(self.driving.segments) - 1)]
+        proj = seg.path.project(x, y)
+        self.s, self.lateral = seg.start_s + proj.s, proj.lateral
 
 
 class ClosedLoop:
@@ -258,7 +291,8 @@ class ClosedLoop:
 
         self.world = World(scenario)
         self.ego_geom = ego_geom = scenario.ego.vehicle
-        self.limits = VehicleLimits()
+        self.limits = VehicleLimits(
+            max_reverse_speed_mps=VelocityParams().max_reverse_speed_mps)
         self.noise = scenario.uncertainty.model_noise
         self.lidar = LidarParams.from_spec(scenario.sensor)
         self.det_params = DetectionParams.for_sensor(self.lidar.resolution_deg,
@@ -288,7 +322,7 @@ class ClosedLoop:
         # the reference path ends at the goal pose
         ref_poses = np.concatenate([ref_poses[:-1], [[goal.x, goal.y, goal.yaw]]], axis=0)
         self.reference = TrackPath(ref_poses)
-        self.follow = _Following(self.reference, ref_poses)
+        self.follow = _Following(ref_poses)
         self.paths: list[FloatArray] = [ref_poses]
         # d_y of the velocity planner: half width + hard_margin_m, narrower than the danger
         # check's corridor and the planner's clearance R_coll, so that a detour that passes an
@@ -299,6 +333,7 @@ class ClosedLoop:
         self.control_tracker = PathTracker(self.reference, ego_geom,
                                            ControlParams(velocity=self.velocity_params))
         self.state = BehaviourState()
+        self.allow_reverse = False  # the behaviour layer allows reverse manoeuvres
         self.transitions: list[Transition] = []
 
         self.ego = VehicleState(scenario.ego.pose.x, scenario.ego.pose.y, scenario.ego.pose.yaw,
@@ -357,7 +392,7 @@ class ClosedLoop:
         self.pts: FloatArray = np.zeros((0, 2))
         self.static_pts: FloatArray = np.zeros((0, 2))  # returns of no moving track
         self.tracks: tuple[Track, ...] = ()
-        self.proj = self.follow.path.project(e.x, e.y)
+        self.follow.locate(e.x, e.y, 0, hint=False)
 
     # ---------------------------------------------------------------- helpers
     def present(self, vid: str, when: float) -> bool:
@@ -376,7 +411,8 @@ class ClosedLoop:
                                   bounds=self.scenario.bounds, obstacles=tuple(obstacles),
                                   boundaries=tuple(self.boundaries), points=points)
         out = self.ladder.plan(problem, optional=reason is ReplanReason.TRAFFIC,
-                               standing_s=standing_for(self.state, self.t))
+                               standing_s=standing_for(self.state, self.t),
+                               reverse=self.allow_reverse)
         res = out.result
         self.plan_times.append(out.plan_time_s)
         self.plans.append(PlanRecord(self.t, reason.value, res.status.name, out.plan_time_s,
@@ -445,13 +481,12 @@ class ClosedLoop:
         if sensed:
             self.track_views = tuple(track_view(tr) for tr in self.tracks)
         self.recorder.on_step(StepFrame(
-            self.t, (e.x, e.y, e.yaw, e.speed), steer, accel, float(self.proj.lateral), sensed,
+            self.t, (e.x, e.y, e.yaw, e.speed), steer, accel, float(self.follow.lateral), sensed,
             self.pts, self.dets, self.track_views, self.follow.poses))
 
     def locate(self) -> None:
         """Where the ego is on the path it follows."""
-        self.proj = self.follow.path.project(self.ego.x, self.ego.y, hint=self.follow.s)
-        self.follow.s = self.proj.s
+        self.follow.locate(self.ego.x, self.ego.y, self.control_tracker.segment_index)
 
     def near_map(self) -> FloatArray:
         """The known map's points within reach of the path ahead."""
@@ -462,8 +497,8 @@ class ClosedLoop:
     def ahead(self) -> tuple[FloatArray, FloatArray]:
         """Poses (and their arc lengths) of the path being followed, over the look-ahead."""
         f = self.follow
-        sel = (f.path.s >= f.s - 0.5) & (f.path.s <= f.s + self.p.danger.lookahead_m)
-        return f.poses[sel], f.path.s[sel]
+        sel = (f.s_values >= f.s - 0.5) & (f.s_values <= f.s + self.p.danger.lookahead_m)
+        return f.poses[sel], f.s_values[sel]
 
     def sensor_speed_limit(self) -> float:
         """Never outdrive the sensor: the speed from which the ego stops before the first
@@ -488,7 +523,7 @@ class ClosedLoop:
             tr.age_s < settle and math.hypot(tr.box.center[0] - ego.x, tr.box.center[1] - ego.y)
             < p.danger.lookahead_m for tr in self.tracks)
         traffic = any(tr.is_moving or tr.id in self.ever_moved for tr in self.tracks)
-        return Observation(t=self.t, s_m=f.s, lateral_error_m=self.proj.lateral,
+        return Observation(t=self.t, s_m=f.s, lateral_error_m=f.lateral,
                            speed_mps=ego.speed, danger=danger, tracks_settled=settled,
                            traffic_in_view=traffic)
 
@@ -501,20 +536,27 @@ class ClosedLoop:
         if action.replan is None:
             return
         reason = action.replan
-        new_path = _replan(self.scenario, p.prediction, ego, self.tracks, self.pts,
-                           self.reference, self.semi, self.goal, self.run_planner, reason)
+        self.allow_reverse = action.reverse
+        planned = _replan(self.scenario, p.prediction, ego, self.tracks, self.pts,
+                          self.reference, self.semi, self.goal, self.run_planner, reason)
         thin, refused = self.last_thin, False
-        if reason is ReplanReason.TRAFFIC and new_path is not None:
-            remaining = max(f.path.length - f.s, 1.0)
-            if TrackPath(new_path).length > p.prediction.max_detour_ratio * remaining + 3.0:
-                new_path, refused = None, True  # a long way round: keep yielding instead
-        if new_path is not None:
-            f.path, f.poses = TrackPath(new_path), new_path
-            self.paths.append(new_path)
-            self.control_tracker.set_path(f.path)
-            self.proj = f.path.project(ego.x, ego.y)
-            f.s = self.proj.s
-        outcome = PlanOutcome(found=new_path is not None, thin=thin, s_m=f.s, refused=refused)
+        new: _Following | None = None
+        if planned is not None:
+            try:
+                new = _Following(planned[:, :3], planned[:, 3])
+            except ValueError:
+                new = None  # a path the tracker cannot drive (degenerate piece): no plan
+        if reason is ReplanReason.TRAFFIC and new is not None:
+            remaining = max(f.length - f.s, 1.0)
+            if new.length > p.prediction.max_detour_ratio * remaining + 3.0:
+                new, refused = None, True  # a long way round: keep yielding instead
+        if new is not None:
+            self.follow = f = new
+            self.paths.append(new.poses)
+            self.control_tracker.set_path(f.follow_path)
+            f.locate(ego.x, ego.y, 0, hint=False)
+        outcome = PlanOutcome(found=new is not None, thin=thin, s_m=f.s, refused=refused,
+                              manoeuvre_until_s=f.last_cusp_s if new is not None else 0.0)
         self.state, changes = after_plan(self.state, obs, outcome, p.behaviour)
         self.transitions.extend(changes)
 
@@ -536,7 +578,18 @@ class ClosedLoop:
         standing = abs(ego.speed) < p.end.stop_speed_mps
         self.state = after_control(self.state, t, standing, cmd.velocity.limit == "object")
         self.max_lat = max(self.max_lat, abs(cmd.lateral_error_m))
-        return cmd.accel_mps2, cmd.steer_rad
+        accel = cmd.accel_mps2
+        # The last guard: the motion the car is in (or starting) must not reach a static
+        # return or the known map within its braking distance, path or no path.
+        v = ego.speed
+        moving = int(np.sign(v)) if abs(v) > 1e-3 else int(np.sign(accel))
+        if moving != 0:
+            reach = v * v / (2.0 * self.limits.max_decel_mps2) + abs(v) * self.dt + 0.05
+            pts = np.concatenate([self.static_pts, self.near_map()], axis=0)
+            if contact_ahead((ego.x, ego.y, ego.yaw), moving, reach, pts, self.ego_geom):
+                accel = -float(np.sign(v)) * self.limits.max_decel_mps2 if abs(v) > 1e-3 \
+                    else 0.0
+        return accel, cmd.steer_rad
 
     def integrate(self, k: int, accel: float, steer: float) -> None:
         """The traffic decides (full knowledge), then every agent integrates one step."""
@@ -666,7 +719,12 @@ def _replan(scenario: Scenario, p: PredictionParams, ego: VehicleState, tracks: 
     def planner(start: Pose, goal: Pose, obstacles: list[FloatArray], points: FloatArray,
                 why: ReplanReason) -> FloatArray | None:
         res = run_planner(start, goal, obstacles, points, why).result
-        return np.asarray(res.path) if res.found else None
+        if not res.found:
+            return None
+        path, dirs = np.asarray(res.path), np.asarray(res.directions, dtype=float)
+        if len(dirs) != len(path):
+            dirs = np.ones(len(path))
+        return np.column_stack([path, dirs])
 
     def obstacles_for(horizon_s: float) -> list[FloatArray]:
         out = []
@@ -727,7 +785,11 @@ def _replan(scenario: Scenario, p: PredictionParams, ego: VehicleState, tracks: 
             suffix = poses[reference.s > s_goal]
         piece = planner(start_pose, goal_pose, obstacles, pts, reason)
         if piece is not None:
-            return np.concatenate([prefix, piece, suffix], axis=0)
+            if len(prefix):
+                piece[0, 3] = 1.0  # the start of the piece is reached forwards
+            ones = np.ones((len(prefix), 1)), np.ones((len(suffix), 1))
+            return np.concatenate([np.hstack([prefix, ones[0]]), piece,
+                                   np.hstack([suffix, ones[1]])], axis=0)
         if goal_pose is goal and k == len(starts) - 1:
             break
     return None
