@@ -1,9 +1,11 @@
 """Control benchmarks (issues 5 and 13): closed-loop figures on the single-track model, forwards
 and in reverse (paths with cusps), and call times.
 
-Run ``python benchmarks/control.py``; it prints one JSON object. Each case gives its measured
-values, the goal and whether it is met. The plant is ``hybrid_planner.vehicle.step`` at
-dt = 0.05 s with the default limits (45 deg steering, +2 / -4 m/s^2).
+Run ``python benchmarks/control.py``; it prints one JSON object (``--tpcap-all`` adds every
+TPCAP case planned with reverse allowed and driven closed loop, a few minutes more). Each
+case gives its measured values, the goal and whether it is met. The plant is
+``hybrid_planner.vehicle.step`` at dt = 0.05 s with the default limits (45 deg steering,
++2 / -4 m/s^2).
 """
 
 from __future__ import annotations
@@ -387,6 +389,47 @@ def reverse_cases() -> dict[str, Any]:
     return out
 
 
+def plan_curvature(path: DrivingPath, wheelbase: float) -> dict[str, float]:
+    """The largest |d yaw / d s| between consecutive planned poses, against the vehicle's
+    tan(45 deg) / L: a plan above it cannot be followed exactly by any controller."""
+    worst = 0.0
+    for seg in path.segments:
+        poses = np.asarray(seg.poses)
+        ds = np.hypot(*np.diff(poses[:, :2], axis=0).T)
+        dyaw = np.abs(np.asarray(wrap_angle(np.diff(poses[:, 2]))))
+        ok = ds > 1e-6
+        if ok.any():
+            worst = max(worst, float((dyaw[ok] / ds[ok]).max()))
+    return {"plan_max_curvature_per_m": round(worst, 3),
+            "vehicle_max_curvature_per_m": round(1.0 / wheelbase, 3)}
+
+
+def reverse_tpcap_all(time_limit_s: float = 10.0) -> list[dict[str, Any]]:
+    """Every TPCAP case planned with reverse allowed (``time_limit_s`` per plan) and driven
+    closed loop: ``--tpcap-all`` (a few minutes)."""
+    from hybrid_planner.convert.tpcap import convert_tpcap
+    from hybrid_planner.planning.api import plan
+    from hybrid_planner.planning.planner import warm_up
+
+    warm_up()
+    root = Path(__file__).resolve().parent / "data" / "tpcap"
+    rows: list[dict[str, Any]] = []
+    for i in range(1, 21):
+        scenario = convert_tpcap(root / f"Case{i}.csv")
+        result = plan(scenario, reverse=True, time_limit_s=time_limit_s)
+        if not result.found:
+            rows.append({"path": f"TPCAP Case{i}", "planned": result.status.value})
+            continue
+        s = scenario.ego.pose
+        path = DrivingPath.from_plan(result)
+        row = reverse_case(f"TPCAP Case{i}", path, VehicleState(s.x, s.y, s.yaw, 0.0),
+                           scenario.ego.vehicle, scenario.ego.desired_speed,
+                           list(scenario.obstacle_polygons))
+        row.update(plan_curvature(path, scenario.ego.vehicle.wheelbase))
+        rows.append(row)
+    return rows
+
+
 def main() -> int:
     astar, label = hybrid_astar_detour()
     detours = [detour_case(representative_detour(), "representative: 2 m offset over 8 m")]
@@ -406,6 +449,8 @@ def main() -> int:
     }
     if astar is None:
         report["detour_note"] = label
+    if "--tpcap-all" in sys.argv[1:]:
+        report["reverse_tpcap_all"] = reverse_tpcap_all()
     json.dump(report, sys.stdout, indent=2)
     sys.stdout.write("\n")
     return 0

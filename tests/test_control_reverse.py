@@ -448,3 +448,20 @@ def test_the_plants_reverse_limit_bounds_the_tracker_and_a_forward_only_plant_is
         state = step(state, cmd.accel_mps2, cmd.steer_rad, DT, GEOM, LIMITS)
         speeds.append(state.speed)
     assert min(speeds) == pytest.approx(-0.6, abs=1e-9)
+
+
+def test_a_short_shuffle_segment_is_driven_not_skipped() -> None:
+    """Regression (TPCAP Case18's plan has segments of 4.5 and 7.3 cm): a segment shorter than
+    the end tolerance was finished at once, standing at its start."""
+    fwd = np.column_stack([np.linspace(0.0, 3.0, 31), np.zeros(31), np.zeros(31)])
+    back = np.array([[2.95, 0.0, 0.0]])
+    on = np.column_stack([np.linspace(2.95, 6.0, 31), np.zeros(31), np.zeros(31)])
+    poses = np.vstack([fwd, back, on[1:]])
+    path = DrivingPath(poses)
+    assert [round(s.length, 3) for s in path.segments] == [3.0, 0.05, 3.05]
+    run = drive(path, VehicleState(0.0, 0.0, 0.0, 0.0), v_pref=1.0)
+    check_cusps(run, path)
+    back_x = run.poses[run.segment == 1, 0]
+    assert run.speed[run.segment == 1].min() < -0.01  # it really backed up
+    assert back_x.min() == pytest.approx(2.95, abs=0.03)
+    assert run.final.x == pytest.approx(6.0, abs=0.02)

@@ -48,7 +48,9 @@ class TrackerParams:
     """The three stages' parameters together, and when a segment of a DrivingPath is done.
 
     ``segment_end_tolerance_m``: 0.25. A segment that ends at a cusp is finished once the
-    rear axle stands within this arc length of its end (or beyond it). The goal stop brings
+    rear axle stands within this arc length of its end, or beyond it (within half the
+    segment's length for a segment shorter than twice this: the planner's paths have cusp
+    shuffles of a few centimetres, and those are driven, not skipped). The goal stop brings
     the vehicle to within a few millimetres; the tolerance only matters when something else
     stopped it just short (an object), where going on in the other direction is what a
     driver does.
@@ -193,16 +195,20 @@ class PathTracker:
         return seg.path.length - rear.s
 
     def _advance(self, state: VehicleState) -> DrivingSegment:
-        """Move on past every finished cusp segment: the vehicle stands at its end."""
+        """Move on to the next segment when the current one is finished: the vehicle stands at
+        its end (within the tolerance, at most half the segment's length, so that a short
+        segment is driven rather than skipped). At most one segment per step."""
         p = self.params
         seg = self.segment
-        while seg.ends_at_cusp:
-            if not (abs(state.speed) <= p.segment_stop_speed_mps
-                    and self._remaining(state, seg) <= p.segment_end_tolerance_m):
-                break
-            self.segment_index += 1
-            self.stanley_hint_s = self.velocity_hint_s = self._rear_hint_s = None
-            seg = self.segment
+        if seg.ends_at_cusp and abs(state.speed) <= p.segment_stop_speed_mps:
+            tol = min(p.segment_end_tolerance_m, 0.5 * seg.length)
+            if self._remaining(state, seg) <= tol:
+                self.segment_index += 1
+                self.stanley_hint_s = self.velocity_hint_s = self._rear_hint_s = None
+                # A fresh start from rest: the integral of the last segment (built up in the
+                # other direction) must not push the first metres of this one.
+                self.pid.reset()
+                seg = self.segment
         return seg
 
     def command(
@@ -260,6 +266,12 @@ class PathTracker:
         # Never above the reverse limit: the PID's few per cent of overshoot are cut by
         # commanding at most the acceleration that reaches the limit within this step.
         upper = ((self.reverse_cap_mps - u) / dt) if d == -1 else None
+        if (vel.limit == "goal" and vel.speed_mps == 0.0 and self.pid.integral > 0.0
+                and not self.driving.is_forward_only):
+            # At (or past) a segment's end the integral of the run-up would keep the car
+            # creeping on at kp * v = ki * I, past the cusp. Paths with cusps drop it there;
+            # forward-only paths keep their old goal stop (docs/control.md, Known limits).
+            self.pid.integral = 0.0
         a_u = self.pid.update(vel.speed_mps, u, dt, vel.accel_mps2, upper)
         if self.pid.holding:
             # The holding brake acts against the motion; at rest it is no push at all (on a
