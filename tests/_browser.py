@@ -68,12 +68,15 @@ def console_problems(driver: Any) -> list[str]:
 
 
 def requested_urls(driver: Any) -> list[str]:
-    """Every URL the page asked for since it was opened (DevTools' network events)."""
+    """Every URL the page asked for since it was opened (DevTools' network events), less the
+    ``data:`` URLs of inline images (decoded in place, never fetched)."""
     urls = []
     for entry in driver.get_log("performance"):
         msg = json.loads(entry["message"])["message"]
         if msg["method"] == "Network.requestWillBeSent":
-            urls.append(msg["params"]["request"]["url"])
+            url = msg["params"]["request"]["url"]
+            if not url.startswith("data:"):
+                urls.append(url)
     return urls
 
 

@@ -219,7 +219,7 @@ def test_evaluate_command_writes_results_summary_and_report(tmp_path: Path,
     # The command builds its runner from SimulateRunner: hand it the picklable fake instead,
     # and no figure re-runs (those would need the real closed loop).
     monkeypatch.setattr("hybrid_planner.evaluation.campaign.SimulateRunner",
-                        lambda figure_dir, results_dir=None: fake_ok)
+                        lambda figure_dir, results_dir=None, **_: fake_ok)
     monkeypatch.setattr(cmd, "_figure_maker", lambda tasks: None)
     out = tmp_path / "ev"
     write_generated("semistructured", 5, 7, tmp_path / "dir")

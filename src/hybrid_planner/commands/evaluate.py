@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import IO, Any
 
@@ -128,18 +129,52 @@ def _figure_maker(tasks: list[Any]) -> Any:
     return make
 
 
+def _make_replays(tasks: list[Any], records: Sequence[Any], folder: Path,
+                  limit: int = 50) -> list[Any]:
+    """Replays of the failed runs that have none (Dask workers cannot write them here): each
+    costs a re-run, so at most ``limit``; a failure to make one is noted, never fatal."""
+    from ..evaluation.html_report import replay_filename
+    from ..sim.loop import simulate
+    from ..sim.recording import Recording
+    from ..viz.replay import save_replay
+
+    by_key = {t.key: t for t in tasks}
+    out, made = [], 0
+    for rec in records:
+        rec = dict(rec)
+        key = (rec.get("scenario"), rec.get("seed"))
+        if (rec.get("outcome") not in ("reached_goal", "error") and not rec.get("replay")
+                and made < limit and key in by_key):
+            task = by_key[key]
+            try:
+                scenario = task.load()
+                recording = Recording()
+                result = simulate(scenario, seed=task.seed, recorder=recording)
+                folder.mkdir(parents=True, exist_ok=True)
+                name = replay_filename(scenario.name, task.seed)
+                save_replay(scenario, result.to_dict(), recording, folder / name)
+                rec["replay"] = f"{folder.name}/{name}"
+                made += 1
+            except Exception as exc:
+                rec["replay_error"] = f"{type(exc).__name__}: {exc}"
+        out.append(rec)
+    return out
+
+
 def _check_outputs(out: Path) -> None:
     """Refuse up front what would fail only after the whole campaign (a folder named like an
     output file), so that no run time is lost."""
     from ..errors import InputError
     from ..evaluation.campaign import RESULTS_FILE
+    from ..evaluation.html_report import REPLAYS_DIR, REPORT_HTML
     from ..evaluation.report import FIGURES_DIR
 
-    for name in (RESULTS_FILE, "summary.json", "report.md"):
+    for name in (RESULTS_FILE, "summary.json", "report.md", REPORT_HTML):
         if (out / name).exists() and not (out / name).is_file():
             raise InputError(f"{out / name}: --out: exists and is not a file")
-    if (out / FIGURES_DIR).exists() and not (out / FIGURES_DIR).is_dir():
-        raise InputError(f"{out / FIGURES_DIR}: --out: exists and is not a directory")
+    for folder in (FIGURES_DIR, REPLAYS_DIR):
+        if (out / folder).exists() and not (out / folder).is_dir():
+            raise InputError(f"{out / folder}: --out: exists and is not a directory")
 
 
 LOCK_FILE = ".evaluate.lock"
@@ -227,6 +262,7 @@ def run(args: argparse.Namespace) -> int:
 
 def _evaluate(args: argparse.Namespace, tasks: list[Any], what: str, out: Path) -> int:
     from ..evaluation.campaign import RESULTS_DIR, SimulateRunner, run_campaign
+    from ..evaluation.html_report import REPLAYS_DIR, write_html_report
     from ..evaluation.report import FIGURES_DIR, write_report
     from ..evaluation.summary import summarize
     from ..fileio import TMP_SUFFIX
@@ -239,7 +275,8 @@ def _evaluate(args: argparse.Namespace, tasks: list[Any], what: str, out: Path) 
         for stale in results_dir.glob(f".*{TMP_SUFFIX}"):  # left by a killed worker
             stale.unlink(missing_ok=True)
     runner = SimulateRunner(None if args.dask else str((out / FIGURES_DIR).resolve()),
-                            None if results_dir is None else str(results_dir.resolve()))
+                            None if results_dir is None else str(results_dir.resolve()),
+                            replay_dir=None if args.dask else str((out / REPLAYS_DIR).resolve()))
     progress = _Progress(enabled=not args.no_progress and sys.stderr.isatty())
     t0 = time.perf_counter()
     try:
@@ -270,10 +307,14 @@ def _evaluate(args: argparse.Namespace, tasks: list[Any], what: str, out: Path) 
                      "left out of this report")
     write_report(out, result.records, summary, title=f"Campaign: {what}", notes=notes,
                  figure_maker=_figure_maker(tasks))
+    records: list[Any] = list(result.records)
+    if args.dask:  # the workers could not write here: replay the failures now
+        records = _make_replays(tasks, records, out / REPLAYS_DIR)
+    write_html_report(out, records, summary, title=f"Campaign: {what}", notes=notes)
     sys.stdout.write(
         f"{summary['count']} scenarios: {summary['reached_goal']} reached the goal, "
         f"{summary['collisions']} collisions, {summary['timeouts']} timeouts, "
         f"{summary['stopped']} stopped, {summary['errors']} errors; plan time p95 "
         f"{summary['plan_time_s']['p95']} s, max {summary['plan_time_s']['max']} s; "
-        f"{wall:.1f} s -> {out / 'report.md'}\n")
+        f"{wall:.1f} s -> {out / 'report.md'}, {out / 'report.html'}\n")
     return 0

@@ -178,16 +178,21 @@ class SimulateRunner:
     the full result is still in memory (``figure`` in the record then names it); a failing
     figure is noted (``figure_error``), never an error of the scenario. With ``results_dir``
     set, every run's full result (all agents' states) is kept there as
-    :func:`result_filename` (``result_file`` in the record names it).
+    :func:`result_filename` (``result_file`` in the record names it). With ``replay_dir``
+    set, a run that did not reach its goal also writes its ``replay.html`` there (``replay``
+    in the record names it; a failure is noted as ``replay_error``).
     """
 
     figure_dir: str | None = None
     results_dir: str | None = None
+    replay_dir: str | None = None
 
     def __call__(self, scenario: Scenario, seed: int) -> Record:
         from ..sim.loop import simulate
+        from ..sim.recording import Recording
 
-        result = simulate(scenario, seed=seed)
+        recording = Recording() if self.replay_dir is not None else None
+        result = simulate(scenario, seed=seed, recorder=recording)
         if self.results_dir is not None:
             folder = Path(self.results_dir)
             folder.mkdir(parents=True, exist_ok=True)
@@ -209,6 +214,17 @@ class SimulateRunner:
                 rec["figure"] = f"{Path(self.figure_dir).name}/{name}"
             except Exception as exc:
                 rec["figure_error"] = f"{type(exc).__name__}: {exc}"
+        if self.replay_dir is not None and rec.get("outcome") != "reached_goal":
+            try:
+                from ..viz.replay import save_replay
+                from .html_report import replay_filename
+
+                name = replay_filename(scenario.name, seed)
+                Path(self.replay_dir).mkdir(parents=True, exist_ok=True)
+                save_replay(scenario, result.to_dict(), recording, Path(self.replay_dir) / name)
+                rec["replay"] = f"{Path(self.replay_dir).name}/{name}"
+            except Exception as exc:
+                rec["replay_error"] = f"{type(exc).__name__}: {exc}"
         return rec
 
 
