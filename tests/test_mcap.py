@@ -169,3 +169,15 @@ def test_export_bad_input_is_one_line_exit_2(case: str, drive: Path, tmp_path: P
     err = capsys.readouterr().err
     assert code == 2
     assert needle in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
+
+
+def test_the_documented_layout_is_the_generated_one() -> None:
+    from hybrid_planner.viz.mcap import foxglove_layout
+
+    doc = (ROOT / "docs" / "foxglove_layout.json").read_text(encoding="utf-8")
+    assert doc == foxglove_layout()
+    layout = json.loads(doc)
+    text = json.dumps(layout)
+    for topic in ("/ego/state.speed_mps", "/ego/state.steer_deg", "/ego/state.lateral_error_m",
+                  "/behaviour", "/plan/events", "/lidar", "/perception/tracks"):
+        assert topic in text, topic

@@ -482,7 +482,8 @@ class ClosedLoop:
             self.track_views = tuple(track_view(tr) for tr in self.tracks)
         self.recorder.on_step(StepFrame(
             self.t, (e.x, e.y, e.yaw, e.speed), steer, accel, float(self.follow.lateral), sensed,
-            self.pts, self.dets, self.track_views, self.follow.poses))
+            self.pts, self.dets, self.track_views, self.follow.poses,
+            self.state.mode.value))
 
     def locate(self) -> None:
         """Where the ego is on the path it follows."""

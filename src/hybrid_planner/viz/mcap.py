@@ -317,3 +317,40 @@ def topic_counts(path: str | Path) -> dict[str, tuple[str, int]]:
         out[c.topic] = (schema.name if schema else "",
                         summary.statistics.channel_message_counts.get(cid, 0))
     return out
+
+
+def foxglove_layout() -> str:
+    """The Foxglove layout (JSON) of docs/foxglove_layout.json: a 3D view of the map from above
+    with every scene topic, the ego's speed, steering and lateral error plotted, and the
+    behaviour and planner logs (built with foxglove-sdk's layout types)."""
+    import foxglove.layouts as fl
+
+    topics: dict[str, Any] = {t: fl.BaseRendererSceneUpdateTopicSettings(visible=True)
+              for t in ("/world/static", "/world/ego", "/world/traffic",
+                        "/perception/detections", "/perception/tracks", "/plan/tree")}
+    scene_3d = fl.ThreeDeePanel(config=fl.ThreeDeeConfig(
+        follow_tf="map", fixed_frame="map",
+        camera_state=fl.ThreeDeeCameraState(distance=30.0, perspective=False, phi=0.0,
+                                            target=(10.0, 10.0, 0.0)),
+        topics={**topics, "/lidar": fl.BaseRendererPointCloudTopicSettings(visible=True),
+                "/plan/current_path": fl.BaseRendererPosesTopicSettings(visible=True),
+                "/plan/poses": fl.BaseRendererPosesTopicSettings(visible=True)}))
+
+    def plot(paths: list[tuple[str, str]]) -> Any:
+        return fl.PlotPanel(config=fl.PlotConfig(
+            paths=[fl.PlotSeries(value=v, label=label, enabled=True) for v, label in paths],
+            show_legend=True, x_axis_val="timestamp"))
+
+    speed = plot([("/ego/state.speed_mps", "speed (m/s)"),
+                  ("/ego/state.accel_mps2", "acceleration (m/s2)")])
+    steer = plot([("/ego/state.steer_deg", "steering (deg)")])
+    lateral = plot([("/ego/state.lateral_error_m", "lateral error (m)")])
+    logs = fl.LogPanel(config=fl.LogConfig(topic_to_render="/behaviour", show_name=True))
+    plans = fl.LogPanel(config=fl.LogConfig(topic_to_render="/plan/events", show_name=True))
+    right = fl.SplitContainer(direction="column", items=[
+        fl.SplitItem(content=speed), fl.SplitItem(content=steer),
+        fl.SplitItem(content=lateral), fl.SplitItem(content=logs),
+        fl.SplitItem(content=plans)])
+    layout = fl.Layout(content=fl.SplitContainer(direction="row", items=[
+        fl.SplitItem(proportion=2, content=scene_3d), fl.SplitItem(proportion=1, content=right)]))
+    return json.dumps(json.loads(layout.to_json()), indent=1) + "\n"
