@@ -4,7 +4,10 @@ Run ``python benchmarks/perception.py [--cases N] [--seed S]``; prints one JSON 
 Goals (issue 3): heading error median <= 0.5 deg and p95 <= 1.5 deg at 0.02 m range noise
 with 1 deg bins, <= 0.3 ms per fit, every point inside its box; one 360-ray scan against 20
 boxes and 3 vehicles <= 1 ms; velocity error of a car at 1.5 m/s after 1 s of scans
-<= 0.1 m/s.
+<= 0.1 m/s. Issue 16 (parking-aisle scenes, ``--only scenes`` runs just these and the per-scan
+cost): merge rate <= 1 %, split rate <= 2 %, parked-track IoU median >= 0.85 and p10 >= 0.6,
+no parked car reported above 0.5 m/s, mover velocity error <= 0.2 m/s one second after it is
+first seen, clustering + fits + tracking <= 1 ms a scan.
 """
 
 from __future__ import annotations
@@ -350,13 +353,14 @@ def bench_scenes(n_seeds: int, seed: int, tparams: TrackerParams | None = None) 
 
 
 def bench_ring(repeats: int, seed: int) -> dict[str, Any]:
-    """Per-scan cost with a full scan: 10 parked cars on a ring 7.5 m around an ego driving
-    slowly inside it (about 330 returns, 10 objects); clustering + fits + tracking."""
+    """Per-scan cost with a full scan: 10 parked cars on a ring 8.8 m around an ego driving
+    slowly inside it (about 300 returns, 10 objects with 0.6-0.8 m gaps); clustering, fits and
+    tracking."""
     rng = np.random.default_rng(seed)
     cars = []
     for k in range(10):
         a = 2 * math.pi * k / 10 + rng.uniform(-0.02, 0.02)
-        cars.append(rect(7.5 * math.cos(a), 7.5 * math.sin(a), 4.2, 1.8, a + 0.5 * math.pi))
+        cars.append(rect(8.8 * math.cos(a), 8.8 * math.sin(a), 4.2, 1.8, a + 0.5 * math.pi))
     segs = world_segments(footprints=cars)
     lidar = LidarParams(noise_std_m=0.02)
     dparams = DetectionParams.for_sensor(lidar.resolution_deg, lidar.noise_std_m)

@@ -12,9 +12,11 @@ ego moves, or as occluders pass in front of it; taken as is, that would read as 
 Each detection is therefore measured per axis of the track (u along its heading, v across):
 an end of the object is seen on an axis where a face towards the sensor shows there, or a
 silhouette edge of the detection (``Detection.edge_points``: the sensor saw past the object
-there) lies there. Both ends seen give the centre and the extent on that axis; one end seen
-gives the centre half the known extent from it (the anchor); an axis on which the object
-runs into occluders at both ends gets no position measurement at all. After the update, the
+there) lies there. A seen end gives the centre half the track's extent from it (the
+anchor; with both ends seen, the end that agrees with the prediction, and the extent is
+corrected afterwards as a shift); an end seen for the first time beyond the track's box is
+newly revealed and only grows the box; an axis on which the object runs into occluders at
+both ends gets no position measurement at all. After the update, the
 box grows to cover every return and its centre moves with the growth, without touching the
 velocity: growing knowledge of the size never reads as motion. Optionally
 (``hidden_depth_m`` > 0, off by default) a side never seen from its far end is given that
