@@ -200,6 +200,21 @@ def case_goal_stop() -> dict[str, Any]:
             "final_rear_axle_error_m": round(state.x - 15.0, 4), "final_speed_mps": state.speed}
 
 
+def case_short_goal_stop() -> list[dict[str, Any]]:
+    """The forward-only goal stop on a short path, where the PID's integral from the run-up is
+    still there at the goal (kept as it was; paths with cusps drop it on the stop profile)."""
+    out = []
+    for speed in (1.0, 2.0):
+        tracker = PathTracker(TrackPath([[0, 0], [3.05, 0]]), GEOM)
+        state = VehicleState(0.0, 0.0, 0.0, 0.0)
+        for _ in range(600):
+            cmd = tracker.command(state, DT, preferred_speed_mps=speed)
+            state = step(state, cmd.accel_mps2, cmd.steer_rad, DT, GEOM, LIMITS)
+        out.append({"what": f"forward-only goal stop, 3.05 m path from rest at {speed} m/s",
+                    "final_rear_axle_error_m": round(state.x - 3.05, 4)})
+    return out
+
+
 def call_times() -> dict[str, float]:
     poses = representative_detour()
     path = TrackPath(poses)
@@ -269,7 +284,7 @@ def drive_driving_path(path: DrivingPath, start: VehicleState, geom: VehicleGeom
     for _ in range(int(300 / DT)):
         cmd = tracker.command(state, DT, preferred_speed_mps=v_pref)
         rows.append((state.x, state.y, state.yaw, state.speed, cmd.segment,
-                     cmd.lateral_error_m))
+                     cmd.lateral_error_m, cmd.distance_to_cusp_m))
         last = cmd.segment == len(path.segments) - 1
         if (last and cmd.velocity.limit == "goal" and cmd.target_speed_mps == 0.0
                 and state.speed == 0.0):
@@ -292,6 +307,8 @@ def drive_driving_path(path: DrivingPath, start: VehicleState, geom: VehicleGeom
             row["speed_at_cusp_mps"] = round(float(a[first_next, 3]), 4)
             row["cusp_position_error_m"] = round(
                 math.hypot(a[first_next, 0] - cusp[0], a[first_next, 1] - cusp[1]), 4)
+            # along the path: > 0 past the cusp, < 0 short of it (the step before the switch)
+            row["cusp_overshoot_m"] = round(-float(a[first_next - 1, 6]), 4)
         segments.append(row)
     goal = path.poses[-1]
     rev = np.isin(seg_idx, [k for k, s in enumerate(path.segments) if s.direction == -1])
@@ -325,6 +342,7 @@ def reverse_case(name: str, path: DrivingPath, start: VehicleState, geom: Vehicl
     met = (run["goal_position_error_m"] <= 0.15 and run["goal_heading_error_deg"] <= 3.0
            and run["max_reverse_speed_mps"] <= VelocityParams().max_reverse_speed_mps + 1e-9
            and all(abs(s.get("speed_at_cusp_mps", 0.0)) <= 0.01 for s in run["segments"])
+           and all(abs(s.get("cusp_overshoot_m", 0.0)) <= 0.01 for s in run["segments"])
            and all(s["max_lateral_error_m"] <= 0.3 for s in run["segments"]) and not collided)
     if noise is not None:
         # Speed noise is added to the plant's speed after the controller: the reverse bound
@@ -332,7 +350,8 @@ def reverse_case(name: str, path: DrivingPath, start: VehicleState, geom: Vehicl
         return {"path": name, "word": repr(path), **run, "goal": "(measured only)",
                 "met": None}
     return {"path": name, "word": repr(path), **run, "footprint_collision": collided,
-            "goal": "goal within 0.15 m / 3 deg, standing at every cusp, reverse <= 1 m/s, "
+            "goal": "goal within 0.15 m / 3 deg, standing within 0.01 m of every cusp, "
+                    "reverse <= 1 m/s, "
                     "max lateral error <= 0.3 m per segment, no collision",
             "met": bool(met), "reverse_rms_lateral_error_m": [s["rms_lateral_error_m"]
                                                              for s in rev]}
@@ -444,6 +463,7 @@ def main() -> int:
         "speed_step": case_speed_step(),
         "standing_object": case_standing_object(),
         "goal_stop": case_goal_stop(),
+        "goal_stop_short_path": case_short_goal_stop(),
         "call_times": call_times(),
         "reverse": reverse_cases(),
     }

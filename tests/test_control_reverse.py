@@ -45,6 +45,7 @@ class Drive:
     lateral: np.ndarray  # rear axle against the planned path
     target: np.ndarray
     changed: np.ndarray
+    to_cusp: np.ndarray  # rear axle to the end of its segment (negative past it), inf last
     final: VehicleState
     tracker: PathTracker
 
@@ -58,7 +59,7 @@ def drive(path: DrivingPath | TrackPath, state: VehicleState, geom: VehicleGeome
         cmd = tracker.command(state, DT, preferred_speed_mps=v_pref)
         rows.append((k * DT, state.x, state.y, state.yaw, state.speed, cmd.segment,
                      cmd.direction, cmd.lateral_error_m, cmd.target_speed_mps,
-                     cmd.direction_changed))
+                     cmd.direction_changed, cmd.distance_to_cusp_m))
         last = cmd.segment == len(tracker.driving.segments) - 1
         if (last and cmd.velocity.limit == "goal" and cmd.target_speed_mps == 0.0
                 and state.speed == 0.0):
@@ -66,7 +67,7 @@ def drive(path: DrivingPath | TrackPath, state: VehicleState, geom: VehicleGeome
         state = step(state, cmd.accel_mps2, cmd.steer_rad, DT, geom, limits)
     a = np.array(rows, dtype=float)
     return Drive(a[:, 0], a[:, 1:4], a[:, 4], a[:, 5].astype(int), a[:, 6].astype(int),
-                 a[:, 7], a[:, 8], a[:, 9].astype(bool), state, tracker)
+                 a[:, 7], a[:, 8], a[:, 9].astype(bool), a[:, 10], state, tracker)
 
 
 def rs_sample(start: tuple[float, float, float], curve: CurvePath,
@@ -195,6 +196,8 @@ def check_cusps(run: Drive, path: DrivingPath) -> None:
         assert abs(run.speed[switch]) <= 1e-3
         cusp = path.segments[k].poses[-1]
         assert math.hypot(*(run.poses[switch, :2] - cusp[:2])) < 0.15
+        # along the path it stands on the cusp: neither short of it nor past it
+        assert abs(run.to_cusp[switch - 1]) < 0.01
     for seg_index, seg in enumerate(path.segments):
         m = run.segment == seg_index
         # driven in the segment's direction only (never the wrong way by more than a crawl)
@@ -283,8 +286,10 @@ def test_planned_parking_manoeuvre_with_a_cusp_is_driven_to_the_goal(case: str) 
     end = run.final
     assert math.hypot(end.x - goal.x, end.y - goal.y) < 0.15
     assert abs(wrap_angle(end.yaw - goal.yaw)) < math.radians(3.0)
+    # The plans' curvature at the cusp (0.47 1/m) exceeds the car's 0.357: the steering is
+    # saturated for the first 1.5 m backwards, where the rear axle drifts to about 0.3 m.
     for k in range(len(path.segments)):
-        assert np.abs(run.lateral[run.segment == k]).max() < 0.3
+        assert np.abs(run.lateral[run.segment == k]).max() < 0.35
     driven = np.vstack([run.poses, [[end.x, end.y, end.yaw]]])
     assert not footprints_hit(driven, geom, list(scenario.obstacle_polygons))
 

@@ -186,13 +186,17 @@ class PathTracker:
         and the danger of the next metres refer to; behind the car while reversing)."""
         return self.segment.path
 
-    def _remaining(self, state: VehicleState, seg: DrivingSegment) -> float:
-        """Arc length from the rear axle to the end of ``seg`` (m; negative past it)."""
+    def _rear_s(self, state: VehicleState, seg: DrivingSegment) -> float:
+        """Arc length of the rear axle's foot point on ``seg`` (m; beyond its length past it)."""
         tstate = to_travel_frame(state, seg.direction)
         rear = seg.path.project(tstate.x, tstate.y, self._rear_hint_s,
                                 window_m=self.params.stanley.window_m)
         self._rear_hint_s = _forward(self._rear_hint_s, rear.s)
-        return seg.path.length - rear.s
+        return rear.s
+
+    def _remaining(self, state: VehicleState, seg: DrivingSegment) -> float:
+        """Arc length from the rear axle to the end of ``seg`` (m; negative past it)."""
+        return seg.path.length - self._rear_s(state, seg)
 
     def _advance(self, state: VehicleState) -> DrivingSegment:
         """Move on to the next segment when the current one is finished: the vehicle stands at
@@ -241,10 +245,13 @@ class PathTracker:
         g = None if goal_s is None else float(goal_s) - seg.start_s
         if g is not None and seg.ends_at_cusp:
             g = min(g, seg.length)
+        # On paths with cusps the stop distance is the rear axle's own (exact on bends);
+        # forward-only paths keep the velocity planner's estimate, as before.
+        rear_s = None if self.driving.is_forward_only else self._rear_s(state, seg)
         vel = velocity_decision(
             state, self.geometry, seg.path, obstacle_points, tracks, self.params.velocity,
             goal_s=g, preferred_speed_mps=preferred_speed_mps, hint_s=self.velocity_hint_s,
-            direction=d,
+            direction=d, rear_s_m=rear_s,
         )
         steer = stanley_steer(
             state, self.geometry, seg.path, self.params.stanley, hint_s=self.stanley_hint_s,
@@ -266,11 +273,12 @@ class PathTracker:
         # Never above the reverse limit: the PID's few per cent of overshoot are cut by
         # commanding at most the acceleration that reaches the limit within this step.
         upper = ((self.reverse_cap_mps - u) / dt) if d == -1 else None
-        if (vel.limit == "goal" and vel.speed_mps == 0.0 and self.pid.integral > 0.0
+        if (vel.limit == "goal" and self.pid.integral > 0.0
                 and not self.driving.is_forward_only):
-            # At (or past) a segment's end the integral of the run-up would keep the car
-            # creeping on at kp * v = ki * I, past the cusp. Paths with cusps drop it there;
-            # forward-only paths keep their old goal stop (docs/control.md, Known limits).
+            # On the stop profile the feed-forward and P follow v_des; the integral of the
+            # run-up would only push on (the car creeps at kp * v = ki * I past the cusp).
+            # Paths with cusps drop it there; forward-only paths keep their old goal stop
+            # (docs/control.md, Known limits).
             self.pid.integral = 0.0
         a_u = self.pid.update(vel.speed_mps, u, dt, vel.accel_mps2, upper)
         if self.pid.holding:

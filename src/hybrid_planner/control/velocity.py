@@ -187,6 +187,7 @@ def velocity_decision(
     preferred_speed_mps: float | None = None,
     hint_s: float | None = None,
     direction: int = 1,
+    rear_s_m: float | None = None,
 ) -> VelocityDecision:
     """Desired speed for the ego at ``state`` on ``path`` (section 2.4, plus our limits).
 
@@ -202,6 +203,10 @@ def velocity_decision(
     the goal distance is the rear axle's own, v_pref is capped at
     ``params.max_reverse_speed_mps`` (``limit`` then says ``"reverse"``), and ``front_s_m``
     is the rear axle's arc length. The returned speed is a magnitude (>= 0) either way.
+    ``rear_s_m``: the rear axle's own arc length on ``path`` when the caller has projected it
+    (m); the goal distance then uses it instead of the estimate s_front - L, which is short
+    on a bend (:class:`PathTracker` passes it on paths with cusps, where the stop at a cusp
+    must be exact).
     """
     p = params if params is not None else VelocityParams()
     v_pref = p.preferred_speed_mps if preferred_speed_mps is None else float(preferred_speed_mps)
@@ -280,7 +285,7 @@ def velocity_decision(
 
     # ---- smooth stop: the goal is a rear-axle pose
     g = path.length if goal_s is None else float(goal_s)
-    remaining = max(g - s_rear, 0.0)
+    remaining = max(g - (s_rear if rear_s_m is None else float(rear_s_m)), 0.0)
     v_goal = math.sqrt(2.0 * p.goal_decel_mps2 * remaining)
     if v_goal < speed:
         speed, limit = v_goal, "goal"
