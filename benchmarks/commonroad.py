@@ -1,9 +1,16 @@
-"""Plan the CommonRoad loading-bay planning problems (12) one-shot and verify each path.
+"""CommonRoad benchmarks (need the optional commonroad extra).
 
-Run: ``python benchmarks/commonroad.py [--file X.xml] [--figures DIR] [--set KEY=VALUE ...]``
-(needs the optional commonroad-io). Prints one JSON object with one row per planning problem:
+``python benchmarks/commonroad.py [--file X.xml] [--figures DIR] [--set KEY=VALUE ...]``: plan
+the loading-bay planning problems (12) one-shot and verify each path; one JSON row per problem:
 status, plan time, length, direction changes, clearance and the exact shapely check of
 ``benchmarks/tpcap.py``.
+
+``python benchmarks/commonroad.py --closed-loop [--file X.xml ...]``: every planning problem of
+every CommonRoad file in the data folder (default): convert it; measure the road boundary
+lying inside the union of the lanelets (shrunk by 0.1 m) and the reference path's points off
+the lanelets (m); drive the closed loop (seed 0); write the ego's trajectory as a CommonRoad
+solution and run the official checker (valid_solution) on it. One JSON row per problem and a
+summary.
 """
 
 from __future__ import annotations
@@ -36,12 +43,100 @@ SETTINGS: dict[str, Any] = {"reverse": True, "safety_margin_m": 0.1, "time_limit
                             "max_expansions": 400_000}
 
 
+DATA = ROOT / "benchmarks" / "data" / "commonroad"
+
+
+def closed_loop(files: list[Path], out_dir: Path) -> int:
+    from shapely.geometry import LineString, Point
+
+    from hybrid_planner.convert.commonroad import (
+        convert_commonroad,
+        drivable_area,
+        planning_problem_ids,
+        read_commonroad,
+    )
+    from hybrid_planner.convert.commonroad_solution import check_solution, write_solution
+    from hybrid_planner.errors import InputError
+    from hybrid_planner.sim.loop import simulate
+
+    rows: list[dict[str, Any]] = []
+    out_dir.mkdir(parents=True, exist_ok=True)
+    for f in files:
+        try:
+            ids = planning_problem_ids(f)
+        except InputError as exc:
+            rows.append({"file": f.name, "skipped": str(exc)})
+            continue
+        cr, problems = read_commonroad(f)
+        area = drivable_area(cr.lanelet_network) if cr.lanelet_network.lanelets else None
+        for pid in ids:
+            row: dict[str, Any] = {"file": f.name, "planning_problem": pid}
+            try:
+                imp = convert_commonroad(f, pid)
+            except InputError as exc:
+                row["skipped"] = str(exc).split(": ", 1)[-1]
+                rows.append(row)
+                continue
+            s = imp.scenario
+            goal = problems.planning_problem_dict[pid].goal.state_list
+            row["has_goal_region"] = any(getattr(g, "position", None) is not None for g in goal)
+            if area is not None:
+                inner = area.buffer(-0.1)
+                row["boundary_m"] = round(sum(LineString(b).length for b in s.road_boundaries), 1)
+                row["boundary_inside_lanelets_m"] = round(sum(
+                    LineString(b).intersection(inner).length for b in s.road_boundaries), 3)
+                row["path_off_lanelets_m"] = round(max(
+                    area.distance(Point(q)) for q in s.ego.path), 3)
+            result = simulate(s, seed=0)
+            row.update(outcome=result.outcome, collision=result.collision,
+                       sim_time_s=round(result.sim_time_s, 2),
+                       wall_time_s=round(result.wall_time_s, 1), vehicles=len(s.vehicles),
+                       late_vehicles=sum(v.appear_s > 0 for v in s.vehicles),
+                       desired_speed=s.ego.desired_speed)
+            ego = next(a for a in result.agents if a.id == "ego")
+            sol = out_dir / f"{f.stem}-pp{pid}.solution.xml"
+            write_solution(f, pid, ego.states, sol)
+            verdict = check_solution(f, sol)
+            row["solution_valid"] = verdict.valid
+            if not verdict.valid:
+                row["solution_reason"] = verdict.reason[:200]
+            rows.append(row)
+            sys.stderr.write(f"{f.name} pp{pid}: {row['outcome']} valid={verdict.valid}\n")
+    done = [r for r in rows if "outcome" in r]
+    region = [r for r in done if r["has_goal_region"]]
+    reached = [r for r in done if r["outcome"] == "reached_goal"]
+    summary = {
+        "files": len(files), "problems": len(done),
+        "skipped": [f"{r['file']} pp{r.get('planning_problem', '')}" for r in rows
+                    if "skipped" in r],
+        "boundary_inside_lanelets_m_max": max((r.get("boundary_inside_lanelets_m", 0.0)
+                                               for r in done), default=0.0),
+        "path_off_lanelets_m_max": max((r.get("path_off_lanelets_m", 0.0) for r in done),
+                                       default=0.0),
+        "collisions": sum(r["outcome"] == "collision" for r in done),
+        "reached_goal": len(reached),
+        "goal_region_problems": len(region),
+        "goal_region_reached": sum(r["outcome"] == "reached_goal" for r in region),
+        "reached_and_valid": sum(r["solution_valid"] for r in reached),
+        "valid_solutions": sum(r["solution_valid"] for r in done),
+    }
+    json.dump({"rows": rows, "summary": summary}, sys.stdout, indent=1)
+    sys.stdout.write("\n")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--file", type=Path, default=BAY)
+    parser.add_argument("--closed-loop", action="store_true")
+    parser.add_argument("--solutions", type=Path, default=Path("out/commonroad-solutions"),
+                        metavar="DIR", help="--closed-loop: where the solution files go")
+    parser.add_argument("--file", type=Path, default=None, action="append")
     parser.add_argument("--figures", type=Path, default=None, metavar="DIR")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     args = parser.parse_args(argv)
+    if args.closed_loop:
+        return closed_loop(args.file or sorted(DATA.glob("*.xml")), args.solutions)
+    args.file = args.file[0] if args.file else BAY
 
     from hybrid_planner.convert.commonroad import convert_commonroad, planning_problem_ids
 

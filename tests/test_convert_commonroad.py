@@ -30,42 +30,19 @@ from hybrid_planner.convert.commonroad import (  # noqa: E402 - after the skip
     read_commonroad,
 )
 
-CONVERTIBLE = ["FRA_Anglet-1_1_T-1.xml", "USA_Peach-4_8_T-1.xml", "USA_US101-3_3_T-1.xml",
-               "ZAM_Tutorial-1_1_T-1.xml", "ZAM_Tutorial-1_2_T-1.xml", "test_reading_ks_state.xml",
-               "test_reading_planning_problem.xml"]
-
-
-@pytest.mark.parametrize("name", CONVERTIBLE)
-def test_sample_files_convert_and_round_trip(name: str, tmp_path: Path) -> None:
-    result = convert_commonroad(CR / name)
-    s = result.scenario
-    out = tmp_path / "s.yaml"
-    write_scenario(s, out)
-    assert load_scenario(out) == s
-    cr, _ = read_commonroad(CR / name)
-    assert len(s.vehicles) <= len(cr.dynamic_obstacles)
-    if s.road is not None:
-        assert s.environment == "semistructured" and s.road.lane_width > 1.0
-    x0, y0, x1, y1 = s.bounds
-    for v in s.vehicles:
-        assert v.trajectory is not None
-        assert v.trajectory[0, 0] == 0.0
-        assert np.allclose(np.diff(v.trajectory[:, 0]), cr.dt)
-        for _t, x, y, yaw in v.trajectory:
-            c = v.vehicle.corners(x, y, yaw)
-            assert c[:, 0].min() >= x0 and c[:, 0].max() <= x1
-            assert c[:, 1].min() >= y0 and c[:, 1].max() <= y1
-
 
 def test_dynamic_obstacles_keep_their_recorded_states() -> None:
     s = convert_commonroad(US101).scenario
     cr, _ = read_commonroad(US101)
-    assert s.environment == "semistructured" and len(s.vehicles) == 9
+    # the 12 recorded cars all take part, 3 of them from when they enter the window
+    assert s.environment == "semistructured" and len(s.vehicles) == 12
+    assert sum(v.appear_s > 0 for v in s.vehicles) == 3
     for v in s.vehicles:
         ob = cr.obstacle_by_id(int(v.id.removeprefix("cr")))
         assert v.vehicle.length == pytest.approx(ob.obstacle_shape.length)
         assert v.vehicle.width == pytest.approx(ob.obstacle_shape.width)
-        states = [ob.initial_state, *ob.prediction.trajectory.state_list][:len(v.trajectory)]
+        states = [st for st in [ob.initial_state, *ob.prediction.trajectory.state_list]
+                  if st.time_step * cr.dt >= v.appear_s - 1e-9][:len(v.trajectory)]
         for (t, x, y, yaw), st in zip(v.trajectory, states, strict=True):
             assert t == pytest.approx(st.time_step * cr.dt)
             # rear axle + centre offset along the heading = CommonRoad's centre position
@@ -73,6 +50,16 @@ def test_dynamic_obstacles_keep_their_recorded_states() -> None:
                 [math.cos(yaw), math.sin(yaw)])
             assert np.allclose(centre, st.position, atol=1e-9)
             assert math.cos(yaw - st.orientation) == pytest.approx(1.0)
+        if v.appear_s > 0:  # one recorded step earlier it was not inside the window yet
+            before = next(st for st in [ob.initial_state, *ob.prediction.trajectory.state_list]
+                          if st.time_step == round(v.appear_s / cr.dt) - 1)
+            b = v.vehicle.center_offset
+            rx = before.position[0] - b * math.cos(before.orientation)
+            ry = before.position[1] - b * math.sin(before.orientation)
+            c = v.vehicle.corners(rx, ry, before.orientation)
+            x0, y0, x1, y1 = s.bounds
+            assert c[:, 0].min() < x0 or c[:, 0].max() > x1 or c[:, 1].min() < y0 \
+                or c[:, 1].max() > y1
 
 
 def test_loading_bay_has_twelve_problems_each_converted() -> None:
@@ -123,13 +110,20 @@ def test_window_crops_a_big_map() -> None:
     assert wider.bounds[0] == pytest.approx(x0 - 15.0)
 
 
-def test_time_only_goal_is_placed_along_the_lane() -> None:
+def test_time_only_goal_is_placed_along_the_route() -> None:
     r = convert_commonroad(CR / "FRA_Anglet-1_1_T-1.xml")
-    assert any("time-only goal" in n for n in r.notes)
-    path = r.scenario.ego.path
-    assert len(path) > 2  # follows the lanelet centreline, not a straight chord
+    s = r.scenario
+    note = next(n for n in r.notes if "time-only" in n)
+    assert "time step 33" in note
+    path = s.ego.path
+    assert len(path) > 2  # follows the route, not a straight chord
     length = float(np.hypot(*np.diff(path, axis=0).T).sum())
-    assert length == pytest.approx(40.0, abs=3.0)
+    # where the ego is at the goal time (3.3 s) at its desired speed, plus its stop at 0.8 m/s^2
+    v = s.ego.desired_speed
+    assert length == pytest.approx(v * 3.3 + v**2 / 1.6, abs=1.5)
+    # the goal heading is the lane's
+    d = path[-1] - path[-2]
+    assert math.cos(math.atan2(d[1], d[0]) - s.ego.goal.yaw) > 0.99
 
 
 def test_road_option() -> None:
@@ -182,3 +176,58 @@ def test_command_writes_a_valid_file(tmp_path: Path, capsys: pytest.CaptureFixtu
     captured = capsys.readouterr()
     assert "pp107" in captured.out and "note:" in captured.err
     assert main(["validate", str(out)]) == 0
+
+
+def _data_problems() -> list[tuple[str, int]]:
+    out = []
+    for f in sorted(CR.glob("*.xml")):
+        ids = planning_problem_ids(f)
+        out += [(f.name, pid) for pid in ids[:1]]  # the loading bay's 12 are tested above
+    return out
+
+
+@pytest.mark.parametrize(("name", "pid"), _data_problems())
+def test_data_file_converts_round_trips_and_keeps_no_boundary_inside_the_lanelets(
+        name: str, pid: int, tmp_path: Path) -> None:
+    from shapely.geometry import LineString
+
+    from hybrid_planner.convert.commonroad import drivable_area
+
+    try:
+        r = convert_commonroad(CR / name, pid)
+    except InputError as exc:
+        assert "start footprint touches static obstacle" in str(exc)  # test_reading_all
+        return
+    s = r.scenario
+    out = tmp_path / "s.yaml"
+    write_scenario(s, out)
+    assert load_scenario(out) == s
+    cr, _ = read_commonroad(CR / name)
+    assert len(s.vehicles) <= len(cr.dynamic_obstacles)
+    x0, y0, x1, y1 = s.bounds
+    for v in s.vehicles:
+        assert v.trajectory is not None
+        assert v.trajectory[0, 0] == pytest.approx(v.appear_s)  # from where it enters
+        assert np.allclose(np.diff(v.trajectory[:, 0]), cr.dt)
+        for _t, x, y, yaw in v.trajectory:
+            c = v.vehicle.corners(x, y, yaw)
+            assert c[:, 0].min() >= x0 and c[:, 0].max() <= x1
+            assert c[:, 1].min() >= y0 and c[:, 1].max() <= y1
+    if not cr.lanelet_network.lanelets:
+        assert s.road is None
+        return
+    # the union of the lanelet polygons, computed here from the vertices
+    from shapely.ops import unary_union
+
+    union = unary_union([Polygon(np.vstack([lt.left_vertices, lt.right_vertices[::-1]]))
+                         .buffer(0.01) for lt in cr.lanelet_network.lanelets])
+    inner = union.buffer(-0.1)
+    inside = sum(LineString(b).intersection(inner).length for b in s.road_boundaries)
+    assert inside < 1e-6, f"{inside:.2f} m of road boundary inside the lanelets"
+    assert drivable_area(cr.lanelet_network).symmetric_difference(union).area < 0.01 * union.area
+    if s.road is not None:
+        # the reference path (rear-axle waypoints) stays on the lanelets
+        assert max(union.distance(Point(q)) for q in s.ego.path) < 1e-6
+        # and a boundary is the outline: every vertex lies on the union's edge
+        edge = union.boundary
+        assert max(edge.distance(Point(q)) for b in s.road_boundaries for q in b) < 0.1

@@ -19,7 +19,8 @@ from typing import NoReturn
 from . import __version__
 from .errors import InputError, ScenarioError
 
-COMMANDS = ("demo", "validate", "plan", "simulate", "generate", "evaluate", "convert", "export")
+COMMANDS = ("demo", "validate", "plan", "simulate", "generate", "evaluate", "convert", "export",
+            "check-solution")
 EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT = 0, 1, 2
 
 
@@ -40,7 +41,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
     for name in COMMANDS:
-        module_name = f"hybrid_planner.commands.{name}"
+        module_name = f"hybrid_planner.commands.{name.replace('-', '_')}"
         if importlib.util.find_spec(module_name) is None:
             continue  # a command arrives with the stage that makes it work
         module = importlib.import_module(module_name)

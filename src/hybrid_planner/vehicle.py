@@ -166,7 +166,10 @@ def step(
         distance = 0.5 * v0 * t_zero
         v1 = 0.0
     else:
-        v1 = float(np.clip(v1, v_min, v_max))
+        # A start faster than the limit (a converted recording) brakes down to it at most at
+        # max_decel, instead of jumping to it.
+        v1 = float(np.clip(v1, min(v_min, v0), max(v_max, v0 - limits.max_decel_mps2 * dt)
+                           if v0 > v_max else v_max))
         distance = 0.5 * (v0 + v1) * dt
     if noise is not None and rng is not None and noise.speed_noise_mps > 0 and v1 != 0.0:
         nominal = v1

@@ -33,9 +33,11 @@ def write_json_atomic(path: Path, data: Any) -> None:
     atomic_write_text(path, dumps_json(data, indent=1) + "\n")
 
 
-def drive(scenario: Any, out_dir: Path, seed: int, animation: bool, mcap: bool = False) -> int:
+def drive(scenario: Any, out_dir: Path, seed: int, animation: bool, mcap: bool = False,
+          return_result: bool = False) -> Any:
     """Run the closed loop with a recorder and write result.json, recording.json.gz (for
-    ``export``), figure.png, replay.html, and animation.gif / drive.mcap on request."""
+    ``export``), figure.png, replay.html, and animation.gif / drive.mcap on request. Returns
+    the exit code, or (exit code, SimResult) with ``return_result``."""
     from ..sim.loop import simulate
     from ..sim.recording import RECORDING_FILE, Recording
     from ..viz.figure import save_figure
@@ -68,7 +70,7 @@ def drive(scenario: Any, out_dir: Path, seed: int, animation: bool, mcap: bool =
 
         raise output_error(exc, "--out") from None
     summarise(result, files)
-    return 0
+    return (0, result) if return_result else 0
 
 
 def summarise(result: Any, files: list[Path]) -> None:

@@ -42,7 +42,7 @@ import logging
 import math
 import warnings
 from collections.abc import Iterator, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
 
@@ -87,6 +87,12 @@ class CommonRoadParams:
 
     margin_m: float = 15.0
     goal_ahead_m: float = 40.0
+    min_goal_ahead_m: float = 10.0
+    sensor_range_m: float = 30.0
+    min_speed_mps: float = 2.0
+    stop_margin_m: float = 1.0
+    duration_slack: float = 1.5
+    duration_extra_s: float = 10.0
     road: Literal["auto", "lanelets", "none"] = "auto"
     ego_vehicle: VehicleGeometry = COMMONROAD_EGO
     dt_s: float = 0.05
@@ -355,6 +361,90 @@ def _interval(value: Any) -> tuple[float, float] | None:
     return float(value), float(value)
 
 
+def _route(cr: Any, problem: Any) -> FloatArray | None:
+    """The reference path (a vehicle-centre polyline) of commonroad-route-planner: the
+    shortest route with the fewest lane changes, or the survival route (the longest one ahead)
+    when the goal names no lanelet; None when the planner is missing or finds no route."""
+    try:
+        from commonroad_route_planner.reference_path_planner import ReferencePathPlanner
+        from commonroad_route_planner.route_planner import RoutePlanner
+    except ImportError:
+        return None
+    try:
+        with _quiet():
+            routes = RoutePlanner(cr.lanelet_network, problem,
+                                  logging_level=logging.ERROR).plan_routes()
+            ref = ReferencePathPlanner(cr.lanelet_network, problem, routes,
+                                       logging_level=logging.ERROR
+                                       ).plan_shortest_reference_path()
+    except Exception:  # the planner raises ValueError (and worse) when it finds no route
+        return None
+    line = _dedupe(np.asarray(ref.reference_path, dtype=float))
+    return line if len(line) >= 2 else None
+
+
+def drivable_area(network: Any) -> Any:
+    """The union of the lanelet polygons of a commonroad-io lanelet network (shapely; seams
+    between neighbours closed by a 5 cm buffer and unbuffer): its outline is the road
+    boundary, which therefore never crosses a junction."""
+    return _drivable_area(_Lanes.of(network))
+
+
+def _route_through(line: FloatArray, s_begin: float, region: Any) -> tuple[float, float] | None:
+    """The middle of the first piece of the route ahead of ``s_begin`` inside the goal region
+    (a vehicle-centre point), or None."""
+    from shapely.geometry import LineString
+
+    ls = LineString(line)
+    ahead = LineString(_polyline_cut(line, s_begin, ls.length)) if ls.length > s_begin + 0.1 \
+        else None
+    if ahead is None:
+        return None
+    pieces = _lines_of(ahead.intersection(region.buffer(-0.05) if region.area > 1.0 else region))
+    if not pieces:
+        return None
+    first = min(pieces, key=lambda q: ahead.project(LineString(q).interpolate(0.0)))
+    mid = LineString(first).interpolate(0.5, normalized=True)
+    return float(mid.x), float(mid.y)
+
+
+def _drivable_area(lanes: _Lanes) -> Any:
+    from shapely.ops import unary_union
+
+    eps = 0.05
+    return unary_union([lanes.polygons[i].buffer(eps) for i in lanes.ids]).buffer(-eps)
+
+
+def _off_road(line: FloatArray, area: Any, v: VehicleGeometry, step_m: float = 1.0
+              ) -> tuple[int, int, float]:
+    """Footprints of the car centred on the polyline every ``step_m``, heading along it:
+    how many leave ``area``, of how many, and the largest distance (m) a corner lies
+    outside."""
+    from shapely.geometry import LineString, Point, Polygon
+
+    ls = LineString(line)
+    n = max(2, int(ls.length / step_m) + 1)
+    off, worst = 0, 0.0
+    for s in np.linspace(0.0, ls.length, n):
+        pt = ls.interpolate(s)
+        yaw = _heading_at(line, min(float(s), ls.length - 1e-6))
+        rx, ry = _centre_to_rear(pt.x, pt.y, yaw, v)
+        corners = v.corners(rx, ry, yaw)
+        if not area.buffer(0.01).contains(Polygon(corners)):
+            off += 1
+            worst = max(worst, *(area.distance(Point(c)) for c in corners))
+    return off, n, worst
+
+
+def _stop_speed(v: VehicleGeometry, sensor_range_m: float, decel_mps2: float,
+                margin_m: float) -> float:
+    """The fastest speed (m/s) at which the ego stops, braking at ``decel_mps2``, before
+    anything its sensor (at the rear axle) first sees ``sensor_range_m`` away: the range
+    left ahead of the front bumper, less ``margin_m``."""
+    ahead = sensor_range_m - (v.length - v.rear_overhang) - margin_m
+    return math.sqrt(2.0 * decel_mps2 * ahead) if ahead > 0 else 0.5
+
+
 def convert_commonroad(path: str | Path, planning_problem_id: int | None = None,
                        params: CommonRoadParams | None = None) -> CommonRoadImport:
     """Import one planning problem of a CommonRoad file (the lowest id when none is given).
@@ -365,7 +455,10 @@ def convert_commonroad(path: str | Path, planning_problem_id: int | None = None,
     """
     from shapely.geometry import LineString, Point, Polygon, box
 
+    from ..control.velocity import VelocityParams
     from ..scenario.io import scenario_from_dict
+    from ..scenario.model import SensorSpec
+    from ..vehicle import VehicleLimits
 
     p = params or CommonRoadParams()
     source = str(path)
@@ -385,6 +478,7 @@ def convert_commonroad(path: str | Path, planning_problem_id: int | None = None,
     dt = float(cr.dt)
     notes: list[str] = []
     lanes = _Lanes.of(cr.lanelet_network)
+    drivable = _drivable_area(lanes) if lanes.ids else None
     ev = p.ego_vehicle
 
     # Start (centre -> rear axle).
@@ -395,11 +489,39 @@ def convert_commonroad(path: str | Path, planning_problem_id: int | None = None,
     t0 = int(getattr(init, "time_step", 0) or 0)
     speed0 = abs(float(getattr(init, "velocity", 0.0) or 0.0))
 
-    # Goal: a position region, else the goal lanelets, else ahead along the lane.
+    # Goal state, its time and speed intervals.
     goal_states = list(problem.goal.state_list)
     gstate = next((s for s in goal_states if _attr(s, "position") is not None),
                   goal_states[0] if goal_states else None)
+    tgoal = _interval(_attr(gstate, "time_step")) if gstate is not None else None
+    vgoal = _interval(_attr(gstate, "velocity")) if gstate is not None else None
+
+    # Desired speed: the recorded start speed, inside the goal's speed interval, capped by
+    # what the sensor lets the ego stop within.
+    limits = VehicleLimits()
+    v_stop = _stop_speed(ev, p.sensor_range_m, limits.max_decel_mps2, p.stop_margin_m)
+    wish = speed0 if speed0 >= p.min_speed_mps else p.min_speed_mps
+    if vgoal is not None and vgoal[1] > 0.0:
+        wish = min(max(wish, vgoal[0]), vgoal[1])
+    desired = round(max(min(wish, v_stop, limits.max_speed_mps), 0.5), 2)
+    if desired < wish - 0.005:
+        notes.append(f"ego: desired speed {desired:.1f} m/s instead of {wish:.1f} (the recorded "
+                     f"start speed{' in the goal speed interval' if vgoal else ''}): the "
+                     f"fastest at which it stops within its {p.sensor_range_m:g} m sensor "
+                     f"range braking at {limits.max_decel_mps2:g} m/s^2")
+    if speed0 > MAX_SPEED_MPS:
+        notes.append(f"ego: start speed {speed0:.1f} m/s clipped to the format's "
+                     f"{MAX_SPEED_MPS:g} m/s")
+
+    # Route (vehicle centres) from the route planner, cut at the start.
     start_lane = lanes.containing(sx_c, sy_c, syaw) if lanes.ids else None
+    full = _route(cr, problem) if start_lane is not None else None
+    if full is None and start_lane is not None:
+        full = lanes.chain(start_lane, None, 500.0)
+        notes.append("reference path: the route planner found no route; the lanelet "
+                     "centrelines ahead of the start")
+    s_begin = LineString(full).project(Point(sx_c, sy_c)) if full is not None else 0.0
+
     gpos = _attr(gstate, "position") if gstate is not None else None
     gyaw: float | None = None
     orient = _interval(_attr(gstate, "orientation")) if gstate is not None else None
@@ -407,61 +529,101 @@ def convert_commonroad(path: str | Path, planning_problem_id: int | None = None,
         gyaw = _mid_angle(*orient)
     route: FloatArray | None = None
     if gpos is not None:
-        gx_c, gy_c = _goal_point(_shapely(gpos), gyaw if gyaw is not None else syaw, ev,
-                                 cr.static_obstacles, t0)
-    else:
-        goal_lanes = getattr(problem.goal, "lanelets_of_goal_position", None) or {}
-        lane_ids = [int(i) for v in goal_lanes.values() for i in v if int(i) in lanes.centre]
-        if lane_ids:
-            line = lanes.centre[lane_ids[0]]
-            arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(line, axis=0).T))])
-            half = 0.5 * float(arc[-1])
-            gx_c = float(np.interp(half, arc, line[:, 0]))
-            gy_c = float(np.interp(half, arc, line[:, 1]))
-            gyaw = gyaw if gyaw is not None else _heading_at(line, half)
-            notes.append(f"goal: no position; the middle of goal lanelet {lane_ids[0]}")
-        elif start_lane is not None:
-            chain = lanes.chain(start_lane, None, p.goal_ahead_m + 200.0)
-            s_start = LineString(chain).project(Point(sx_c, sy_c))
-            s_goal = min(s_start + p.goal_ahead_m, LineString(chain).length)
-            route = _polyline_cut(chain, s_start, s_goal)
-            gx_c, gy_c = (float(v) for v in route[-1])
-            gyaw = _heading_at(chain, max(s_goal - 1e-3, 0.0))
-            notes.append(f"goal: no position (time-only goal); placed {s_goal - s_start:.1f} m "
-                         "ahead along the start lane")
+        region = _shapely(gpos)
+        on_route = _route_through(full, s_begin, region) if full is not None else None
+        if on_route is not None and not cr.static_obstacles:
+            gx_c, gy_c = on_route  # where the route runs through the goal region
         else:
-            gx_c = sx_c + p.goal_ahead_m * math.cos(syaw)
-            gy_c = sy_c + p.goal_ahead_m * math.sin(syaw)
-            notes.append(f"goal: no position and no lane; placed {p.goal_ahead_m:g} m straight "
-                         "ahead")
+            gx_c, gy_c = _goal_point(region, gyaw if gyaw is not None else syaw, ev,
+                                     cr.static_obstacles, t0)
+    elif full is not None:
+        # A time-only goal: where the ego driving at its desired speed is at the goal time.
+        # Past the goal time at cruise, then the stop: the ego is still driving with the
+        # traffic (which follows it) when the goal time comes.
+        t_end = (tgoal[1] - t0) * dt if tgoal is not None else p.goal_ahead_m / desired
+        length = LineString(full).length
+        stop = desired**2 / (2.0 * VelocityParams().goal_decel_mps2)
+        ahead = min(max(desired * t_end + stop, p.min_goal_ahead_m), length - s_begin - 0.5)
+        route = _polyline_cut(full, s_begin, s_begin + ahead)
+        gx_c, gy_c = (float(v) for v in route[-1])
+        gyaw = gyaw if gyaw is not None else _heading_at(full, s_begin + ahead - 1e-3)
+        notes.append(f"goal: time-only (time step {tgoal[1]:g}); placed {ahead:.1f} m along the "
+                     f"route: where the ego at {desired:.1f} m/s is at that time, plus its "
+                     f"stop ({stop:.1f} m)" if tgoal
+                     else f"goal: none; placed {ahead:.1f} m along the route")
+    else:
+        gx_c = sx_c + p.goal_ahead_m * math.cos(syaw)
+        gy_c = sy_c + p.goal_ahead_m * math.sin(syaw)
+        notes.append(f"goal: no position and no lane; placed {p.goal_ahead_m:g} m straight "
+                     "ahead")
     if gyaw is None:
-        lane = lanes.containing(gx_c, gy_c) if lanes.ids else None
-        if lane is not None:
-            line = lanes.centre[lane]
+        line = None
+        if full is not None and LineString(full).distance(Point(gx_c, gy_c)) < 2.0:
+            line = full
+        else:
+            lane = lanes.containing(gx_c, gy_c) if lanes.ids else None
+            line = lanes.centre[lane] if lane is not None else None
+        if line is not None:
             gyaw = _heading_at(line, LineString(line).project(Point(gx_c, gy_c)))
+            notes.append("goal: no orientation; the heading of the lane at the goal")
         else:
             gyaw = math.atan2(gy_c - sy_c, gx_c - sx_c)
+            notes.append("goal: no orientation and no lane; heading from the start to the goal")
     gyaw = float(wrap_angle(gyaw))
     gx, gy = _centre_to_rear(gx_c, gy_c, gyaw, ev)
 
-    # Reference path: along the lanes when the goal lies on the chain, else straight.
-    if route is None and start_lane is not None:
-        direct = math.hypot(gx_c - sx_c, gy_c - sy_c)
-        chain = lanes.chain(start_lane, (gx_c, gy_c), 3.0 * direct + 50.0)
-        cl = LineString(chain)
+    # Reference path: the route between start and goal, else the straight segment.
+    if route is None and full is not None:
+        cl = LineString(full)
         if cl.distance(Point(gx_c, gy_c)) < lanes.lane_width():
-            s0, s1 = cl.project(Point(sx_c, sy_c)), cl.project(Point(gx_c, gy_c))
-            if s1 > s0 + 1.0:
-                route = _polyline_cut(chain, s0, s1)
+            s1 = cl.project(Point(gx_c, gy_c))
+            if s1 > s_begin + 1.0:
+                route = _polyline_cut(full, s_begin, s1)
+        if route is None:
+            notes.append("reference path: the goal is not on the route; the straight segment")
     if route is not None and len(route) >= 2:
-        inner = [q for q in route[1:-1]
-                 if math.hypot(q[0] - sx, q[1] - sy) > 1.0 and math.hypot(q[0] - gx, q[1] - gy)
-                 > 1.0]
+        if drivable is not None:
+            off, n, worst = _off_road(route, drivable, ev)
+            if off:
+                notes.append(f"reference path: the car centred on it leaves the lanelets at "
+                             f"{off} of {n} points (up to {worst:.2f} m); the planner in the "
+                             "loop finds its way around")
+        # The rear axle runs b behind the centre along the route: the inner waypoints are the
+        # route's points from b + 1 m past the start to b + 1 m before the goal.
+        b = ev.center_offset
+        rl = LineString(route)
+        thin = np.asarray(rl.simplify(0.02).coords, dtype=float)
+        inner = [q for q in thin[1:-1]
+                 if 1.0 - b < rl.project(Point(q)) < rl.length - b - 1.0]
         path_pts = _dedupe(np.array([[sx, sy], *inner, [gx, gy]], dtype=float))
     else:
         path_pts = np.array([[sx, sy], [gx, gy]], dtype=float)
     if len(path_pts) < 2:
         raise _fail(source, f"planning problem {pid}: start and goal coincide")
+    route_length = float(np.hypot(*np.diff(path_pts, axis=0).T).sum())
+    if gpos is not None and tgoal is not None and tgoal[1] > t0:
+        # fast enough to be in the goal region before its time window closes
+        needed = round(1.2 * route_length / ((tgoal[1] - t0) * dt), 2)
+        if needed > desired:
+            faster = round(min(needed, v_stop, limits.max_speed_mps), 2)
+            notes.append(f"ego: desired speed {faster:.1f} m/s instead of {desired:.1f}: "
+                         f"{route_length:.0f} m to the goal before its time step {tgoal[1]:g}"
+                         + (" needs 1.2 x " f"{route_length / ((tgoal[1] - t0) * dt):.1f} m/s, "
+                            "more than it can stop within its sensor range or drive"
+                            if faster < needed else ""))
+            desired = faster
+
+    # Duration: the route at the desired speed, with slack (and the goal's time if later).
+    duration_s = p.duration_slack * route_length / desired + p.duration_extra_s
+    why = (f"{route_length:.0f} m at {desired:.1f} m/s x {p.duration_slack:g} + "
+           f"{p.duration_extra_s:g} s")
+    if tgoal is not None and (tgoal[0] - t0) * dt + p.duration_extra_s > duration_s \
+            and gpos is not None:
+        duration_s = (tgoal[0] - t0) * dt + p.duration_extra_s
+        why = f"the goal's earliest time step {tgoal[0]:g} + {p.duration_extra_s:g} s"
+    duration_s = min(duration_s, p.max_duration_s)
+    duration_s = round(duration_s, 1)
+    notes.append(f"duration: {duration_s:g} s ({why})")
 
     # Window around the planning problem.
     start_fp = ev.corners(sx, sy, syaw)
@@ -472,9 +634,10 @@ def convert_commonroad(path: str | Path, planning_problem_id: int | None = None,
     window = box(float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1]))
     start_poly = Polygon(start_fp)
 
-    # Static obstacles, and dynamic ones that never move or have no recorded motion.
+    # Static obstacles.
     statics: list[PolygonObstacle | BoxObstacle] = []
     static_ids: list[int] = []
+    static_polys: list[Any] = []
     has_road_boundary_obstacles = False
     for ob in cr.static_obstacles:
         kind = getattr(getattr(ob, "obstacle_type", None), "name", "")
@@ -487,10 +650,13 @@ def convert_commonroad(path: str | Path, planning_problem_id: int | None = None,
                             f"static obstacle {ob.obstacle_id}")
             statics.append(PolygonObstacle(readonly(ring)))
             static_ids.append(int(ob.obstacle_id))
+            static_polys.append(Polygon(ring))
 
-    vehicles: list[TrafficVehicle] = []
-    agent_fps: list[FloatArray] = [start_fp]
-    dropped_outside = 0
+    # Dynamic obstacles over the whole drive: from where they first are inside the window
+    # (appear_s) to where they leave it.
+    t_last = duration_s
+    candidates: list[tuple[int, VehicleGeometry, FloatArray, float]] = []
+    never_inside = 0
     for ob in cr.dynamic_obstacles:
         oid = int(ob.obstacle_id)
         geometry = _traffic_geometry(ob)
@@ -504,6 +670,9 @@ def convert_commonroad(path: str | Path, planning_problem_id: int | None = None,
             ts = int(st.time_step)
             if ts < t0:
                 continue
+            t = (ts - t0) * dt
+            if t > t_last + dt:
+                break
             yaw = float(getattr(st, "orientation", 0.0) or 0.0)
             cx, cy = (float(v) for v in st.position)
             # commonroad-io >= 2025 may put the state's reference point off the rectangle's
@@ -512,24 +681,84 @@ def convert_commonroad(path: str | Path, planning_problem_id: int | None = None,
             cy -= origin_shift * math.sin(yaw)
             rx, ry = _centre_to_rear(cx, cy, yaw, geometry)
             if not window.contains(Polygon(geometry.corners(rx, ry, yaw))):
-                break
-            rows.append([(ts - t0) * dt, rx, ry, yaw])
-        if not rows or abs(rows[0][0]) > 1e-9:
-            dropped_outside += 1
-            continue
-        fp = geometry.corners(rows[0][1], rows[0][2], rows[0][3])
-        fpp = Polygon(fp)
-        clash = next((f"static obstacle {static_ids[k]}" for k, s in enumerate(statics)
-                      if fpp.intersects(Polygon(s.polygon))), None)
-        if clash is None and any(convex_polygons_intersect(fp, a) for a in agent_fps):
-            clash = "the ego or another vehicle"
-        if clash is not None:
-            notes.append(f"dynamic obstacle {oid} left out: it starts on {clash}")
+                if rows:
+                    break  # it left the window
+                continue  # not yet in it
+            rows.append([t, rx, ry, yaw])
+        if not rows:
+            never_inside += 1
             continue
         arr = np.asarray(rows, dtype=float)
         arr[:, 3] = np.unwrap(arr[:, 3])  # continuous yaw, so replay interpolates correctly
-        vpath = _dedupe(arr[:, 1:3])
-        if len(arr) < 2 or len(vpath) < 2:
+        v0 = abs(float(getattr(ob.initial_state, "velocity", 0.0) or 0.0))
+        candidates.append((oid, geometry, arr, v0))
+    if never_inside:
+        notes.append(f"{never_inside} dynamic obstacle(s) never inside the window during the "
+                     "drive left out")
+
+    # Which recorded vehicles stand still (static boxes), and which collide in the recording.
+    def moves(arr: FloatArray) -> bool:
+        return len(arr) >= 2 and len(_dedupe(arr[:, 1:3])) >= 2
+
+    def fp_at(geometry: VehicleGeometry, arr: FloatArray, k: int) -> FloatArray:
+        return geometry.corners(arr[k, 1], arr[k, 2], arr[k, 3])
+
+    parked = [c for c in candidates if not moves(c[2])]
+    moving = [c for c in candidates if moves(c[2])]
+    blocked = [*static_polys, *(Polygon(fp_at(g, a, 0)) for _, g, a, _ in parked)]
+    blocked_ids = [*static_ids, *(oid for oid, *_ in parked)]
+    left_out: dict[int, str] = {}
+    from shapely import STRtree
+
+    tree = STRtree(blocked) if blocked else None
+    for oid, g, arr, _ in moving:
+        for k in range(len(arr) if tree is not None else 0):
+            fpp = Polygon(fp_at(g, arr, k))
+            near = tree.query(fpp, predicate="intersects") if tree is not None else []
+            if len(near):
+                left_out[oid] = (f"its recorded trajectory runs into static obstacle "
+                                 f"{blocked_ids[int(min(near))]} at {arr[k, 0]:.1f} s")
+                break
+
+    def reach(g: VehicleGeometry, arr: FloatArray) -> tuple[float, float, float, float]:
+        r = math.hypot(g.length, g.width)
+        return (float(arr[:, 1].min()) - r, float(arr[:, 2].min()) - r,
+                float(arr[:, 1].max()) + r, float(arr[:, 2].max()) + r)
+
+    boxes = [reach(g, arr) for _, g, arr, _ in moving]
+    for a in range(len(moving)):
+        for b in range(a + 1, len(moving)):
+            ba, bb = boxes[a], boxes[b]
+            if ba[0] > bb[2] or bb[0] > ba[2] or ba[1] > bb[3] or bb[1] > ba[3]:
+                continue  # never near each other
+            (ia, ga, aa, _), (ib, gb, ab, _) = moving[a], moving[b]
+            tb = {round(t / dt): k for k, t in enumerate(ab[:, 0])}
+            for k, t in enumerate(aa[:, 0]):
+                j = tb.get(round(t / dt))
+                if j is not None and convex_polygons_intersect(fp_at(ga, aa, k),
+                                                               fp_at(gb, ab, j)):
+                    for me, other in ((ia, ib), (ib, ia)):
+                        left_out.setdefault(me, f"it collides with dynamic obstacle {other} "
+                                                f"in the recording at {t:.1f} s")
+                    break
+    agent_fps: list[FloatArray] = [start_fp]
+    vehicles: list[TrafficVehicle] = []
+    for oid, geometry, arr, v0 in candidates:
+        if oid in left_out:
+            notes.append(f"dynamic obstacle {oid} left out: {left_out[oid]}")
+            continue
+        fp = fp_at(geometry, arr, 0)
+        appear = float(arr[0, 0])
+        if appear == 0.0:
+            fpp = Polygon(fp)
+            clash = next((f"static obstacle {static_ids[k]}" for k, s in enumerate(static_polys)
+                          if fpp.intersects(s)), None)
+            if clash is None and any(convex_polygons_intersect(fp, a) for a in agent_fps):
+                clash = "the ego or another vehicle"
+            if clash is not None:
+                notes.append(f"dynamic obstacle {oid} left out: it starts on {clash}")
+                continue
+        if not moves(arr):
             yaw0 = float(wrap_angle(arr[0, 3]))
             c = geometry.center_offset
             statics.append(BoxObstacle(arr[0, 1] + c * math.cos(yaw0),
@@ -539,12 +768,15 @@ def convert_commonroad(path: str | Path, planning_problem_id: int | None = None,
             notes.append(f"dynamic obstacle {oid} does not move in the window: a static box")
             agent_fps.append(fp)
             continue
+        vpath = _dedupe(arr[:, 1:3])
         duration = float(arr[-1, 0] - arr[0, 0])
         travelled = float(np.hypot(*np.diff(vpath, axis=0).T).sum())
-        v0 = abs(float(getattr(ob.initial_state, "velocity", 0.0) or 0.0))
         if v0 > MAX_SPEED_MPS:
-            notes.append(f"dynamic obstacle {oid}: speed {v0:.1f} m/s clipped to "
-                         f"{MAX_SPEED_MPS:g} (its trajectory is replayed unchanged)")
+            notes.append(f"dynamic obstacle {oid}: start speed {v0:.1f} m/s clipped to the "
+                         f"format's {MAX_SPEED_MPS:g} m/s (its trajectory is replayed "
+                         "unchanged)")
+        if appear > 0.0:
+            notes.append(f"dynamic obstacle {oid} enters the window at {appear:.1f} s")
         vehicles.append(TrafficVehicle(
             id=f"cr{oid}",
             pose=Pose(float(arr[0, 1]), float(arr[0, 2]), float(wrap_angle(arr[0, 3]))),
@@ -553,49 +785,42 @@ def convert_commonroad(path: str | Path, planning_problem_id: int | None = None,
             desired_speed=min(travelled / duration, MAX_SPEED_MPS) if duration > 0 else 0.0,
             vehicle=geometry,
             trajectory=readonly(arr),
+            appear_s=appear,
         ))
-        agent_fps.append(fp)
-    if dropped_outside:
-        notes.append(f"{dropped_outside} dynamic obstacle(s) outside the window at the start "
-                     "left out")
+        if appear == 0.0:
+            agent_fps.append(fp)
 
-    # Road boundaries.
+    # Road boundaries: the outline of the drivable area (the union of the lanelets).
     boundaries: list[FloatArray] = []
+    goal_lane = lanes.containing(gx_c, gy_c) if lanes.ids else None
     keep_road = p.road == "lanelets" or (
         p.road == "auto" and bool(lanes.ids) and not has_road_boundary_obstacles
-        and start_lane is not None and lanes.containing(gx_c, gy_c) is not None)
+        and start_lane is not None and goal_lane is not None)
     if p.road == "auto" and lanes.ids and not keep_road:
         notes.append("road: lanelet boundaries not kept (the drivable area is modelled by "
                      "ROAD_BOUNDARY obstacles, or the start or goal lies off the lanelets)")
-    if keep_road:
-        blockers = [Polygon(f) for f in [*agent_fps, goal_fp]]
-        dropped = 0
-        for line in lanes.outer_boundaries():
-            for piece in _lines_of(LineString(line).intersection(window)):
-                if any(b.intersects(LineString(piece)) for b in blockers):
-                    dropped += 1
-                    continue
-                boundaries.append(readonly(_dedupe(piece)))
-        if dropped:
-            notes.append(f"road: {dropped} boundary piece(s) crossing a start or goal "
-                         "footprint dropped")
+    if keep_road and drivable is not None:
+        from shapely.ops import unary_union
+
+        blockers = unary_union([Polygon(f).buffer(0.05) for f in [*agent_fps, goal_fp]])
+        outline = drivable.boundary.intersection(window)
+        kept = outline.difference(blockers)
+        if kept.length < outline.length - 1e-6:
+            notes.append(f"road: {outline.length - kept.length:.1f} m of road boundary under a "
+                         "start or goal footprint dropped")
+        for piece in _lines_of(kept):
+            line = _dedupe(piece)
+            if len(line) >= 2:
+                boundaries.append(readonly(line))
     road = Road(lane_width=lanes.lane_width(), boundaries=tuple(boundaries)) if boundaries \
         else None
 
-    tgoal = _interval(_attr(gstate, "time_step")) if gstate is not None else None
-    duration_s = p.max_duration_s
-    if tgoal is not None:
-        duration_s = min(max((tgoal[1] - t0) * dt, p.min_duration_s), p.max_duration_s)
-    vgoal = _interval(_attr(gstate, "velocity")) if gstate is not None else None
-    desired = max(speed0, vgoal[1] if vgoal else 0.0, 1.0)
-    if speed0 > MAX_SPEED_MPS or desired > MAX_SPEED_MPS:
-        notes.append(f"ego: speed {speed0:.1f} m/s clipped to {MAX_SPEED_MPS:g}")
     ego = Ego(
         pose=Pose(sx, sy, syaw),
         path=readonly(path_pts),
         goal=Pose(gx, gy, gyaw),
         speed=min(speed0, MAX_SPEED_MPS),
-        desired_speed=min(desired, MAX_SPEED_MPS),
+        desired_speed=round(min(desired, MAX_SPEED_MPS), 2),
         vehicle=ev,
     )
     scenario = Scenario(
@@ -609,6 +834,7 @@ def convert_commonroad(path: str | Path, planning_problem_id: int | None = None,
         road=road,
         vehicles=tuple(vehicles),
         planner=tuple(sorted(dict(p.planner).items())),
+        sensor=replace(SensorSpec(), range_m=p.sensor_range_m),
     )
     checked = scenario_from_dict(scenario.to_dict(), source)
     return CommonRoadImport(checked, pid, tuple(notes))
