@@ -46,10 +46,11 @@ SETTINGS: dict[str, Any] = {"reverse": True, "safety_margin_m": 0.1, "time_limit
 DATA = ROOT / "benchmarks" / "data" / "commonroad"
 
 
-def closed_loop(files: list[Path], out_dir: Path) -> int:
+def closed_loop(files: list[Path], out_dir: Path, sensor_range_m: float | None = None) -> int:
     from shapely.geometry import LineString, Point
 
     from hybrid_planner.convert.commonroad import (
+        CommonRoadParams,
         convert_commonroad,
         drivable_area,
         planning_problem_ids,
@@ -72,7 +73,8 @@ def closed_loop(files: list[Path], out_dir: Path) -> int:
         for pid in ids:
             row: dict[str, Any] = {"file": f.name, "planning_problem": pid}
             try:
-                imp = convert_commonroad(f, pid)
+                imp = convert_commonroad(f, pid, CommonRoadParams() if sensor_range_m is None
+                                         else CommonRoadParams(sensor_range_m=sensor_range_m))
             except InputError as exc:
                 row["skipped"] = str(exc).split(": ", 1)[-1]
                 rows.append(row)
@@ -131,11 +133,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--solutions", type=Path, default=Path("out/commonroad-solutions"),
                         metavar="DIR", help="--closed-loop: where the solution files go")
     parser.add_argument("--file", type=Path, default=None, action="append")
+    parser.add_argument("--sensor-range", type=float, default=None, metavar="M",
+                        help="--closed-loop: CommonRoadParams.sensor_range_m (default 10)")
     parser.add_argument("--figures", type=Path, default=None, metavar="DIR")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     args = parser.parse_args(argv)
     if args.closed_loop:
-        return closed_loop(args.file or sorted(DATA.glob("*.xml")), args.solutions)
+        return closed_loop(args.file or sorted(DATA.glob("*.xml")), args.solutions,
+                           args.sensor_range)
     args.file = args.file[0] if args.file else BAY
 
     from hybrid_planner.convert.commonroad import convert_commonroad, planning_problem_ids

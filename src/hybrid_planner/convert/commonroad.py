@@ -88,7 +88,8 @@ class CommonRoadParams:
     margin_m: float = 15.0
     goal_ahead_m: float = 40.0
     min_goal_ahead_m: float = 10.0
-    sensor_range_m: float = 30.0
+    sensor_range_m: float = 10.0
+    time_goal_stop: bool = True
     min_speed_mps: float = 2.0
     stop_margin_m: float = 1.0
     duration_slack: float = 1.5
@@ -542,7 +543,8 @@ def convert_commonroad(path: str | Path, planning_problem_id: int | None = None,
         # traffic (which follows it) when the goal time comes.
         t_end = (tgoal[1] - t0) * dt if tgoal is not None else p.goal_ahead_m / desired
         length = LineString(full).length
-        stop = desired**2 / (2.0 * VelocityParams().goal_decel_mps2)
+        stop = desired**2 / (2.0 * VelocityParams().goal_decel_mps2) if p.time_goal_stop \
+            else 0.0
         ahead = min(max(desired * t_end + stop, p.min_goal_ahead_m), length - s_begin - 0.5)
         route = _polyline_cut(full, s_begin, s_begin + ahead)
         gx_c, gy_c = (float(v) for v in route[-1])
@@ -604,6 +606,8 @@ def convert_commonroad(path: str | Path, planning_problem_id: int | None = None,
     if gpos is not None and tgoal is not None and tgoal[1] > t0:
         # fast enough to be in the goal region before its time window closes
         needed = round(1.2 * route_length / ((tgoal[1] - t0) * dt), 2)
+        if vgoal is not None and vgoal[1] > 0.0:
+            needed = min(needed, vgoal[1])  # the goal's speed interval comes first
         if needed > desired:
             faster = round(min(needed, v_stop, limits.max_speed_mps), 2)
             notes.append(f"ego: desired speed {faster:.1f} m/s instead of {desired:.1f}: "
