@@ -2,7 +2,8 @@
 loop, result.json, figure.png) against the same run with the recorder, recording.json.gz,
 replay.html and drive.mcap (`simulate --mcap`). Runs alternate (plain, full, plain, full ...)
 in one process and the medians are compared, so that a busy machine slows both alike.
-Prints JSON: per scenario the medians, the added fraction, each output's own time and size.
+Prints JSON: per scenario the medians, the added fraction (total with / total without - 1),
+the outputs' own fraction (their writing time / total without), each output's time and size.
 
     python benchmarks/inspect_outputs.py [--repeat N] [FILE ...]
 """
@@ -86,6 +87,10 @@ def main() -> None:
                 "scenario": scenario.name, "sim_time_s": fulls[0]["sim_time_s"],
                 "plain_s": round(p, 3), "with_outputs_s": round(q, 3),
                 "added_fraction": round((q - p) / p, 3),
+                # the outputs' own time (recording saved, replay.html, drive.mcap) against the
+                # plain run: the part of added_fraction that machine load does not blur
+                "outputs_fraction": round((med(fulls, "recording") + med(fulls, "replay_html")
+                                           + med(fulls, "mcap")) / p, 3),
                 "simulate_plain_s": round(med(plains, "simulate"), 3),
                 "simulate_recording_s": round(med(fulls, "simulate"), 3),
                 "recording_save_s": round(med(fulls, "recording"), 3),
@@ -95,9 +100,11 @@ def main() -> None:
                           ("result.json", "recording.json.gz", "replay.html", "drive.mcap")},
             })
     added = [r["added_fraction"] for r in rows]
+    own = [r["outputs_fraction"] for r in rows]
     print(json.dumps({"repeat": args.repeat, "scenarios": rows,
                       "added_fraction_max": max(added),
-                      "added_fraction_median": statistics.median(added)}, indent=1))
+                      "added_fraction_median": statistics.median(added),
+                      "outputs_fraction_max": max(own)}, indent=1))
 
 
 if __name__ == "__main__":

@@ -139,7 +139,8 @@ def test_export_without_recording_keeps_the_world(drive: Path, tmp_path: Path,
     assert counts.get("/lidar", ("", 0))[1] == 0
 
 
-@pytest.mark.parametrize("case", ["no-agents", "bad-json", "other-scenario", "short-recording"])
+@pytest.mark.parametrize("case", ["no-agents", "bad-json", "other-scenario", "short-recording",
+                                  "out-is-a-folder"])
 def test_export_bad_input_is_one_line_exit_2(case: str, drive: Path, tmp_path: Path,
                                              capsys: pytest.CaptureFixture[str]) -> None:
     result = json.loads((drive / "result.json").read_text())
@@ -157,6 +158,11 @@ def test_export_bad_input_is_one_line_exit_2(case: str, drive: Path, tmp_path: P
         res.write_text(json.dumps(result))
         scenario = CROSSING
         needle = "scenario: is"
+    elif case == "out-is-a-folder":
+        res.write_text(json.dumps(result))
+        (tmp_path / "x.mcap").mkdir()
+        args = ["--recording", str(drive / "recording.json.gz")]
+        needle = "x.mcap: --mcap: cannot write"
     else:
         res.write_text(json.dumps(result))
         rec = Recording.load(drive / "recording.json.gz")

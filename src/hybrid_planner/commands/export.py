@@ -64,7 +64,7 @@ def run(args: argparse.Namespace) -> int:
     from ..errors import InputError
     from ..scenario.io import load_scenario
     from ..sim.recording import RECORDING_FILE, Recording
-    from ._checks import nonempty_path, output_error
+    from ._checks import nonempty_path
 
     if args.mcap is None and args.html is None:
         raise InputError("export: give --mcap OUT.mcap and/or --html OUT.html")
@@ -93,19 +93,22 @@ def run(args: argparse.Namespace) -> int:
         sys.stderr.write(f"{rec_path}: not found; the export holds the world, the vehicles and "
                          "the ego's states only (simulate writes the recording)\n")
     written = []
-    try:
-        if args.mcap is not None:
-            from ..viz.mcap import save_mcap
+    for option, value in (("--mcap", args.mcap), ("--html", args.html)):
+        if value is None:
+            continue
+        target = nonempty_path(option, value)
+        try:
+            if option == "--mcap":
+                from ..viz.mcap import save_mcap
 
-            written.append(save_mcap(scenario, result, recording,
-                                     nonempty_path("--mcap", args.mcap)))
-        if args.html is not None:
-            from ..viz.replay import save_replay
+                written.append(save_mcap(scenario, result, recording, target))
+            else:
+                from ..viz.replay import save_replay
 
-            written.append(save_replay(scenario, result, recording,
-                                       nonempty_path("--html", args.html)))
-    except OSError as exc:
-        raise output_error(exc, "--mcap" if args.html is None else "--html") from None
+                written.append(save_replay(scenario, result, recording, target))
+        except OSError as exc:
+            raise InputError(f"{target}: {option}: cannot write ({exc.strerror or exc})"
+                             ) from None
     for w in written:
         sys.stdout.write(f"wrote {w}\n")
     return 0
