@@ -281,6 +281,11 @@ class PathTracker:
             # (docs/control.md, Known limits).
             self.pid.integral = 0.0
         a_u = self.pid.update(vel.speed_mps, u, dt, vel.accel_mps2, upper)
+        if (vel.limit == "goal" and vel.speed_mps == 0.0 and u > 0.0
+                and not self.driving.is_forward_only):
+            # At or past a segment's end: brake at least with the holding brake, not with
+            # kp * v alone (which speed noise undoes at a crawl).
+            a_u = min(a_u, -self.params.pid.hold_decel_mps2)
         if self.pid.holding:
             # The holding brake acts against the motion; at rest it is no push at all (on a
             # plant that can reverse, a "brake" at zero speed would start it backwards).
