@@ -231,3 +231,15 @@ def test_data_file_converts_round_trips_and_keeps_no_boundary_inside_the_lanelet
         # and a boundary is the outline: every vertex lies on the union's edge
         edge = union.boundary
         assert max(edge.distance(Point(q)) for b in s.road_boundaries for q in b) < 0.1
+
+
+def test_missing_checker_is_explained(monkeypatch: pytest.MonkeyPatch, tmp_path: Path,
+                                      capsys: pytest.CaptureFixture[str]) -> None:
+    from hybrid_planner.convert.commonroad_solution import check_solution
+
+    monkeypatch.setitem(sys.modules, "commonroad_dc", None)
+    with pytest.raises(InputError, match=r"commonroad-drivability-checker .*"
+                                         r"hybrid-planner\[commonroad\]"):
+        check_solution(BAY, tmp_path / "s.xml")
+    assert main(["check-solution", str(BAY), str(tmp_path / "s.xml")]) == 2
+    assert len(capsys.readouterr().err.strip().splitlines()) == 1

@@ -103,6 +103,8 @@ def write_solution(scenario_file: str | Path, planning_problem_id: int, ego_stat
                    out: str | Path) -> WrittenSolution:
     """Write the ego's driven states (rows [t, x, y, yaw, speed], rear axle, t from the
     problem's initial time) as a CommonRoad KS / BMW_320i solution file."""
+    source = str(scenario_file)
+    cr, problems = read_commonroad(scenario_file)  # one line naming the extra when it is missing
     from commonroad.common.solution import (
         CommonRoadSolutionWriter,
         CostFunction,
@@ -114,8 +116,6 @@ def write_solution(scenario_file: str | Path, planning_problem_id: int, ego_stat
     from commonroad.scenario.state import KSState
     from commonroad.scenario.trajectory import Trajectory
 
-    source = str(scenario_file)
-    cr, problems = read_commonroad(scenario_file)
     problem = problems.planning_problem_dict.get(planning_problem_id)
     if problem is None:
         raise InputError(f"{source}: has no planning problem {planning_problem_id}")
