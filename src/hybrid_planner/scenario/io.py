@@ -25,7 +25,6 @@ from ..geometry import (
     convex_polygons_intersect,
     polygon_signed_area,
     readonly,
-    segments_intersect,
     wrap_angle,
 )
 from ..planning.params import PlannerParams
@@ -51,7 +50,11 @@ MIN_DT_S = 1e-3
 MAX_STEPS = 1_000_000
 
 
-class _StrictLoader(yaml.SafeLoader):
+# libyaml's parser when PyYAML has it (about 10x faster than the pure-Python one on big files)
+_SafeLoader: Any = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
+class _StrictLoader(_SafeLoader):
     """SafeLoader that refuses duplicate mapping keys (PyYAML silently keeps the last)."""
 
 
@@ -472,17 +475,18 @@ def _planner_overrides(r: _Reader, value: Any) -> tuple[tuple[str, Any], ...]:
 
 
 def _check_simple_polygon(r: _Reader, pts: FloatArray, where: str) -> None:
+    """Refuse a polygon of zero area or with crossing edges. GEOS (shapely) decides simplicity
+    in O(n log n) time and O(n) memory; a pairwise edge test would need n^2 of both."""
+    import shapely
+
     if abs(polygon_signed_area(pts)) < 1e-9:
         raise r.fail(where, "polygon has zero area")
-    edges = np.stack([pts, np.roll(pts, -1, axis=0)], axis=1)
-    hits = segments_intersect(edges, edges)
-    n = len(pts)
-    for i in range(n):
-        for j in range(i + 2, n):
-            if i == 0 and j == n - 1:
-                continue  # neighbours through the closing edge
-            if hits[i, j]:
-                raise r.fail(where, f"polygon edges {i} and {j} cross (not a simple polygon)")
+    ring = shapely.LinearRing(pts)
+    if not ring.is_simple:
+        reason = shapely.is_valid_reason(shapely.Polygon(ring))
+        at = reason.partition("[")[2].rstrip("]").split()
+        near = f" near ({float(at[0]):g}, {float(at[1]):g})" if len(at) == 2 else ""
+        raise r.fail(where, f"polygon edges cross{near} (not a simple polygon)")
 
 
 def _check_start_collisions(r: _Reader, s: Scenario) -> None:
