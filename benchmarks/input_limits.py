@@ -3,8 +3,8 @@
 Writes scenario files that are large in each way a file can be (one polygon of many vertices,
 many obstacles, long paths and trajectories, and files of up to 50 MB of every kind), runs
 ``validate`` on each in a fresh process, and prints one JSON object: per file its size, exit
-code, first line of stderr, wall time and peak RSS. The goal (docs/validation.md): every file
-up to 50 MB is validated, or refused with exit 2, within 5 s and 1 GB.
+code, first line of stderr, wall time and peak RSS. The goal (docs/scenarios.md, "Limits"):
+every file up to 50 MB is validated, or refused with exit 2, within 5 s and 1 GB.
 
     python benchmarks/input_limits.py [--quick]
 """
@@ -23,6 +23,9 @@ from pathlib import Path
 from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "src"))
+from hybrid_planner.scenario.io import MAX_FILE_BYTES  # noqa: E402
+
 MB = 1024 * 1024
 
 
@@ -35,8 +38,8 @@ def _base(n_text: str = "") -> dict[str, Any]:
 def star_polygon(n: int, cx: float = 100.0, cy: float = 100.0, r: float = 40.0
                  ) -> list[list[float]]:
     """A simple (star-shaped) polygon of ``n`` vertices: radius jittered deterministically."""
-    return [[round(cx + (r + 3.0 * math.sin(7.3 * k)) * math.cos(2 * math.pi * k / n), 6),
-             round(cy + (r + 3.0 * math.sin(7.3 * k)) * math.sin(2 * math.pi * k / n), 6)]
+    return [[round(cx + r * (1 + 0.075 * math.sin(7.3 * k)) * math.cos(2 * math.pi * k / n), 6),
+             round(cy + r * (1 + 0.075 * math.sin(7.3 * k)) * math.sin(2 * math.pi * k / n), 6)]
             for k in range(n)]
 
 
@@ -77,19 +80,32 @@ def many_polygons(n: int, vertices: int) -> dict[str, Any]:
     return d
 
 
+# The child reports its own peak RSS (VmHWM) on exit: a fork's rusage would count this
+# parent's memory (the generated documents) as the child's.
+_CHILD = """
+import atexit, sys
+def peak():
+    for line in open("/proc/self/status"):
+        if line.startswith("VmHWM:"):
+            sys.stdout.write("PEAK_KB " + line.split()[1] + "\\n")
+atexit.register(peak)
+from hybrid_planner.cli import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
 def run_validate(path: Path) -> dict[str, Any]:
     env = dict(os.environ, PYTHONPATH=str(ROOT / "src"))
     t0 = time.perf_counter()
-    proc = subprocess.Popen([sys.executable, "-m", "hybrid_planner", "validate", "-q", str(path)],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env)
-    assert proc.stderr is not None
-    err = proc.stderr.read().decode("utf-8", "replace")
-    _, status, usage = os.wait4(proc.pid, 0)
+    proc = subprocess.run([sys.executable, "-c", _CHILD, "validate", "-q", str(path)],
+                          capture_output=True, text=True, env=env, check=False)
     wall = time.perf_counter() - t0
-    proc.returncode = os.waitstatus_to_exitcode(status)
+    peak_kb = next((int(x.split()[1]) for x in proc.stdout.splitlines()
+                    if x.startswith("PEAK_KB")), 0)
+    err = proc.stderr.strip()
     return {"bytes": path.stat().st_size, "exit": proc.returncode,
-            "stderr": err.strip().splitlines()[0][:160] if err.strip() else "",
-            "wall_s": round(wall, 2), "peak_rss_mb": round(usage.ru_maxrss / 1024, 1)}
+            "stderr": err.splitlines()[0][:160] if err else "",
+            "wall_s": round(wall, 2), "peak_rss_mb": round(peak_kb / 1024, 1)}
 
 
 def cases(quick: bool) -> list[tuple[str, dict[str, Any], str]]:
@@ -101,10 +117,10 @@ def cases(quick: bool) -> list[tuple[str, dict[str, Any], str]]:
         out.append((f"boxes-{n}", many_boxes(n), "json"))
     for n in ((10_000,) if quick else (10_000, 1_000_000)):
         out.append((f"path-{n}-waypoints", long_path(n), "json"))
-    for n in ((10_000,) if quick else (100_000, 1_000_000)):
+    for n in ((10_000,) if quick else (50_000, 1_000_000)):
         out.append((f"trajectory-{n}-states", long_trajectory(n), "json"))
     if not quick:
-        out.append(("polygons-2000x100", many_polygons(2_000, 100), "json"))
+        out.append(("polygons-500x100", many_polygons(500, 100), "json"))
     return out
 
 
@@ -112,7 +128,7 @@ def padded_to(doc: dict[str, Any], size: int, fmt: str) -> str:
     """The document as text of about ``size`` bytes: a valid file padded with spaces (a size
     a parser must read through) -- the 50 MB case of each kind."""
     text = json.dumps(doc) if fmt == "json" else _yaml(doc)
-    return text + " " * max(0, size - len(text)) + "\n"
+    return text + " " * max(0, size - len(text) - 1) + "\n"
 
 
 def _yaml(doc: dict[str, Any]) -> str:
@@ -132,12 +148,16 @@ def main() -> int:
             path.write_text(json.dumps(doc) if fmt == "json" else _yaml(doc))
             rows[name] = run_validate(path)
         if not args.quick:
-            for fmt in ("json", "yaml"):
-                path = Path(tmp) / f"padded-50mb.{fmt}"
-                path.write_text(padded_to(one_polygon(100), 50 * MB, fmt))
-                rows[f"padded-50mb-{fmt}"] = run_validate(path)
+            # Just under the JSON limit (parsed, then validated), and 50 MB of either kind.
+            for label, size, fmt in (("padded-10mb-json", MAX_FILE_BYTES - 64, "json"),
+                                     ("padded-50mb-json", 50 * MB, "json"),
+                                     ("padded-50mb-yaml", 50 * MB, "yaml")):
+                path = Path(tmp) / f"{label}.{fmt}"
+                path.write_text(padded_to(one_polygon(100), size, fmt))
+                rows[label] = run_validate(path)
     worst = max(rows.values(), key=lambda r: r["wall_s"])
-    print(json.dumps({"cases": rows, "max_wall_s": worst["wall_s"],
+    print(json.dumps({"cases": rows, "load_average_1min": round(os.getloadavg()[0], 1),
+                      "max_wall_s": worst["wall_s"],
                       "max_peak_rss_mb": max(r["peak_rss_mb"] for r in rows.values())},
                      indent=1))
     return 0

@@ -264,17 +264,6 @@ needs_closed_loop = pytest.mark.skipif(not _closed_loop_available(),
                                        reason="the closed loop (sim.loop) is not importable")
 
 
-@needs_closed_loop
-@pytest.mark.parametrize("env", ["unstructured", "semistructured"])
-def test_small_real_campaign_has_no_collision(env: str, tmp_path: Path) -> None:
-    tasks = tasks_from_generator(env, 2, 1)
-    run = run_campaign(tasks, tmp_path, workers=2, time_limit_s=120)
-    s = summarize(run.records)
-    assert s["errors"] == 0, [r.get("error") for r in run.records]
-    assert s["collisions"] == 0
-    assert all(isinstance(r.get("plan_times_s"), list) for r in run.records)
-
-
 @pytest.mark.slow
 @needs_closed_loop
 @pytest.mark.parametrize("env", ["unstructured", "semistructured"])

@@ -112,13 +112,13 @@ class FootprintChecker:
             obstacle_vertices.append(np.asarray(problem.points))
         self._obstacle_vertices = _stack_points(obstacle_vertices)
         self._boundary_vertices = _stack_points([np.asarray(b) for b in problem.boundaries])
-        # Even-odd point-in-polygon for all polygons at once: edge endpoints and a one-hot
-        # edge -> polygon matrix that sums the crossings per polygon.
+        # Even-odd point-in-polygon for all polygons at once: edge endpoints and each edge's
+        # polygon, by which the crossings are counted (memory O(edges), not edges x polygons).
         self._poly_edges = self._obstacle_segments
-        owner = np.concatenate([np.full(len(e), i) for i, e in enumerate(obstacle_edges)]) \
+        self._edge_owner = np.concatenate(
+            [np.full(len(e), i) for i, e in enumerate(obstacle_edges)]) \
             if obstacle_edges else np.zeros(0, dtype=int)
-        self._edge_owner = (owner[:, None] == np.arange(len(obstacle_edges))[None, :]) \
-            .astype(float)
+        self._n_polygons = len(obstacle_edges)
         # The same data for the compiled checks (_kernels.pose_free / motion_free).
         ccfg = np.zeros(_kernels.C_SIZE)
         ccfg[_kernels.C_CLEAR] = self.clear_distance
@@ -234,8 +234,10 @@ class FootprintChecker:
         straddle = (y1 > y) != (y2 > y)
         with np.errstate(divide="ignore", invalid="ignore"):
             xi = x1 + (y - y1) * (x2 - x1) / (y2 - y1)
-        crossings = (straddle & (x < xi)).astype(float) @ self._edge_owner
-        return np.asarray((np.rint(crossings).astype(int) % 2 == 1).any(axis=1))
+        rows, cols = np.nonzero(straddle & (x < xi))
+        crossings = np.zeros((len(points), self._n_polygons), dtype=np.int64)
+        np.add.at(crossings, (rows, self._edge_owner[cols]), 1)
+        return np.asarray((crossings % 2 == 1).any(axis=1))
 
     def clearance(self, poses: FloatArray) -> float:
         """Smallest distance field value under the footprint circles minus their radius, m

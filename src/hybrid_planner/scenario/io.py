@@ -48,6 +48,18 @@ from .model import (
 MAX_WORLD_M = 500.0  # the planner's 0.1 m distance field of a larger world would not fit
 MIN_DT_S = 1e-3
 MAX_STEPS = 1_000_000
+# Upper limits of what a scenario may hold (docs/scenarios.md, "Limits"): past them a file is
+# refused (exit 2) before any costly work, so that any file is read or refused within seconds
+# and well under 1 GB (benchmarks/input_limits.py measures it).
+MAX_FILE_BYTES = 10 * 1024 * 1024  # a JSON scenario file
+MAX_YAML_BYTES = 1024 * 1024  # YAML parses ~30x slower than JSON: larger scenes as JSON
+MAX_NAME_CHARS = 200
+MAX_POLYGON_VERTICES = 20_000  # one polygon
+MAX_STATIC_VERTICES = 50_000  # all obstacle polygons and road boundaries together
+MAX_OBSTACLES = 5_000
+MAX_PATH_WAYPOINTS = 10_000  # one path (ego or vehicle)
+MAX_VEHICLES = 100
+MAX_TRAJECTORY_STATES = 50_000  # all recorded trajectories together
 
 
 # libyaml's parser when PyYAML has it (about 10x faster than the pure-Python one on big files)
@@ -114,6 +126,8 @@ def read_document(path: str | Path) -> Any:
     p = Path(path)
     source = str(path)
     try:
+        if p.is_file():  # refuse a huge file before reading it
+            _check_size(source, p.stat().st_size, p.suffix.lower() == ".json")
         data = p.read_bytes()
     except IsADirectoryError:
         raise ScenarioError(source, None, "is a directory, not a scenario file") from None
@@ -123,6 +137,7 @@ def read_document(path: str | Path) -> Any:
         raise ScenarioError(source, None, f"cannot read: {exc.strerror}") from None
     if not data.strip():
         raise ScenarioError(source, None, "file is empty")
+    _check_size(source, len(data), p.suffix.lower() == ".json")
     if b"\x00" in data:
         raise ScenarioError(source, None, "not a text file (binary content)")
     try:
@@ -130,6 +145,15 @@ def read_document(path: str | Path) -> Any:
     except UnicodeDecodeError:
         raise ScenarioError(source, None, "not a text file (not UTF-8)") from None
     return parse_text(text, source, as_json=p.suffix.lower() == ".json")
+
+
+def _check_size(source: str, size: int, as_json: bool) -> None:
+    limit = MAX_FILE_BYTES if as_json else MAX_YAML_BYTES
+    if size > limit:
+        hint = "" if as_json else " (write larger scenes as JSON, same structure)"
+        raise ScenarioError(source, None, f"file is {size / 2**20:.1f} MB; a "
+                            f"{'JSON' if as_json else 'YAML'} scenario file may have at most "
+                            f"{limit / 2**20:g} MB{hint}")
 
 
 class _Reader:
@@ -194,13 +218,18 @@ class _Reader:
             raise self.fail(where, f"must be a non-empty string, got {_kind(value)}")
         return value
 
-    def sequence(self, value: Any, where: str) -> list[Any]:
+    def sequence(self, value: Any, where: str, max_count: int | None = None,
+                 what: str = "entries") -> list[Any]:
         if not isinstance(value, list):
             raise self.fail(where, f"must be a list, got {_kind(value)}")
+        if max_count is not None and len(value) > max_count:
+            raise self.fail(where, f"has {len(value):,} {what}; at most {max_count:,} are "
+                            "allowed")
         return value
 
-    def points(self, value: Any, where: str, min_count: int, what: str = "points") -> FloatArray:
-        items = self.sequence(value, where)
+    def points(self, value: Any, where: str, min_count: int, what: str = "points",
+               max_count: int = MAX_PATH_WAYPOINTS) -> FloatArray:
+        items = self.sequence(value, where, max_count, what)
         if len(items) < min_count:
             raise self.fail(where, f"needs at least {min_count} {what}, got {len(items)}")
         out = []
@@ -268,6 +297,8 @@ def scenario_from_dict(doc: Any, source: str = "<scenario>", name_default: str =
                      f"unsupported version {version} (this release reads {FORMAT_VERSION})")
     d = r.mapping(d, "", _TOP_KEYS, {"environment", "bounds", "ego"})
     name = r.string(d.get("name", name_default), "name")
+    if len(name) > MAX_NAME_CHARS:
+        raise r.fail("name", f"at most {MAX_NAME_CHARS} characters (it names output files)")
     if any(c in name for c in "/\\\0\n") or name.startswith("."):
         raise r.fail("name", "must not contain '/', '\\' or line breaks, nor start with '.' "
                      "(it names output files)")
@@ -330,7 +361,17 @@ def scenario_from_dict(doc: Any, source: str = "<scenario>", name_default: str =
 
     # Static obstacles
     obstacles: list[StaticObstacle] = []
-    for i, o in enumerate(r.sequence(d.get("static_obstacles") or [], "static_obstacles")):
+    static_vertices = 0
+
+    def count_vertices(n: int, where: str) -> None:
+        nonlocal static_vertices
+        static_vertices += n
+        if static_vertices > MAX_STATIC_VERTICES:
+            raise r.fail(where, f"obstacle polygons and road boundaries may have at most "
+                         f"{MAX_STATIC_VERTICES:,} vertices together")
+
+    for i, o in enumerate(r.sequence(d.get("static_obstacles") or [], "static_obstacles",
+                                     MAX_OBSTACLES, "obstacles")):
         where = f"static_obstacles[{i}]"
         if not isinstance(o, Mapping):
             raise r.fail(where, f"must be a mapping, got {_kind(o)}")
@@ -348,7 +389,8 @@ def scenario_from_dict(doc: Any, source: str = "<scenario>", name_default: str =
             obstacles.append(box)
         elif kind == "polygon":
             od = r.mapping(o, where, {"type", "points"}, {"points"})
-            pts = r.points(od["points"], where + ".points", 3, "vertices")
+            pts = r.points(od["points"], where + ".points", 3, "vertices", MAX_POLYGON_VERTICES)
+            count_vertices(len(pts), where + ".points")
             _check_simple_polygon(r, pts, where + ".points")
             obstacles.append(PolygonObstacle(pts))
         else:
@@ -367,7 +409,9 @@ def scenario_from_dict(doc: Any, source: str = "<scenario>", name_default: str =
             raise r.fail("road.boundaries", "needs at least 1 polyline")
         road = Road(
             lane_width=r.number(rd["lane_width"], "road.lane_width", gt=0.0),
-            boundaries=tuple(r.points(line, f"road.boundaries[{j}]", 2)
+            boundaries=tuple(_counted(r.points(line, f"road.boundaries[{j}]", 2, "points",
+                                               MAX_STATIC_VERTICES), count_vertices,
+                                      f"road.boundaries[{j}]")
                              for j, line in enumerate(lines)),
         )
     elif environment == "semistructured":
@@ -378,7 +422,9 @@ def scenario_from_dict(doc: Any, source: str = "<scenario>", name_default: str =
     seen_ids: set[str] = set()
     vkeys = {"id", "pose", "speed", "desired_speed", "path", "vehicle", "trajectory",
              "appear_s"}
-    for i, v in enumerate(r.sequence(d.get("vehicles") or [], "vehicles")):
+    trajectory_states = 0
+    for i, v in enumerate(r.sequence(d.get("vehicles") or [], "vehicles", MAX_VEHICLES,
+                                     "vehicles")):
         where = f"vehicles[{i}]"
         vd = r.mapping(v, where, vkeys, {"id", "pose", "path"})
         vid = vd["id"]
@@ -391,7 +437,9 @@ def scenario_from_dict(doc: Any, source: str = "<scenario>", name_default: str =
         seen_ids.add(vid)
         pose = r.pose(vd["pose"], where + ".pose")
         inside(pose.xy, where + ".pose")
-        trajectory = _trajectory(r, vd.get("trajectory"), where + ".trajectory")
+        trajectory = _trajectory(r, vd.get("trajectory"), where + ".trajectory",
+                                 MAX_TRAJECTORY_STATES - trajectory_states)
+        trajectory_states += 0 if trajectory is None else len(trajectory)
         appear_s = r.number(vd.get("appear_s", 0.0), where + ".appear_s", ge=0.0)
         if appear_s > 0.0 and trajectory is None:
             raise r.fail(where + ".appear_s", "only a replayed vehicle (one with a trajectory) "
@@ -443,10 +491,19 @@ def scenario_from_dict(doc: Any, source: str = "<scenario>", name_default: str =
     return scenario
 
 
-def _trajectory(r: _Reader, value: Any, where: str) -> FloatArray | None:
+def _counted(points: FloatArray, count: Any, where: str) -> FloatArray:
+    count(len(points), where)
+    return points
+
+
+def _trajectory(r: _Reader, value: Any, where: str, room: int) -> FloatArray | None:
+    """``room``: how many states the file's trajectories may still have together."""
     if value is None:
         return None
     rows = r.sequence(value, where)
+    if len(rows) > room:
+        raise r.fail(where, f"recorded trajectories may have at most "
+                     f"{MAX_TRAJECTORY_STATES:,} states together")
     if len(rows) < 2:
         raise r.fail(where, f"needs at least 2 states [t, x, y, yaw_deg], got {len(rows)}")
     out: list[list[float]] = []

@@ -1,0 +1,66 @@
+"""The closed loop's success rate on generated scenes, in the default test run.
+
+20 generated scenes of each environment (generator seed 0, indices 0-19), each driven with
+simulation seed index % 3 (so three simulation seeds between them), through the campaign
+runner on two workers. Asserted: no collision (but for the known one below) and a reached-goal
+floor a little under what the loop reaches today. Raise the floors as later work improves it.
+
+Measured on this tree (docs/closed_loop.md, "Success rate"): unstructured 19 of 20 reached
+(one collision, the known case), semistructured 16 of 20 reached (4 stopped).
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from hybrid_planner.evaluation.campaign import Task, run_campaign, tasks_from_generator
+
+SCENES = 20
+GEN_SEED = 0
+SIM_SEEDS = 3
+# Reached-goal floors (of SCENES), a little under today's measurement.
+FLOOR = {"unstructured": 18, "semistructured": 15}
+# A collision the loop still has (scene, sim seed): a static box clipped at 7.75 s. Listed so
+# that it stays visible: the strict xfail below fails the day it is fixed (drop it then), and
+# any other collision fails the main test.
+KNOWN_COLLISIONS = {("unstructured-s0-0007", 1)}
+
+
+def _tasks() -> list[Task]:
+    tasks = []
+    for env in FLOOR:
+        for i, t in enumerate(tasks_from_generator(env, SCENES, GEN_SEED)):
+            tasks.append(Task(name=t.name, seed=i % SIM_SEEDS, environment=env,
+                              generate=t.generate))
+    return tasks
+
+
+@pytest.fixture(scope="module")
+def records(tmp_path_factory: pytest.TempPathFactory) -> list[dict[str, Any]]:
+    out: Path = tmp_path_factory.mktemp("success-rate")
+    run = run_campaign(_tasks(), out, workers=2, time_limit_s=300)
+    return [dict(r) for r in run.records]
+
+
+def test_generated_scenes_are_collision_free_and_reach_the_goal_floor(
+        records: list[dict[str, Any]]) -> None:
+    assert len(records) == 2 * SCENES
+    assert {r["seed"] for r in records} == set(range(SIM_SEEDS))
+    assert not [r for r in records if r["outcome"] == "error"], "a drive raised or hung"
+    collided = {(r["scenario"], r["seed"]) for r in records if r["outcome"] == "collision"}
+    assert collided <= KNOWN_COLLISIONS, f"new collisions: {sorted(collided - KNOWN_COLLISIONS)}"
+    reached = Counter(r["environment"] for r in records if r["outcome"] == "reached_goal")
+    for env, floor in FLOOR.items():
+        assert reached[env] >= floor, (env, reached[env], floor)
+
+
+@pytest.mark.xfail(strict=True, reason="known closed-loop collision (see KNOWN_COLLISIONS)")
+@pytest.mark.parametrize("key", sorted(KNOWN_COLLISIONS))
+def test_known_collision_is_still_there(key: tuple[str, int],
+                                        records: list[dict[str, Any]]) -> None:
+    (rec,) = [r for r in records if (r["scenario"], r["seed"]) == key]
+    assert rec["outcome"] != "collision"
