@@ -94,6 +94,18 @@ sys.exit(main(sys.argv[1:]))
 """
 
 
+def many_vehicle_paths(n: int, waypoints: int) -> dict[str, Any]:
+    """``n`` vehicles on a grid, each with a long wiggly path (the densest file of allowed
+    content: every path point is checked)."""
+    d = _base()
+    d["vehicles"] = [{"id": f"v{k}", "pose": {"x": 20 + 15 * (k % 10), "y": 20 + 15 * (k // 10)},
+                      "path": [[round(20 + 15 * (k % 10) + 10 * j / waypoints, 6),
+                                round(20 + 15 * (k // 10) + 0.3 * math.sin(j), 6)]
+                               for j in range(waypoints)]}
+                     for k in range(n)]
+    return d
+
+
 def run_validate(path: Path) -> dict[str, Any]:
     env = dict(os.environ, PYTHONPATH=str(ROOT / "src"))
     t0 = time.perf_counter()
@@ -121,6 +133,7 @@ def cases(quick: bool) -> list[tuple[str, dict[str, Any], str]]:
         out.append((f"trajectory-{n}-states", long_trajectory(n), "json"))
     if not quick:
         out.append(("polygons-500x100", many_polygons(500, 100), "json"))
+        out.append(("vehicles-100x4000-waypoints", many_vehicle_paths(100, 4_000), "json"))
     return out
 
 

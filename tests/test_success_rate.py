@@ -2,11 +2,11 @@
 
 20 generated scenes of each environment (generator seed 0, indices 0-19), each driven with
 simulation seed index % 3 (so three simulation seeds between them), through the campaign
-runner on two workers. Asserted: no collision (but for the known one below) and a reached-goal
-floor a little under what the loop reaches today. Raise the floors as later work improves it.
+runner on two workers. Asserted: no collision, no error, and a reached-goal floor a little
+under what the loop reaches today. Raise the floors as later work improves it.
 
 Measured on this tree (docs/closed_loop.md, "Success rate"): unstructured 19 of 20 reached
-(one collision, the known case), semistructured 16 of 20 reached (4 stopped).
+(unstructured-s0-0010 with seed 1 times out), semistructured 20 of 20.
 """
 
 from __future__ import annotations
@@ -23,11 +23,7 @@ SCENES = 20
 GEN_SEED = 0
 SIM_SEEDS = 3
 # Reached-goal floors (of SCENES), a little under today's measurement.
-FLOOR = {"unstructured": 18, "semistructured": 15}
-# A collision the loop still has (scene, sim seed): a static box clipped at 7.75 s. Listed so
-# that it stays visible: the strict xfail below fails the day it is fixed (drop it then), and
-# any other collision fails the main test.
-KNOWN_COLLISIONS = {("unstructured-s0-0007", 1)}
+FLOOR = {"unstructured": 18, "semistructured": 19}
 
 
 def _tasks() -> list[Task]:
@@ -51,16 +47,9 @@ def test_generated_scenes_are_collision_free_and_reach_the_goal_floor(
     assert len(records) == 2 * SCENES
     assert {r["seed"] for r in records} == set(range(SIM_SEEDS))
     assert not [r for r in records if r["outcome"] == "error"], "a drive raised or hung"
-    collided = {(r["scenario"], r["seed"]) for r in records if r["outcome"] == "collision"}
-    assert collided <= KNOWN_COLLISIONS, f"new collisions: {sorted(collided - KNOWN_COLLISIONS)}"
+    collided = sorted((r["scenario"], r["seed"]) for r in records if r["outcome"] == "collision")
+    assert not collided, f"collisions: {collided}"
     reached = Counter(r["environment"] for r in records if r["outcome"] == "reached_goal")
     for env, floor in FLOOR.items():
         assert reached[env] >= floor, (env, reached[env], floor)
 
-
-@pytest.mark.xfail(strict=True, reason="known closed-loop collision (see KNOWN_COLLISIONS)")
-@pytest.mark.parametrize("key", sorted(KNOWN_COLLISIONS))
-def test_known_collision_is_still_there(key: tuple[str, int],
-                                        records: list[dict[str, Any]]) -> None:
-    (rec,) = [r for r in records if (r["scenario"], r["seed"]) == key]
-    assert rec["outcome"] != "collision"

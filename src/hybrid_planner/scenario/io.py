@@ -156,6 +156,9 @@ def _check_size(source: str, size: int, as_json: bool) -> None:
                             f"{limit / 2**20:g} MB{hint}")
 
 
+_PLAIN = (int, float)  # exact types: bool (a subclass of int) is not a number here
+
+
 class _Reader:
     """Typed access to a parsed document with errors that name the file and the field."""
 
@@ -232,6 +235,16 @@ class _Reader:
         items = self.sequence(value, where, max_count, what)
         if len(items) < min_count:
             raise self.fail(where, f"needs at least {min_count} {what}, got {len(items)}")
+        # Fast path for the common case (pairs of plain finite numbers), checked in bulk; any
+        # other input takes the item-by-item path, which names the first bad entry.
+        if all(type(item) is list and len(item) == 2 and type(item[0]) in _PLAIN
+               and type(item[1]) in _PLAIN for item in items):
+            try:
+                arr = np.array(items, dtype=float)
+            except OverflowError:  # an integer too large for a float: reported below
+                arr = np.full((1, 2), np.inf)
+            if np.isfinite(arr).all():
+                return readonly(arr)
         out = []
         for i, item in enumerate(items):
             w = f"{where}[{i}]"
@@ -330,8 +343,11 @@ def scenario_from_dict(doc: Any, source: str = "<scenario>", name_default: str =
 
     def path(value: Any, where: str) -> FloatArray:
         pts = r.points(value, where, 2, "waypoints")
-        for i, p in enumerate(pts):
-            inside(p, f"{where}[{i}]")
+        outside = ((pts[:, 0] < bounds[0]) | (pts[:, 0] > bounds[2])
+                   | (pts[:, 1] < bounds[1]) | (pts[:, 1] > bounds[3]))
+        if outside.any():
+            i = int(np.argmax(outside))
+            inside(pts[i], f"{where}[{i}]")
         steps = np.hypot(*np.diff(pts, axis=0).T)
         if np.any(steps < 1e-6):
             i = int(np.argmax(steps < 1e-6)) + 1
