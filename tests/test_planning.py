@@ -22,6 +22,7 @@ from hybrid_planner.planning import (
     warm_up,
 )
 from hybrid_planner.planning.api import problem_from_scenario
+from hybrid_planner.planning.consistency import check_path
 from hybrid_planner.planning.primitives import primitive_table
 from hybrid_planner.planning.smoothing import max_curvature
 from hybrid_planner.vehicle import VehicleGeometry
@@ -81,12 +82,26 @@ def _densify(path: np.ndarray, step: float = 0.05) -> np.ndarray:
 def assert_valid_path(problem: PlanningProblem, result: hp.planning.PlanResult,
                       params: PlannerParams, margin_tolerance: float = 0.03,
                       check_curvature: bool = True) -> None:
-    """Collision-free (shapely), inside the bounds, within kappa_max, exact end poses."""
+    """Collision-free (shapely), inside the bounds, within kappa_max, exact end poses, and
+    kinematically consistent (planning.consistency.check_path)."""
     path = result.path
-    assert np.allclose(path[0], problem.start.as_array())
     goal = problem.goal
-    assert math.hypot(path[-1, 0] - goal.x, path[-1, 1] - goal.y) < 1e-6
-    assert abs((path[-1, 2] - goal.yaw + math.pi) % (2 * math.pi) - math.pi) < 1e-6
+    end_off = math.hypot(path[-1, 0] - goal.x, path[-1, 1] - goal.y)
+    end_turn = abs((path[-1, 2] - goal.yaw + math.pi) % (2 * math.pi) - math.pi)
+    if result.goal_error_m or result.goal_error_deg:
+        # goal_region_end: the path ends where it really is, inside R_Acc / theta_Acc.
+        assert params.goal_region_end
+        assert end_off <= params.goal_tolerance_m + 1e-9
+        assert end_turn <= params.goal_tolerance + 1e-9
+        assert result.goal_error_m == pytest.approx(end_off, abs=1e-9)
+        end = path[-1]
+    else:
+        assert end_off < 1e-6 and end_turn < 1e-6
+        end = goal.as_array()
+    check = check_path(path, result.directions, problem.start.as_array(), end,
+                       params.max_curvature(problem.vehicle.wheelbase), params.collision_step_m)
+    assert check.ok and result.consistent, check.violations
+    assert np.allclose(path[0], problem.start.as_array())
     v = problem.vehicle
     obstacles = [Polygon(p) for p in problem.obstacles]
     lines = [LineString(b) for b in problem.boundaries]
@@ -144,16 +159,23 @@ def test_reverse_semistructured_is_valid() -> None:
     assert_valid_path(problem, result, params)
 
 
-def test_forward_lane_detour_snaps_onto_the_goal() -> None:
-    # In the paper's 2 m lane a forward Dubins curve cannot end on the lane centre (its nose
-    # would cross the boundary): the last node inside R_Acc / theta_Acc is set to the goal.
+def test_forward_lane_detour_ends_inside_the_goal_region() -> None:
+    # In the paper's 2 m lane no forward motion the search can make ends exactly on the lane
+    # centre (back in the lane the nose allows only a very gentle approach). The paper's rule
+    # snapped the last node onto the goal, which left the car moving 0.59 m sideways into it
+    # at a heading 17 deg off its poses; now the path ends at that node, inside R_Acc and
+    # theta_Acc, with poses it really drives; without goal_region_end the search exhausts.
     scenario = hp.load_scenario(next(p for p in EXAMPLES if p.stem == "fig11_semistructured"))
     problem = problem_from_scenario(scenario)
     params = PlannerParams()
     result = plan_path(problem, params)
-    assert result.found
+    assert result.found and 0 < result.goal_error_m <= params.goal_tolerance_m
+    assert result.to_dict()["goal_error_m"] == pytest.approx(result.goal_error_m, abs=1e-6)
     assert (result.directions == 1).all()
     assert_valid_path(problem, result, params, check_curvature=False)
+    exact = plan_path(problem, params.replace(goal_region_end=False))
+    assert exact.status is PlanStatus.NO_PATH
+    assert exact.reason is hp.planning.FailureReason.SEARCH_EXHAUSTED
 
 
 def test_reverse_parks_backwards_into_a_slot() -> None:

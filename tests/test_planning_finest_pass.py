@@ -47,20 +47,24 @@ def _warm_kernels() -> None:
     warm_up()
 
 
-def test_lane_change_and_back_needs_the_finest_pass() -> None:
-    # Regression: the paper's set and the 0.5 m set both exhaust their closed sets; back in the
-    # 2 m lane the car may point only a few degrees across it (its 2.5 m nose swings out),
-    # which the 0.25 m cells and 15 steering values of the third pass can follow.
+def test_lane_change_and_back_ends_inside_the_goal_region() -> None:
+    # Regression: back in the 2 m lane the car may point only a few degrees across it (its
+    # 2.5 m nose swings out). Round 3's finest pass reached the goal only by the paper's
+    # snap, which moved the car sideways into it; no drivable forward motion of the three
+    # primitive sets ends exactly there (all three passes exhaust), and the path now ends at
+    # the node it reached inside R_Acc / theta_Acc (the 0.5 m pass finds it).
     problem = problem_from_scenario(loads_scenario(LANE_CHANGE_BACK, "lane.yaml"))
     params = PlannerParams()
-    two_passes = plan_path(problem, params.replace(fallback_levels=params.fallback_levels[:1]))
-    assert two_passes.status is PlanStatus.NO_PATH
-    assert two_passes.reason is FailureReason.SEARCH_EXHAUSTED
+    exact = plan_path(problem, params.replace(goal_region_end=False))
+    assert exact.status is PlanStatus.NO_PATH
+    assert exact.reason is FailureReason.SEARCH_EXHAUSTED
+    assert [p.level for p in exact.passes] == [0, 1, 2]
     result = plan_path(problem, params)
-    assert result.found and result.fallback and result.fallback_pass == 2
+    assert result.found and result.fallback and result.fallback_pass >= 1
+    assert 0 < result.goal_error_m <= params.goal_tolerance_m
     assert (result.directions == 1).all()
-    assert result.to_dict()["fallback_pass"] == 2
-    assert_valid_path(problem, result, params.fallback_params(2), check_curvature=False)
+    assert_valid_path(problem, result, params.fallback_params(result.fallback_pass),
+                      check_curvature=False)
 
 
 def test_the_finest_pass_keeps_to_its_share() -> None:

@@ -176,6 +176,17 @@ class FootprintChecker:
         poses = np.ascontiguousarray(poses, dtype=float).reshape(-1, 3)
         return bool(_kernels.motion_free(poses, *self.kernel_args))
 
+    def motion_free_within(self, poses: FloatArray, slack_m: float) -> bool:
+        """``motion_free`` with both margins ``slack_m`` smaller: for poses put between poses
+        this checker has passed (a respaced path), where a turning car's corner can come a
+        little closer than at either (docs/planner.md)."""
+        poses = np.ascontiguousarray(poses, dtype=float).reshape(-1, 3)
+        ccfg, offsets, hit, *rest = self.kernel_args
+        ccfg = ccfg.copy()
+        ccfg[_kernels.C_MOBS] = max(0.0, ccfg[_kernels.C_MOBS] - slack_m)
+        ccfg[_kernels.C_MBND] = max(0.0, ccfg[_kernels.C_MBND] - slack_m)
+        return bool(_kernels.motion_free(poses, ccfg, offsets, hit - slack_m, *rest))
+
     def poses_free(self, poses: FloatArray) -> BoolArray:
         """(N,) exact answer: circles first, the exact check for the poses they cannot clear."""
         poses = np.asarray(poses, dtype=float).reshape(-1, 3)

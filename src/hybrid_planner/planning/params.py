@@ -92,6 +92,9 @@ class PlannerParams:
     goal_tolerance_m: float = 0.5  # R_Acc
     goal_tolerance_deg: float = 10.0  # theta_Acc
     reverse: bool = False
+    # When no drivable motion ends exactly at the goal from a node inside the goal region
+    # (R_Acc, theta_Acc), end the path at that node (true) or search on (false).
+    goal_region_end: bool = True
     # --- costs (paper: all weights 1, i.e. g is the path length) ---
     reverse_cost: float = 2.0  # factor on the length driven backwards (reverse only)
     direction_change_cost_m: float = 2.0  # added per change of direction (reverse only)
@@ -216,6 +219,14 @@ class PlannerParams:
         """The settings of one finer pass: its primitive set, all else unchanged."""
         return self.replace(cell_size_m=level.cell_size_m, step_m=level.step_m,
                             n_steer=level.n_steer, fallback=False)
+
+    def path_spacing_m(self, wheelbase_m: float) -> float:
+        """Spacing of the returned path's poses: ``collision_step_m`` divided into equal parts
+        fine enough that where the curvature flips (+kappa_max to -kappa_max) between two
+        poses their chord stays within 0.9 deg of their mean heading (the deviation is
+        (delta kappa) s / 8; docs/planner.md, "Kinematic consistency")."""
+        widest = 8.0 * math.radians(0.9) / (2.0 * self.max_curvature(wheelbase_m))
+        return self.collision_step_m / max(1, math.ceil(self.collision_step_m / widest - 1e-9))
 
     def fallback_params(self, level: int = 1) -> PlannerParams:
         """The settings of fallback pass ``level`` (1: the second pass, 2: the third ...)."""

@@ -11,10 +11,13 @@ import numpy as np
 
 from ..geometry import FloatArray, readonly
 from .collision import FootprintChecker
+from .consistency import check_path, resample_path
 from .heuristic import HolonomicHeuristic, centre_passage
 from .params import PlannerParams
 from .problem import FailureReason, PassRecord, PlanningProblem, PlanResult, PlanStatus
 from .search import assemble_path, run_search
+
+_RESPACE_SLACK_M = 0.05  # margin given up for the respaced poses (docs/planner.md)
 
 
 def path_length(path: FloatArray) -> float:
@@ -128,15 +131,35 @@ def plan_path(problem: PlanningProblem, params: PlannerParams | None = None) -> 
         reason = stopped_by or outcome.reason or FailureReason.SEARCH_EXHAUSTED
         return fail(reason, **debug)
 
-    raw, directions = assemble_path(outcome, search_params, problem.vehicle.wheelbase)
+    wheelbase = problem.vehicle.wheelbase
+    spacing = params.path_spacing_m(wheelbase)
+    kappa_max = params.max_curvature(wheelbase)
+    start_pose = problem.start.as_array()
+
+    def consistent(p: FloatArray, d: FloatArray) -> bool:
+        return check_path(p, d, start_pose, goal_pose, kappa_max,
+                          params.collision_step_m).ok
+
+    raw, directions = assemble_path(outcome, search_params, wheelbase)
+    # The path ends at the goal, or (goal_region_end) at the node inside the goal region it
+    # reached: the contract holds for the pose it really ends at.
+    goal_pose = raw[-1].copy()
+    goal_error_m = math.hypot(raw[-1, 0] - problem.goal.x, raw[-1, 1] - problem.goal.y)
+    goal_error_deg = abs(math.degrees(math.remainder(raw[-1, 2] - problem.goal.yaw, math.tau)))
+    if goal_error_m < 1e-9 and goal_error_deg < 1e-7:
+        goal_error_m = goal_error_deg = 0.0
+    # Equal steps along the arcs; the new poses lie between checked ones (where a turning
+    # car's corner may come ~0.01 m closer than at either), so check them again with that.
+    even, even_dirs = resample_path(raw, directions, spacing)
+    if checker.motion_free_within(even, _RESPACE_SLACK_M):
+        raw, directions = even, even_dirs
     path, smoothed = raw, False
     if params.smoothing and len(raw) > 4:
         from .smoothing import smooth_path
 
         t = time.perf_counter()
-        candidate = smooth_path(raw, directions, checker, search_params,
-                                problem.vehicle.wheelbase)
-        if candidate is not None:
+        candidate = smooth_path(raw, directions, checker, search_params, wheelbase, spacing)
+        if candidate is not None and consistent(*candidate):
             (path, directions), smoothed = candidate, True
         timings["smoothing_s"] = time.perf_counter() - t
     return finish(
@@ -146,6 +169,9 @@ def plan_path(problem: PlanningProblem, params: PlannerParams | None = None) -> 
         length_m=path_length(path),
         raw_path=readonly(raw),
         smoothed=smoothed,
+        consistent=smoothed or consistent(path, directions),
+        goal_error_m=goal_error_m,
+        goal_error_deg=goal_error_deg,
         **debug,
     )
 

@@ -157,6 +157,9 @@ class PlanResult:
     fallback_pass: int = 0  # which pass found it: 0 the paper's set, k the k-th fallback level
     reason: FailureReason | None = None  # why it failed (None when found)
     passes: tuple[PassRecord, ...] = ()  # the search passes run, in order
+    consistent: bool = False  # the path passed consistency.check_path (always, when found)
+    goal_error_m: float = 0.0  # how far the path's end lies from the goal (goal_region_end)
+    goal_error_deg: float = 0.0
 
     @property
     def found(self) -> bool:
@@ -185,4 +188,7 @@ class PlanResult:
             "message": self.message,
             "reason": None if self.reason is None else self.reason.value,
             "passes": [p.to_dict() for p in self.passes],
+            "consistent": bool(self.consistent),
+            "goal_error_m": round(float(self.goal_error_m), 6),
+            "goal_error_deg": round(float(self.goal_error_deg), 6),
         }

@@ -24,6 +24,7 @@ import numpy as np
 
 from ..geometry import FloatArray, readonly
 from . import _search_kernel as K
+from ._kernels import _jit
 from .collision import FootprintChecker
 from .curves import CurvePath
 from .dubins import dubins_path
@@ -32,7 +33,6 @@ from .params import PlannerParams
 from .primitives import Primitive, primitives_for
 from .problem import FailureReason, PlanningProblem, PlanStatus
 from .reeds_shepp import reeds_shepp_path
-from .smoothing import max_curvature
 
 _TWO_PI = 2.0 * math.pi
 
@@ -85,7 +85,6 @@ def run_search(
     nrow = math.ceil((by1 - by0) / cell) + 1
     collision_step = params.collision_step_m
     cap_expansions = params.max_expansions if max_expansions is None else max_expansions
-    kappa_limit = params.max_curvature(problem.vehicle.wheelbase) * (1.0 + 1e-6)
 
     scfg = np.zeros(K.S_SIZE)
     scfg[K.S_WEIGHT] = params.weight
@@ -124,37 +123,35 @@ def run_search(
     hdist = holonomic.distance
     K.search_init(st, nodes, links, hf, hn, best_g, scfg, icfg, hdist)
 
-    def try_analytic(pose: Pose3) -> CurvePath | None:
-        curve = analytic(pose, goal, radius)
+    def try_analytic(pose: Pose3, r: float = radius) -> CurvePath | None:
+        curve = analytic(pose, goal, r)
         poses, _ = curve.sample(pose, collision_step)
         return curve if checker.motion_free(poses) else None
 
+    kappa_max = params.max_curvature(problem.vehicle.wheelbase)
+
     def snap_motion(node: int) -> FloatArray | None:
         par = int(links[node, 0])
-        px, py, pyaw = nodes[par, :3]
-        local = prims[int(links[node, 1])].samples
-        c, s = math.cos(pyaw), math.sin(pyaw)
-        world = np.stack([px + c * local[:, 0] - s * local[:, 1],
-                          py + s * local[:, 0] + c * local[:, 1], pyaw + local[:, 2]], axis=1)
-        err = np.array([goal[0] - nodes[node, 0], goal[1] - nodes[node, 1],
-                        (goal[2] - nodes[node, 2] + math.pi) % _TWO_PI - math.pi])
-        world += np.linspace(1.0 / len(world), 1.0, len(world))[:, None] * err
-        # The bent motion must stay drivable: at most kappa_max (discrete curvature).
-        # A point one step behind the parent along its heading measures the kink there too.
-        sign = prims[int(links[node, 1])].direction * collision_step
-        back = nodes[par, :2] - sign * np.array([math.cos(pyaw), math.sin(pyaw)])
-        if max_curvature(np.vstack([back, nodes[par, :2], world[:, :2]])) > kappa_limit:
-            return None
-        return world if checker.motion_free(world) else None
+        parent = (float(nodes[par, 0]), float(nodes[par, 1]), float(nodes[par, 2]))
+        motion = bend_onto(parent, goal, prims[int(links[node, 1])], kappa_max,
+                           collision_step)
+        return motion if motion is not None and checker.motion_free(motion) else None
 
     snapped: FloatArray | None = None
     status = PlanStatus.NO_PATH
     reason: FailureReason | None = FailureReason.SEARCH_EXHAUSTED
     final_node, final_curve = -1, None
     kargs = checker.kernel_args
+    # goal_region_end: the best node inside the goal region from which nothing ends exactly
+    # at the goal, and the expansion count when the first was met. The search goes on for
+    # _REGION_GRACE expansions for an exact end, then (or when it ends) settles for it.
+    region_node, region_error, region_since = -1, math.inf, 0
     while True:
+        steps = _STEPS
+        if region_node >= 0:
+            steps = max(1, min(_STEPS, region_since + _REGION_GRACE - int(st[K.T_EXPANDED])))
         code = K.search_run(st, nodes, links, hf, hn, closed, best_g, order, scfg, icfg, hdist,
-                            *table, *kargs, _STEPS)
+                            *table, *kargs, steps)
         if code == K.WANT_SHOT:
             node = int(st[K.T_PENDING])
             pose = (float(nodes[node, 0]), float(nodes[node, 1]), float(nodes[node, 2]))
@@ -166,12 +163,41 @@ def run_search(
                 final_node, final_curve = node, curve
                 status, reason = PlanStatus.FOUND, None
                 break
+            if st[K.T_IN_GOAL]:
+                # Inside the goal region the shortest curve may swing the nose out (a lane):
+                # gentler curves of 2, 4 and 8 times the turning radius are still drivable.
+                # From the node itself, or instead of its last motion, from its parent.
+                parent_node = int(links[node, 0])
+                froms = [node] if parent_node < 0 else [node, parent_node]
+                for source in froms:
+                    at = (float(nodes[source, 0]), float(nodes[source, 1]),
+                          float(nodes[source, 2]))
+                    for factor in _GENTLE_RADII:
+                        curve = try_analytic(at, factor * radius)
+                        if curve is not None:
+                            break
+                    if curve is not None:
+                        break
+                if curve is not None:
+                    final_node, final_curve = source, curve
+                    status, reason = PlanStatus.FOUND, None
+                    break
             if st[K.T_IN_GOAL] and links[node, 0] >= 0:
                 motion = snap_motion(node)
                 if motion is not None:
                     final_node, snapped = node, motion
                     status, reason = PlanStatus.FOUND, None
                     break
+            if st[K.T_IN_GOAL] and params.goal_region_end:
+                # No drivable motion ends exactly at the goal from here: the path may end at
+                # this node, inside the goal region (R_Acc, theta_Acc), where it really is.
+                error = (math.hypot(goal[0] - pose[0], goal[1] - pose[1]) / max(
+                    params.goal_tolerance_m, 1e-9) + abs(math.remainder(
+                        goal[2] - pose[2], _TWO_PI)) / max(params.goal_tolerance, 1e-9))
+                if region_node < 0:
+                    region_since = int(st[K.T_EXPANDED])
+                if error < region_error:
+                    region_node, region_error = node, error
         elif code == K.FULL:
             cap *= 2
             nodes = _grown(nodes, cap)
@@ -179,9 +205,14 @@ def run_search(
             hf = _grown(hf, cap)
             hn = _grown(hn, cap)
             order = _grown(order, cap)
-        elif code == K.EXHAUSTED:
+        ended = code in (K.EXHAUSTED, K.CAPPED) or time.perf_counter() > deadline
+        if region_node >= 0 and (ended or st[K.T_EXPANDED] >= region_since + _REGION_GRACE):
+            final_node = region_node
+            status, reason = PlanStatus.FOUND, None
             break
-        elif code == K.CAPPED:
+        if code == K.EXHAUSTED:
+            break
+        if code == K.CAPPED:
             status, reason = PlanStatus.TIMEOUT, FailureReason.EXPANSION_CAP
             break
         if time.perf_counter() > deadline:
@@ -217,6 +248,110 @@ def run_search(
 
 
 _STEPS = 256  # expansions between two looks at the clock (~1 ms)
+_GENTLE_RADII = (2.0, 4.0, 8.0)  # analytic curves tried from the goal region, x R
+_REGION_GRACE = 64  # expansions that may still find an exact end (goal_region_end)
+
+
+_BEND_KNOTS = 5  # curvature knots of a bent last motion
+
+
+@_jit
+def _bent(params: np.ndarray, n: int) -> np.ndarray:
+    """Poses (n + 1, 3) from the origin (heading 0) along the curve whose curvature is
+    piecewise linear between ``params[:-1]`` (equally spaced knots) over the signed length
+    ``params[-1]`` (negative: driven backwards); trapezoid rule (compiled: Newton calls it
+    a few dozen times per bend)."""
+    length = params[-1]
+    m = len(params) - 1
+    out = np.zeros((n + 1, 3))
+    ds = length / n
+    kprev = params[0]
+    for i in range(1, n + 1):
+        t = i / n * (m - 1)  # position among the knots
+        j = min(int(t), m - 2)
+        f = t - j
+        k = params[j] * (1.0 - f) + params[j + 1] * f
+        theta = out[i - 1, 2] + 0.5 * (kprev + k) * ds
+        out[i, 0] = out[i - 1, 0] + 0.5 * (math.cos(out[i - 1, 2]) + math.cos(theta)) * ds
+        out[i, 1] = out[i - 1, 1] + 0.5 * (math.sin(out[i - 1, 2]) + math.sin(theta)) * ds
+        out[i, 2] = theta
+        kprev = k
+    return out
+
+
+def bend_onto(parent: Pose3, goal: Pose3, primitive: Primitive, kappa_max: float,
+              step_m: float) -> FloatArray | None:
+    """The paper's rule for a node inside the goal region whose analytic curve fails: its
+    motion from ``parent`` is bent to end exactly at ``goal``. Where the paper shifts the
+    primitive's poses linearly (so that the car would move sideways), this bends the
+    primitive's arc into a curve of piecewise linear curvature (``_BEND_KNOTS`` knots, length
+    L) that ends at the goal: Gauss-Newton steps of least norm from the primitive (its
+    curvature at every knot, its length), so the nearest such curve. A drivable motion whose
+    headings follow its tangent: poses (K, 3) at most ``step_m / 4`` apart, or None when it
+    does not converge, the length leaves [L / 2, 2 L] or the curvature exceeds ``kappa_max``."""
+    c, s = math.cos(parent[2]), math.sin(parent[2])
+    dx, dy = goal[0] - parent[0], goal[1] - parent[1]
+    target = np.array([c * dx + s * dy, -s * dx + c * dy,
+                       (goal[2] - parent[2] + math.pi) % _TWO_PI - math.pi])
+    length0 = primitive.direction * primitive.length_m
+    u = np.append(np.full(_BEND_KNOTS, primitive.dyaw / length0), length0)
+    n = 16
+    for _ in range(15):
+        end = _bent(u, n)[-1]
+        r = end - target
+        if np.abs(r).max() < 1e-10:
+            break
+        jac = np.empty((3, len(u)))
+        for j in range(len(u)):
+            uu = u.copy()
+            uu[j] += 1e-7
+            jac[:, j] = (_bent(uu, n)[-1] - end) / 1e-7
+        u = u - np.linalg.lstsq(jac, r, rcond=None)[0]
+        if not (0.5 * abs(length0) <= u[-1] * np.sign(length0) <= 2.0 * abs(length0)):
+            return None
+    else:
+        return None
+    # Too sharp somewhere: trade curvature between the knots along the constraints' null
+    # space (descent on the sum of kappa^8, a smooth stand-in for the largest), each step
+    # followed by a Newton projection back onto the goal.
+    if np.abs(u[:-1]).max() > 2.0 * kappa_max:
+        return None  # far too sharp: not worth the trading below
+    for _ in range(20):
+        if np.abs(u[:-1]).max() <= kappa_max * (1.0 + 1e-6):
+            break
+        end = _bent(u, n)[-1]
+        jac = np.empty((3, len(u)))
+        for j in range(len(u)):
+            uu = u.copy()
+            uu[j] += 1e-7
+            jac[:, j] = (_bent(uu, n)[-1] - end) / 1e-7
+        grad = np.zeros(len(u))
+        kk = u[:-1] / kappa_max
+        grad[:-1] = kk ** 7
+        null = np.eye(len(u)) - np.linalg.pinv(jac) @ jac
+        step = null @ grad
+        norm = float(np.abs(step[:-1]).max())
+        if norm < 1e-12:
+            return None
+        u = u - 0.1 * kappa_max * step / norm
+        for _ in range(5):
+            r = _bent(u, n)[-1] - target
+            if np.abs(r).max() < 1e-10:
+                break
+            u = u - np.linalg.pinv(jac) @ r
+        if np.abs(_bent(u, n)[-1] - target).max() > 1e-8:
+            return None
+        if not (0.5 * abs(length0) <= u[-1] * np.sign(length0) <= 2.0 * abs(length0)):
+            return None
+    if np.abs(u[:-1]).max() > kappa_max * (1.0 + 1e-6):
+        return None
+    m = max(4 * n, math.ceil(abs(u[-1]) / (0.25 * step_m)))
+    local = _bent(u, m)[1:]
+    world = np.column_stack([parent[0] + c * local[:, 0] - s * local[:, 1],
+                             parent[1] + s * local[:, 0] + c * local[:, 1],
+                             parent[2] + local[:, 2]])
+    world[-1] = goal
+    return world
 
 
 def _grown(a: np.ndarray, cap: int) -> np.ndarray:

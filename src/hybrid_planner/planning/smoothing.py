@@ -21,11 +21,14 @@ import itertools
 import math
 
 import numpy as np
+from numpy.typing import NDArray
 from scipy import ndimage
+from scipy.interpolate import CubicSpline
 
 from ..geometry import FloatArray
 from ._kernels import _jit
 from .collision import FootprintChecker
+from .consistency import check_path, resample_path
 from .params import PlannerParams
 
 
@@ -230,28 +233,20 @@ def _optimise(pts: FloatArray, field: VoronoiField, params: PlannerParams,
 
 
 def _resample(points: FloatArray, spacing: float) -> FloatArray:
-    """Every point of the dense polyline kept whose arc length passes a multiple of
-    ``spacing``, the last one always."""
-    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(points, axis=0).T))])
+    return points[_resample_index(points, spacing)]
+
+
+def _resample_index(points: FloatArray, spacing: float) -> NDArray[np.intp]:
+    """Every point (pose) of the dense polyline (path) kept whose arc length passes a
+    multiple of ``spacing``, the last one always."""
+    d = np.diff(points[:, :2], axis=0)
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(d[:, 0], d[:, 1]))])
     n = max(2, round(s[-1] / spacing) + 1)
     idx = np.unique(np.searchsorted(s, np.linspace(0.0, s[-1], n)))
     idx = np.clip(idx, 0, len(points) - 1)
     if idx[-1] != len(points) - 1:
         idx = np.append(idx, len(points) - 1)
-    return points[idx]
-
-
-def _headings(pts: FloatArray, direction: float, yaw_first: float,
-              yaw_last: float) -> FloatArray:
-    d = np.diff(pts, axis=0)
-    motion = np.arctan2(d[:, 1], d[:, 0])
-    if direction < 0:
-        motion = motion + math.pi  # backwards: the car faces against its motion
-    yaw = np.empty(len(pts))
-    yaw[1:-1] = motion[:-1] + 0.5 * (((motion[1:] - motion[:-1]) + math.pi) % (2 * math.pi)
-                                     - math.pi)
-    yaw[0], yaw[-1] = yaw_first, yaw_last
-    return (yaw + math.pi) % (2 * math.pi) - math.pi
+    return np.asarray(idx, dtype=np.intp)
 
 
 def max_curvature(pts: FloatArray, directions: FloatArray | None = None) -> float:
@@ -273,11 +268,13 @@ def max_curvature(pts: FloatArray, directions: FloatArray | None = None) -> floa
 
 def smooth_path(
     raw: FloatArray, directions: FloatArray, checker: FootprintChecker, params: PlannerParams,
-    wheelbase_m: float,
+    wheelbase_m: float, spacing_m: float | None = None,
 ) -> tuple[FloatArray, FloatArray] | None:
     """The smoothed path (M, 3) and its directions (M,), or None when it collides or breaks
-    kappa_max (then the raw path is used). Each piece of one driving direction is smoothed
-    separately with its ends, the cusps, fixed (see ``_smooth_piece``)."""
+    the consistency contract (then the raw path is used). Each piece of one driving
+    direction is smoothed separately with its end poses, the cusps, fixed, and returned as
+    poses ``spacing_m`` apart (default ``params.path_spacing_m``; see ``_smooth_piece``)."""
+    spacing = params.path_spacing_m(wheelbase_m) if spacing_m is None else spacing_m
     kappa_max = params.max_curvature(wheelbase_m)
     kappa_target = params.smooth_kappa_fraction * kappa_max
     pad = params.smooth_voronoi_reach_m + 1.0
@@ -289,57 +286,120 @@ def smooth_path(
     bounds = [0, *cuts.tolist(), len(raw) - 1]
     out_pts: list[FloatArray] = []
     out_dirs: list[FloatArray] = []
+    any_smoothed = False
     for a, b in itertools.pairwise(bounds):
         piece = raw[a:b + 1]
         direction = float(directions[min(b, a + 1)])
         poses = _smooth_piece(piece, direction, field, checker, params, kappa_target,
-                              kappa_max)
+                              kappa_max, spacing)
         if poses is None:
-            return None
+            poses = piece  # this piece stays raw (its end poses are shared with the next)
+        else:
+            any_smoothed = True
         start = 0 if not out_pts else 1
         out_pts.append(poses[start:])
         out_dirs.append(np.full(len(poses) - start, direction))
+    if not any_smoothed:
+        return None
     return np.concatenate(out_pts, axis=0), np.concatenate(out_dirs)
 
 
 def _smooth_piece(piece: FloatArray, direction: float, field: VoronoiField,
                   checker: FootprintChecker, params: PlannerParams, kappa_target: float,
-                  kappa_max: float) -> FloatArray | None:
-    """One driving direction's piece (K, 3) smoothed: the two-pass result, else (it collides
-    or breaks kappa_max) the first pass alone, else the first pass pulled halfway and a
-    quarter of the way back to the raw points; None when all of them fail. The retreat
-    exists because eq. 9 keeps the rear-axle points, not the footprint's corners, off the
-    obstacles: cutting a corner can put the nose inside R_coll."""
+                  kappa_max: float, spacing: float) -> FloatArray | None:
+    """One driving direction's piece (K, 3) smoothed, or None when no candidate keeps the
+    contract and stays free (the piece then stays raw).
+
+    The piece is cut into points every ``step_m``; the first and last stretch (to the second
+    and from the last but one point) stay raw, so the piece leaves its first pose and
+    reaches its last one exactly as the raw path does. Eq. 9 is minimised over the points in
+    between with a fixed "ghost" point one chord behind the second point along its raw
+    heading (and one ahead of the last but one): the curvature term then holds the blend
+    into the raw stretches within kappa_max as well. Candidates, in order: the two-pass
+    result, the first pass alone, the first pass pulled halfway and a quarter of the way back
+    to the raw points (eq. 9 keeps the rear-axle points, not the footprint's corners, off the
+    obstacles: cutting a corner can put the nose inside R_coll). Each becomes poses by
+    ``_spline_poses`` and must pass the consistency check and the exact collision check."""
     if len(piece) < 3:
-        candidates = [piece[:, :2]]
-    else:
-        base = _resample(piece[:, :2], params.step_m)
-        first = _optimise(base, field, params, kappa_target)
-        mid = 0.5 * (first[:-1] + first[1:])  # oversampling: one point between each pair
-        dense = np.empty((2 * len(first) - 1, 2))
-        dense[0::2], dense[1::2] = first, mid
-        candidates = [_optimise(dense, field, params, kappa_target), first,
-                      base + 0.5 * (first - base), base + 0.25 * (first - base)]
+        return None
+    index = _resample_index(piece, params.step_m)
+    if len(index) < 4:
+        return None
+    for keep in (1, 2):  # raw stretches of one point step, else of two
+        if len(index) >= 2 * keep + 2:
+            poses = _blend_candidates(piece, index, keep, direction, field, checker, params,
+                                      kappa_target, kappa_max, spacing)
+            if poses is not None:
+                return poses
+    return None
+
+
+def _blend_candidates(piece: FloatArray, index: NDArray[np.intp], keep: int, direction: float,
+                      field: VoronoiField, checker: FootprintChecker, params: PlannerParams,
+                      kappa_target: float, kappa_max: float, spacing: float
+                      ) -> FloatArray | None:
+    """The candidates of ``_smooth_piece`` with the raw path kept up to ``index[keep]`` and
+    from ``index[-1 - keep]``; the first that passes, or None."""
+    flip = math.pi if direction < 0 else 0.0
+    a, b = int(index[keep]), int(index[-1 - keep])
+    t_in = np.array([math.cos(piece[a, 2] + flip), math.sin(piece[a, 2] + flip)])
+    t_out = np.array([math.cos(piece[b, 2] + flip), math.sin(piece[b, 2] + flip)])
+    inner = piece[index[keep:len(index) - keep], :2]
+
+    def optimised(pts: FloatArray) -> FloatArray:
+        if len(pts) < 3:
+            return pts
+        d0 = float(np.hypot(*(pts[1] - pts[0])))
+        d1 = float(np.hypot(*(pts[-1] - pts[-2])))
+        ghosts = np.vstack([pts[0] - d0 * t_in, pts, pts[-1] + d1 * t_out])
+        return _optimise(ghosts, field, params, kappa_target)[1:-1]
+
+    first = optimised(inner)
+    dense = np.empty((2 * len(first) - 1, 2))
+    dense[0::2], dense[1::2] = first, 0.5 * (first[:-1] + first[1:])  # oversampling
+    candidates = [optimised(dense), first, inner + 0.5 * (first - inner),
+                  inner + 0.25 * (first - inner)]
+    head, tail = piece[:a + 1], piece[b:]
     for pts in candidates:
-        if max_curvature(pts) > kappa_max * (1.0 + 1e-6):
+        poses = _spline_poses(pts, direction, head, tail, spacing)
+        dirs = np.full(len(poses), direction)
+        if not check_path(poses, dirs, piece[0], piece[-1], kappa_max, spacing * 1.001).ok:
             continue
-        yaw = _headings(pts, direction, float(piece[0, 2]), float(piece[-1, 2]))
-        poses = np.column_stack([pts, yaw])
-        if checker.all_free(_densify(poses, params.collision_step_m)):
+        if checker.all_free(poses):
             return poses
     return None
 
 
-def _densify(path: FloatArray, step: float) -> FloatArray:
-    """Poses between consecutive path poses every at most ``step`` metres (for the check)."""
-    p, q = path[:-1], path[1:]
-    n = np.maximum(1, np.ceil(np.hypot(q[:, 0] - p[:, 0], q[:, 1] - p[:, 1]) / step)
-                   .astype(np.intp))
-    seg = np.repeat(np.arange(len(p)), n)  # the segment of each new pose
-    # t = k / n for k = 1 .. n within each segment.
-    first = np.cumsum(n) - n
-    t = (np.arange(len(seg)) - first[seg] + 1) / n[seg]
-    dyaw = ((q[:, 2] - p[:, 2]) + math.pi) % (2 * math.pi) - math.pi
-    out = np.column_stack([p[seg, 0] + t * (q[seg, 0] - p[seg, 0]),
-                           p[seg, 1] + t * (q[seg, 1] - p[seg, 1]), p[seg, 2] + t * dyaw[seg]])
-    return np.concatenate([path[:1], out], axis=0)
+def _spline_poses(pts: FloatArray, direction: float, head: FloatArray, tail: FloatArray,
+                   spacing: float) -> FloatArray:
+    """Poses (M, 3) every ``spacing`` (arc length, equal steps): the raw poses ``head`` (up to
+    the second fixed point ``pts[0]``), the clamped cubic spline through ``pts`` and the raw
+    poses ``tail`` (from the last but one fixed point ``pts[-1]``). The spline's end slopes
+    lie along the raw headings there (against them when reversing), so it leaves and rejoins
+    the raw path without a kink; headings along its tangent."""
+    first, last = head[-1], tail[0]
+    flip = math.pi if direction < 0 else 0.0
+    d = np.diff(pts, axis=0)
+    chord = np.hypot(d[:, 0], d[:, 1])
+    keep = np.concatenate([[True], chord > 1e-9])
+    pts, chord = pts[keep], chord[chord > 1e-9]
+    if len(pts) < 2:
+        pts = np.vstack([np.asarray(first[:2]), np.asarray(last[:2])])
+        chord = np.array([max(float(np.hypot(*(pts[1] - pts[0]))), 1e-9)])
+    u = np.concatenate([[0.0], np.cumsum(chord)])
+    t0 = [math.cos(float(first[2]) + flip), math.sin(float(first[2]) + flip)]
+    t1 = [math.cos(float(last[2]) + flip), math.sin(float(last[2]) + flip)]
+    # A C2 cubic spline over the chord length, its end slopes the raw headings (clamped): the
+    # curvature runs continuously through the points, not only the heading.
+    spline = CubicSpline(u, pts, bc_type=((1, np.array(t0)), (1, np.array(t1))))
+    n = max(2, math.ceil(4.0 * u[-1] / spacing))
+    grid = np.linspace(0.0, u[-1], n + 1)[1:]
+    pos = spline(grid)
+    vel = spline(grid, 1)
+    yaw = np.arctan2(vel[:, 1], vel[:, 0]) - flip
+    curve = np.column_stack([pos, yaw])
+    curve[-1] = last[:3]
+    dense = np.vstack([head, curve, tail[1:]])
+    dense[:, 2] = (dense[:, 2] + math.pi) % (2 * math.pi) - math.pi
+    poses, _ = resample_path(dense, np.full(len(dense), direction), spacing)
+    return poses

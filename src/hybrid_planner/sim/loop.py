@@ -788,6 +788,12 @@ def _replan(scenario: Scenario, p: PredictionParams, ego: VehicleState, tracks: 
         if piece is not None:
             if len(prefix):
                 piece[0, 3] = 1.0  # the start of the piece is reached forwards
+            # A plan may end inside the goal region rather than on it (the planner's
+            # goal_region_end): the reference resumes only ahead of where the plan ends.
+            end = piece[-1]
+            ahead = ((suffix[:, 0] - end[0]) * math.cos(end[2])
+                     + (suffix[:, 1] - end[1]) * math.sin(end[2]))
+            suffix = suffix[ahead > 0.1]
             ones = np.ones((len(prefix), 1)), np.ones((len(suffix), 1))
             return np.concatenate([np.hstack([prefix, ones[0]]), piece,
                                    np.hstack([suffix, ones[1]])], axis=0)
