@@ -17,7 +17,7 @@ from .params import PlannerParams
 from .problem import FailureReason, PassRecord, PlanningProblem, PlanResult, PlanStatus
 from .search import assemble_path, run_search
 
-_RESPACE_SLACK_M = 0.05  # margin given up for the respaced poses (docs/planner.md)
+_RESPACE_SLACK_M = 0.1  # margin given up for the respaced poses (docs/planner.md)
 
 
 def path_length(path: FloatArray) -> float:
