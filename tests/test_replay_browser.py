@@ -1,6 +1,6 @@
 """replay.html in headless Chromium: loads offline without console errors or requests, the
 slider moves the ego to the recorded pose, layer toggles hide their layer, hover and click
-show details, play advances, the screenshot is not blank; and the file stays small."""
+show details, play advances, the screenshot is not blank."""
 
 from __future__ import annotations
 
@@ -157,13 +157,3 @@ def test_screenshot_is_not_blank(page: Any) -> None:
     page.execute_script("window.replay.setStep(100)")
     colours, busy = screenshot_stats(page)
     assert colours > 30 and busy > 0.05
-
-
-def test_a_40_s_drive_stays_small(tmp_path: Path) -> None:
-    # the wall scenario stands before an impassable wall until its 40 s run out (many plans)
-    wall = ROOT / "examples" / "suite" / "wall.yaml"
-    assert main(["simulate", str(wall), "--out", str(tmp_path), "--no-animation"]) == 0
-    result = json.loads((tmp_path / "result.json").read_text())
-    size = (tmp_path / "replay.html").stat().st_size
-    assert result["sim_time_s"] >= 10.0
-    assert size < 3e6 * result["sim_time_s"] / 40.0 + 5e5

@@ -68,7 +68,10 @@ def test_failing_runs_link_a_replay_that_exists(campaign: Path) -> None:
     by_name = {r["scenario"]: r for r in records}
     assert by_name["wall"]["outcome"] != "reached_goal"
     assert by_name["wall"]["replay"] == "replays/wall-seed0.html"
-    assert (campaign / "replays" / "wall-seed0.html").is_file()
+    replay = campaign / "replays" / "wall-seed0.html"
+    assert replay.is_file()
+    # 23 plans with large trees in 13.4 s: thinned, the page stays far below a few MB for 40 s
+    assert replay.stat().st_size < 3e6 * by_name["wall"]["sim_time_s"] / 40.0
     assert "replay" not in by_name["crossing"]  # replays are kept for failures only
     page = (campaign / "report.html").read_text()
     assert "replays/wall-seed0.html" in page
