@@ -28,6 +28,16 @@ def test_planner_steering_limit_is_the_vehicles() -> None:
     assert PlannerParams().max_steer == pytest.approx(VehicleLimits().max_steer)
 
 
+def test_a_planner_steering_beyond_the_vehicles_limit_is_refused() -> None:
+    from hybrid_planner.errors import ScenarioError
+
+    limit = VehicleLimits().max_steer_deg
+    ok = scenario_from_dict({**MINIMAL, "planner": {"max_steer_deg": limit - 5}}, "s.yaml")
+    assert ok.planner_overrides == {"max_steer_deg": limit - 5}
+    with pytest.raises(ScenarioError, match=r"^s\.yaml: planner\.max_steer_deg: must not exceed"):
+        scenario_from_dict({**MINIMAL, "planner": {"max_steer_deg": limit + 5}}, "s.yaml")
+
+
 def test_tracker_steers_within_the_limits_it_is_given() -> None:
     path = TrackPath([[0, 0], [20, 0]])
     far_right = VehicleState(0.0, -8.0, 0.0, 0.0)

@@ -28,7 +28,7 @@ from ..geometry import (
     wrap_angle,
 )
 from ..planning.params import PlannerParams
-from ..vehicle import VehicleGeometry
+from ..vehicle import VehicleGeometry, VehicleLimits
 from .model import (
     ENVIRONMENTS,
     FORMAT_VERSION,
@@ -539,11 +539,17 @@ def _planner_overrides(r: _Reader, value: Any) -> tuple[tuple[str, Any], ...]:
     if not d:
         return ()
     try:
-        PlannerParams.from_overrides(d)
+        params = PlannerParams.from_overrides(d)
     except (TypeError, ValueError) as exc:
         text = str(exc)
         key, _, msg = text.partition(": ")
         raise r.fail(f"planner.{key}" if msg else "planner", msg or text) from None
+    # The simulated vehicle steers at most VehicleLimits().max_steer_deg: a plan with sharper
+    # curves could not be followed.
+    vehicle_limit = VehicleLimits().max_steer_deg
+    if params.max_steer_deg > vehicle_limit:
+        raise r.fail("planner.max_steer_deg", f"must not exceed the vehicle's steering limit "
+                     f"{vehicle_limit:g} deg, got {params.max_steer_deg:g}")
     return tuple(sorted(d.items()))
 
 
