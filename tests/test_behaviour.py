@@ -5,6 +5,7 @@ for, the margin ladder, and the regression tests of closed-loop bugs fixed befor
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -25,10 +26,19 @@ from hybrid_planner.sim.behaviour import (
     is_stopped,
     preferred_speed,
 )
-from hybrid_planner.sim.danger import DangerParams, points_in_swept_footprint
+from hybrid_planner.sim.danger import (
+    DangerParams,
+    assess,
+    contact_ahead,
+    first_contact_s,
+    points_in_swept_footprint,
+    sample_polylines,
+    stopping_speed,
+)
 from hybrid_planner.sim.ladder import LadderParams, MarginLadder
 from hybrid_planner.sim.loop import SimParams
 from hybrid_planner.sim.result import Outcome, SimResult, direction_changes
+from hybrid_planner.vehicle import VehicleGeometry
 
 P = BehaviourParams()
 CLEAR = Danger()
@@ -246,3 +256,92 @@ def test_outcome_is_an_enum_with_the_interface_values() -> None:
     r = SimResult("s", "unstructured", 0, "stopped", None, 1.0, 1.0, math.inf, (), 0.0, 0.0, ())
     assert r.outcome is Outcome.STOPPED and not r.reached_goal
     assert r.to_dict()["outcome"] == "stopped" and r.to_dict()["min_clearance_m"] is None
+
+
+def test_stopping_speed_stops_within_the_free_distance() -> None:
+    p = DangerParams()  # 3 m/s^2 after 0.2 s, 0.5 m buffer
+    assert stopping_speed(0.4, p) == 0.0
+    v = 6.0
+    free = p.stop_buffer_m + v * p.reaction_s + v * v / (2 * p.braking_mps2)
+    assert stopping_speed(free, p) == pytest.approx(v)
+    assert stopping_speed(math.inf, p) == math.inf
+
+
+def _straight(n: int = 81) -> tuple[np.ndarray, np.ndarray]:
+    s = np.linspace(0.0, 20.0, n)
+    return np.column_stack([s, np.zeros(n), np.zeros(n)]), s
+
+
+def test_first_contact_is_where_the_front_reaches_the_point() -> None:
+    poses, s = _straight()
+    g = VehicleGeometry()  # 3 m long, 0.5 m rear overhang: the front 2.5 m ahead
+    assert first_contact_s(poses, s, np.array([[10.0, 0.3]]), g, 0.0) == pytest.approx(7.5)
+    assert first_contact_s(poses, s, np.array([[10.0, 0.8]]), g, 0.0) == math.inf
+
+
+def test_the_known_map_blocks_only_where_the_footprint_crosses_it() -> None:
+    poses, _ = _straight(49)
+    g = VehicleGeometry()
+    lane_sides = sample_polylines([np.array([[0, -1.0], [30, -1.0]]),
+                                   np.array([[0, 1.0], [30, 1.0]])], 0.1)
+    d = assess(poses, np.zeros((0, 2)), (), g, DangerParams(), 0.3, lane_sides)
+    assert not d.blocked and not d.crosses_map  # 0.25 m each side: a lane, not a crossing
+    across = sample_polylines([np.array([[10.0, -1.0], [10.0, 1.0]])], 0.1)
+    assert len(across) == 21
+    d = assess(poses, np.zeros((0, 2)), (), g, DangerParams(), 0.3, across)
+    assert d.crosses_map and d.blocked and d.hard and not d.by_traffic
+
+
+def test_map_crossing_replans_and_without_a_plan_drives_up_to_it() -> None:
+    cross = Danger(blocked=True, hard=True, crosses_map=True)
+    state, action, _ = behave(BehaviourState(), obs(danger=cross), P)
+    assert action.replan is ReplanReason.MAP
+    state, _ = after_plan(state, obs(danger=cross), PlanOutcome(found=False), P)
+    assert state.mode is Behaviour.SAFE_STOP and state.stop_cause == "map"
+    # the free-distance limit (not a zero speed) brakes it before the crossing
+    assert preferred_speed(state, 3.0, 2.0, P) == 2.0
+
+
+def test_reverse_is_allowed_only_after_standing_without_a_plan() -> None:
+    stop = BehaviourState(mode=Behaviour.SAFE_STOP, since_t=1.0, last_try_t=1.0,
+                          still_since=1.0)
+    _, action, _ = behave(stop, obs(t=1.0 + P.retry_period_s, danger=BLOCKED_HARD), P)
+    assert action.replan is ReplanReason.BLOCKED and not action.reverse
+    _, action, _ = behave(stop, obs(t=1.0 + max(P.reverse_after_s, P.retry_period_s) + 0.2,
+                                    danger=BLOCKED_HARD), P)
+    assert action.reverse
+    moving = BehaviourState(still_since=None)
+    _, action, _ = behave(moving, obs(danger=BLOCKED_HARD), P)
+    assert not action.reverse
+
+
+def test_a_reverse_manoeuvre_lasts_to_its_last_cusp() -> None:
+    state, _, _ = behave(BehaviourState(), obs(danger=BLOCKED_HARD), P)
+    state, changes = after_plan(state, obs(danger=BLOCKED_HARD),
+                                PlanOutcome(found=True, s_m=0.0, manoeuvre_until_s=4.0), P)
+    assert state.mode is Behaviour.MANOEUVRE
+    assert changes[0].reason == "planned a reverse manoeuvre"
+    state, _, _ = behave(state, obs(t=2.0, s=3.9), P)
+    assert state.mode is Behaviour.MANOEUVRE
+    state, _, _ = behave(state, obs(t=2.2, s=4.0), P)
+    assert state.mode is Behaviour.FOLLOW
+
+
+def test_standing_at_the_end_of_the_path_short_of_the_goal_plans_to_the_goal() -> None:
+    end = Observation(t=5.0, s_m=10.0, lateral_error_m=0.0, speed_mps=0.0, danger=CLEAR,
+                      tracks_settled=True, traffic_in_view=False, at_path_end=True)
+    state = BehaviourState(still_since=2.0)
+    state, action, _ = behave(state, end, P)
+    assert action.replan is ReplanReason.GOAL and action.reverse  # standing 3 s already
+    state, _ = after_plan(state, end, PlanOutcome(found=False), P)
+    assert state.mode is Behaviour.SAFE_STOP
+    state, action, _ = behave(state, replace(end, t=5.2), P)
+    assert state.mode is Behaviour.SAFE_STOP  # not "path ahead clear": it stands at the end
+
+
+def test_last_guard_sees_contact_in_the_direction_of_motion() -> None:
+    g = VehicleGeometry()
+    wall = np.array([[3.0, y] for y in np.linspace(-1, 1, 21)])
+    assert contact_ahead((0.0, 0.0, 0.0), 1, 0.6, wall, g)  # front at 2.5, wall at 3.0
+    assert not contact_ahead((0.0, 0.0, 0.0), 1, 0.4, wall, g)
+    assert not contact_ahead((0.0, 0.0, 0.0), -1, 5.0, wall, g)  # backing away

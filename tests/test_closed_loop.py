@@ -28,6 +28,12 @@ SUITE = {
     "suite/blocked_lane_oncoming.yaml": "reached_goal",
     "suite/lane_obstacle.yaml": "reached_goal",
     "suite/wall.yaml": "stopped",
+    # the behaviours of the closed loop v2 (docs/closed_loop.md)
+    "suite/post_at_speed.yaml": "reached_goal",
+    "suite/road_closed.yaml": "stopped",
+    "suite/kerb_in_lane.yaml": "reached_goal",
+    "suite/reverse_goal.yaml": "reached_goal",
+    "suite/back_up.yaml": "reached_goal",
 }
 
 
@@ -194,3 +200,61 @@ def test_regression_static_box_that_looks_like_a_mover() -> None:
     result = hp.simulate(scenario, seed=0)
     assert result.collision is None
     assert result.min_clearance_m > 0.0
+
+
+def test_post_on_the_path_at_six_metres_per_second(results: dict) -> None:
+    """A 0.3 m post on the path, the ego at 6 m/s with a 10 m sensor: seen, and passed with
+    room (shapely: the driven footprints never come near it)."""
+    from shapely.geometry import Polygon, box
+
+    scenario, result = results["suite/post_at_speed.yaml"]
+    st = result.agents[0].states
+    assert st[:, 4].max() >= 5.5  # it did drive at speed
+    post = box(29.85, 9.85, 30.15, 10.15)
+    g = scenario.ego.vehicle
+    gaps = [Polygon(g.corners(x, y, yaw)).distance(post) for _, x, y, yaw, _ in st]
+    assert min(gaps) > 0.1
+
+
+def test_known_road_boundary_across_the_path_stops_before_it(results: dict) -> None:
+    scenario, result = results["suite/road_closed.yaml"]
+    assert result.stop_reason == "map"
+    g = scenario.ego.vehicle
+    front = result.agents[0].states[:, 1] + g.length - g.rear_overhang
+    assert 13.0 < front.max() < 15.0  # drove up to the closure at x = 15, stopped before it
+    assert any(p.reason == "map" for p in result.plans)
+
+
+def test_known_kerb_in_the_lane_is_passed_in_the_other_lane(results: dict) -> None:
+    from shapely.geometry import LineString, Polygon
+
+    scenario, result = results["suite/kerb_in_lane.yaml"]
+    kerb = LineString([(13, 8), (13, 9.6), (15, 9.6), (15, 8)])
+    g = scenario.ego.vehicle
+    st = result.agents[0].states
+    gaps = [Polygon(g.corners(x, y, yaw)).distance(kerb) for _, x, y, yaw, _ in st]
+    assert min(gaps) > 0.02
+    passing = (st[:, 1] > 11.0) & (st[:, 1] < 15.0)  # rear axle while the body is beside it
+    assert np.all(st[passing, 2] > 9.6)  # in the other half of the road
+    assert result.plans[0].reason == "map"  # planned from the map, before any return
+
+
+@pytest.mark.parametrize("name", ["suite/reverse_goal.yaml", "suite/back_up.yaml"])
+def test_reverse_manoeuvres_are_driven_backwards(name: str, results: dict) -> None:
+    _, result = results[name]
+    st = result.agents[0].states
+    assert result.direction_changes >= 1
+    assert st[:, 4].min() < -0.2  # really backwards
+    assert st[:, 4].min() >= -1.0 - 0.05  # at most the reverse speed limit
+    assert any(c.to == "manoeuvre" and c.reason == "planned a reverse manoeuvre"
+               for c in result.behaviour)
+
+
+def test_deterministic_with_reverse_manoeuvres(results: dict) -> None:
+    scenario, first = results["suite/back_up.yaml"]
+    again = hp.simulate(scenario, seed=0)
+    a, b = first.to_dict(), again.to_dict()
+    for d in (a, b):
+        for key in ("wall_time_s", "plan_time_s", "plan_times_s"):
+            d.pop(key)
+    assert a == b

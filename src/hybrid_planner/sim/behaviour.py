@@ -54,6 +54,7 @@ class ReplanReason(StrEnum):
     DEVIATION = "deviation"  # the lateral error exceeds deviation_replan_m
     RETRY = "retry"  # the last plan failed: try again at the retry rate
     STUCK = "stuck"  # held before an object for stuck_replan_s although no check found it
+    GOAL = "goal"  # standing at the end of the path, but not at the goal (its heading)
 
 
 class StopReason(StrEnum):
@@ -76,14 +77,16 @@ class BehaviourParams:
     track_settle_s: float = 0.6  # a plan waits until new tracks nearby are this old
     stopped_after_s: float = 10.0  # standing in SAFE_STOP this long: the drive is stopped
     reverse_after_s: float = 1.0  # standing without a plan this long: plans may reverse
+    wait_after_s: float = 3.0  # standing without a plan this long: ...
+    wait_retry_period_s: float = 1.0  # ... re-plan at this lower rate
 
     def __post_init__(self) -> None:
         for name in ("creep_speed_mps", "deviation_replan_m", "retry_period_s",
-                     "stopped_after_s"):
+                     "stopped_after_s", "wait_retry_period_s"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name}: must be > 0, got {getattr(self, name)!r}")
         for name in ("thin_slow_m", "yield_before_replan_s", "stuck_replan_s",
-                     "track_settle_s", "reverse_after_s"):
+                     "track_settle_s", "reverse_after_s", "wait_after_s"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"{name}: must be >= 0, got {getattr(self, name)!r}")
 
@@ -114,6 +117,7 @@ class Observation:
     danger: Danger
     tracks_settled: bool  # every track within the look-ahead is track_settle_s old
     traffic_in_view: bool  # a moving track is in view
+    at_path_end: bool = False  # standing at the end of the path followed, not at the goal
 
 
 @dataclass(frozen=True)
@@ -193,6 +197,9 @@ def behave(state: BehaviourState, obs: Observation, p: BehaviourParams
 
     reason: ReplanReason | None = None
     waited = t - state.last_try_t
+    # while standing without a plan for long, re-plan at the lower waiting rate
+    retry = (p.wait_retry_period_s if state.no_path
+             and standing_for(state, t) >= p.wait_after_s else p.retry_period_s)
     if d.crosses_map:
         reason = ReplanReason.MAP
     elif d.blocked:
@@ -202,25 +209,28 @@ def behave(state: BehaviourState, obs: Observation, p: BehaviourParams
         reason = ReplanReason.TRAFFIC  # yielded long enough: look for a way round
     elif abs(obs.lateral_error_m) > p.deviation_replan_m:
         reason = ReplanReason.DEVIATION
-    elif state.no_path and waited >= p.retry_period_s:
+    elif state.no_path and waited >= retry:
         reason = ReplanReason.RETRY
     elif (state.held_since is not None and t - state.held_since >= p.stuck_replan_s
           and waited >= p.stuck_replan_s):
         reason = ReplanReason.STUCK  # standing before an object the checks let through
+    elif obs.at_path_end and waited >= retry:
+        reason = ReplanReason.GOAL  # the path ended short of the goal pose: plan to it
     if reason is not None and (state.no_path or state.mode is Behaviour.CREEP) \
-            and waited < p.retry_period_s:
+            and waited < retry:
         reason = None  # a failed plan is retried at the retry rate, not every period
     if reason is not None and not obs.tracks_settled:
         reason = None  # moving or not? a plan around a new track waits a scan or two
     if reason is None:
-        if not d.blocked and state.mode in (Behaviour.CREEP, Behaviour.SAFE_STOP,
-                                            Behaviour.WAIT_FOR_GAP):
+        if not d.blocked and not obs.at_path_end and state.mode in (
+                Behaviour.CREEP, Behaviour.SAFE_STOP, Behaviour.WAIT_FOR_GAP):
             state = _to(state, Behaviour.FOLLOW, t, "path ahead clear", out)
         return state, Action(), tuple(out)
     state = replace(state, last_try_t=t, pending=reason)
     # Reverse manoeuvres once standing without a plan (forward search failed) for a while:
     # backing up out of a dead end, into the goal heading, or out of the oncoming lane.
-    reverse = state.no_path and standing_for(state, t) >= p.reverse_after_s
+    reverse = ((state.no_path or reason is ReplanReason.GOAL)
+               and standing_for(state, t) >= p.reverse_after_s)
     return state, Action(replan=reason, reverse=reverse), tuple(out)
 
 
@@ -252,7 +262,7 @@ def after_plan(state: BehaviourState, obs: Observation, outcome: PlanOutcome,
         return _to(state, Behaviour.CREEP, t, "no plan; path free within the margin",
                    out), tuple(out)
     if reason in (ReplanReason.BLOCKED, ReplanReason.MAP, ReplanReason.RETRY,
-                  ReplanReason.DEVIATION):
+                  ReplanReason.DEVIATION, ReplanReason.GOAL):
         if reason is not ReplanReason.RETRY:
             cause = StopReason.MAP if reason is ReplanReason.MAP else StopReason.NO_PATH
             state = replace(state, stop_cause=cause)
@@ -277,6 +287,10 @@ def preferred_speed(state: BehaviourState, s_m: float, desired_mps: float,
                     p: BehaviourParams) -> float:
     """The speed the ego wants along its path (the velocity planner may lower it)."""
     if state.no_path:
+        # A known map crossing without a way round is driven up to: the free-distance speed
+        # limit (sim/danger.py) brakes the ego before the crossing. Anything else: stop.
+        if state.mode is Behaviour.SAFE_STOP and state.stop_cause is StopReason.MAP:
+            return desired_mps
         return 0.0
     if state.mode is Behaviour.CREEP or s_m < state.thin_until_s:
         return min(desired_mps, p.creep_speed_mps)

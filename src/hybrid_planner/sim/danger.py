@@ -52,11 +52,11 @@ class DangerParams:
             raise ValueError("hard_margin_m/block_margin_m: need 0 <= hard < block margin")
 
 
-def points_in_swept_footprint(poses: FloatArray, points: FloatArray, length: float,
-                              width: float, rear: float, margin: float) -> bool:
-    """Whether any point lies inside the footprint (grown by ``margin``) at any of ``poses``."""
+def swept_mask(poses: FloatArray, points: FloatArray, length: float, width: float,
+               rear: float, margin: float) -> np.ndarray:
+    """Mask of the points inside the footprint (grown by ``margin``) at any of ``poses``."""
     if len(points) == 0 or len(poses) == 0:
-        return False
+        return np.zeros(len(points), dtype=bool)
     c = np.cos(poses[:, 2])[:, None]
     s = np.sin(poses[:, 2])[:, None]
     dx = points[None, :, 0] - poses[:, 0:1]
@@ -65,7 +65,13 @@ def points_in_swept_footprint(poses: FloatArray, points: FloatArray, length: flo
     v = -s * dx + c * dy
     inside = (u >= -rear - margin) & (u <= length - rear + margin) & (np.abs(v) <= 0.5 * width
                                                                         + margin)
-    return bool(inside.any())
+    return np.asarray(inside.any(axis=0))
+
+
+def points_in_swept_footprint(poses: FloatArray, points: FloatArray, length: float,
+                              width: float, rear: float, margin: float) -> bool:
+    """Whether any point lies inside the footprint (grown by ``margin``) at any of ``poses``."""
+    return bool(swept_mask(poses, points, length, width, rear, margin).any())
 
 
 def moving_returns(points: FloatArray, tracks: Sequence[Track], track_margin_m: float

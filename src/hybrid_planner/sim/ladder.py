@@ -21,12 +21,17 @@ class LadderParams:
     ``degraded_after_s``: 2.0, tried only once the ego has stood still this long.
     ``optional_expansions``: 1500, the budget of an optional plan (a way round traffic the ego
     could also wait for): expansions, not wall time, so that a run stays reproducible on a busy
-    machine. ``min_budget_s``: 0.05, a rung is tried only with at least this much time left."""
+    machine. ``reverse_expansions``: 2000, the budget of a plan with reverse allowed (a manoeuvre
+    out of a dead end is short: the suite's need at most a few hundred; a search that cannot
+    find one would otherwise spend the whole wall-clock budget at every retry, and a count keeps
+    the run reproducible). ``min_budget_s``: 0.05, a rung is tried only with at least this much
+    time left."""
 
     fallback_margin_m: float = 0.05
     degraded_margin_m: float = 0.15
     degraded_after_s: float = 2.0
     optional_expansions: int = 1500
+    reverse_expansions: int = 2000
     min_budget_s: float = 0.05
 
     def __post_init__(self) -> None:
@@ -34,8 +39,8 @@ class LadderParams:
             raise ValueError("fallback_margin_m/degraded_margin_m: need 0 < fallback <= degraded")
         if not self.degraded_after_s >= 0 or not self.min_budget_s >= 0:
             raise ValueError("degraded_after_s/min_budget_s: must be >= 0")
-        if self.optional_expansions < 1:
-            raise ValueError("optional_expansions: must be >= 1")
+        if self.optional_expansions < 1 or self.reverse_expansions < 1:
+            raise ValueError("optional_expansions/reverse_expansions: must be >= 1")
 
 
 @dataclass(frozen=True)
@@ -63,7 +68,8 @@ class MarginLadder:
         driving (Reeds-Shepp, the planner's reverse costs) on every rung."""
         p, prm = self.p, self.base
         if reverse:
-            prm = prm.replace(reverse=True)
+            prm = prm.replace(reverse=True,
+                              max_expansions=min(prm.max_expansions, p.reverse_expansions))
         if optional:
             prm = prm.replace(max_expansions=min(prm.max_expansions, p.optional_expansions))
         res = plan_path(problem, prm)

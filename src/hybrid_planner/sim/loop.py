@@ -52,6 +52,7 @@ from .danger import (
     moving_returns,
     sample_polylines,
     stopping_speed,
+    swept_mask,
 )
 from .ladder import LadderParams, LadderResult, MarginLadder
 from .recording import Frame as StepFrame
@@ -319,8 +320,10 @@ class ClosedLoop:
                                - (ego_geom.length - ego_geom.rear_overhang))
 
         ref_poses = _densify(np.asarray(scenario.ego.path), p.danger.path_step_m)
-        # the reference path ends at the goal pose
-        ref_poses = np.concatenate([ref_poses[:-1], [[goal.x, goal.y, goal.yaw]]], axis=0)
+        # the reference path ends at the goal pose (at its position only, when the goal faces
+        # back along the path: then the ego plans a manoeuvre into it at the end, reason goal)
+        end_yaw = goal.yaw if math.cos(goal.yaw - ref_poses[-1, 2]) > 0.0 else ref_poses[-1, 2]
+        ref_poses = np.concatenate([ref_poses[:-1], [[goal.x, goal.y, end_yaw]]], axis=0)
         self.reference = TrackPath(ref_poses)
         self.follow = _Following(ref_poses)
         self.paths: list[FloatArray] = [ref_poses]
@@ -524,9 +527,11 @@ class ClosedLoop:
             tr.age_s < settle and math.hypot(tr.box.center[0] - ego.x, tr.box.center[1] - ego.y)
             < p.danger.lookahead_m for tr in self.tracks)
         traffic = any(tr.is_moving or tr.id in self.ever_moved for tr in self.tracks)
+        at_end = (f.s >= f.length - p.end.goal_tolerance_m
+                  and abs(ego.speed) < p.end.stop_speed_mps)
         return Observation(t=self.t, s_m=f.s, lateral_error_m=f.lateral,
                            speed_mps=ego.speed, danger=danger, tracks_settled=settled,
-                           traffic_in_view=traffic)
+                           traffic_in_view=traffic, at_path_end=at_end)
 
     def behave(self) -> None:
         """The behaviour layer at the planning rate, and the plan it asks for."""
@@ -538,8 +543,20 @@ class ClosedLoop:
             return
         reason = action.replan
         self.allow_reverse = action.reverse
-        planned = _replan(self.scenario, p.prediction, ego, self.tracks, self.pts,
-                          self.reference, self.semi, self.goal, self.run_planner, reason)
+        pts = self.pts
+        known = np.zeros((0, 2))
+        if obs.danger.crosses_map:
+            # the known map blocks the path: its points in the way are obstacles for the
+            # start/goal selection (Fig. 4) as returns would be
+            ahead, _ = self.ahead()
+            m = self.near_map()
+            g = self.ego_geom
+            in_way = swept_mask(ahead, m, g.length, g.width, g.rear_overhang,
+                                p.danger.block_margin_m)
+            known = m[in_way]
+        planned = _replan(self.scenario, p.prediction, ego, self.tracks, pts,
+                          self.reference, self.semi, self.goal, self.run_planner, reason,
+                          known)
         thin, refused = self.last_thin, False
         new: _Following | None = None
         if planned is not None:
@@ -574,7 +591,18 @@ class ClosedLoop:
         v_pref = min(preferred_speed(self.state, self.follow.s,
                                      self.scenario.ego.desired_speed, p.behaviour),
                      self.sensor_speed_limit())
-        cmd = self.control_tracker.command(ego, self.dt, self.pts, movers,
+        obstacle_pts = self.pts
+        if self.semi:
+            # where the known map crosses the path, the velocity planner stops for it as for
+            # an object (its lateral range d_y keeps the lane's own boundaries out)
+            ahead, _ = self.ahead()
+            m = self.near_map()
+            g = self.ego_geom
+            crossing = m[swept_mask(ahead, m, g.length, g.width, g.rear_overhang,
+                                    p.danger.hard_margin_m)]
+            if len(crossing):
+                obstacle_pts = np.concatenate([self.pts, crossing], axis=0)
+        cmd = self.control_tracker.command(ego, self.dt, obstacle_pts, movers,
                                            preferred_speed_mps=v_pref)
         standing = abs(ego.speed) < p.end.stop_speed_mps
         self.state = after_control(self.state, t, standing, cmd.velocity.limit == "object")
@@ -714,7 +742,8 @@ class ClosedLoop:
 
 def _replan(scenario: Scenario, p: PredictionParams, ego: VehicleState, tracks: tuple,
             pts: FloatArray, reference: TrackPath, semi: bool, goal: Pose,
-            run_planner: Callable[..., LadderResult], reason: ReplanReason) -> FloatArray | None:
+            run_planner: Callable[..., LadderResult], reason: ReplanReason,
+            known: FloatArray | None = None) -> FloatArray | None:
     """Start/goal selection (Fig. 4) and the planner call; returns the new path to follow."""
 
     def planner(start: Pose, goal: Pose, obstacles: list[FloatArray], points: FloatArray,
@@ -738,15 +767,16 @@ def _replan(scenario: Scenario, p: PredictionParams, ego: VehicleState, tracks: 
         return out
 
     start = Pose(ego.x, ego.y, ego.yaw)
-    if not semi:
+    if not semi or reason is ReplanReason.GOAL:
+        # (the end of the path short of the goal: straight to the goal pose)
         obstacles = obstacles_for(p.prediction_horizon_s)
         return planner(start, goal, obstacles, pts, reason)
     # Semistructured (Fig. 4): project obstacle points within d_R onto the reference path.
     ego_proj = reference.project(ego.x, ego.y)
-    if len(pts) == 0:
-        return None
     d_r = scenario.sensor.range_m
     near = pts[np.hypot(pts[:, 0] - ego.x, pts[:, 1] - ego.y) <= d_r]
+    if known is not None and len(known):
+        near = np.concatenate([near, known], axis=0)  # the map in the way, at any distance
     if len(near) == 0:
         return None
     s_proj = reference.project_points(near)
