@@ -3,7 +3,7 @@
 version: 1
 name: reverse-goal
 environment: unstructured
-bounds: [0, 7, 24, 13]
+bounds: [0, 6.5, 24, 13.5]
 duration_s: 60
 ego:
   pose: {x: 2.0, y: 10.0, yaw_deg: 0}

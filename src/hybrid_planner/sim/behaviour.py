@@ -191,6 +191,9 @@ def behave(state: BehaviourState, obs: Observation, p: BehaviourParams
         state = replace(state, traffic_block_since=None)
         if state.mode is Behaviour.YIELD:
             state = _to(state, Behaviour.FOLLOW, t, "traffic cleared", out)
+    if state.mode is Behaviour.CREEP and d.hard:
+        # creeping is only for a path free of returns itself: one inside the footprint now
+        state = _to(state, Behaviour.SAFE_STOP, t, "blocked for real while creeping", out)
     if state.mode is Behaviour.MANOEUVRE and obs.s_m >= max(state.thin_until_s,
                                                             state.manoeuvre_until_s):
         state = _to(state, Behaviour.FOLLOW, t, "manoeuvre done", out)
@@ -214,6 +217,11 @@ def behave(state: BehaviourState, obs: Observation, p: BehaviourParams
     elif (state.held_since is not None and t - state.held_since >= p.stuck_replan_s
           and waited >= p.stuck_replan_s):
         reason = ReplanReason.STUCK  # standing before an object the checks let through
+    elif (state.mode in (Behaviour.FOLLOW, Behaviour.MANOEUVRE, Behaviour.CREEP)
+          and not obs.at_path_end and standing_for(state, t) >= p.stuck_replan_s
+          and waited >= p.stuck_replan_s):
+        reason = ReplanReason.STUCK  # standing on a path for whatever reason (a cusp not
+        # reached, a guard that holds): plan again from where it stands
     elif obs.at_path_end and waited >= retry:
         reason = ReplanReason.GOAL  # the path ended short of the goal pose: plan to it
     if reason is not None and (state.no_path or state.mode is Behaviour.CREEP) \
