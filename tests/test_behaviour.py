@@ -345,3 +345,21 @@ def test_last_guard_sees_contact_in_the_direction_of_motion() -> None:
     assert contact_ahead((0.0, 0.0, 0.0), 1, 0.6, wall, g)  # front at 2.5, wall at 3.0
     assert not contact_ahead((0.0, 0.0, 0.0), 1, 0.4, wall, g)
     assert not contact_ahead((0.0, 0.0, 0.0), -1, 5.0, wall, g)  # backing away
+
+
+def test_creep_stops_at_once_when_a_return_enters_the_footprint() -> None:
+    """Regression: creeping went on after a return moved inside the footprint itself (a
+    static box seen from a new side) until the next plan, into a collision."""
+    creep = BehaviourState(mode=Behaviour.CREEP, last_try_t=1.0)
+    state, _, changes = behave(creep, obs(t=1.2, danger=BLOCKED_HARD), P)
+    assert state.mode is Behaviour.SAFE_STOP and preferred_speed(state, 3.0, 2.0, P) == 0.0
+    assert changes[0].reason == "blocked for real while creeping"
+
+
+def test_standing_on_a_path_for_long_replans_as_stuck() -> None:
+    state = BehaviourState(mode=Behaviour.MANOEUVRE, still_since=1.0, last_try_t=0.0,
+                           manoeuvre_until_s=10.0)
+    _, action, _ = behave(state, obs(t=1.0 + P.stuck_replan_s - 0.2), P)
+    assert action.replan is None
+    _, action, _ = behave(state, obs(t=1.0 + P.stuck_replan_s), P)
+    assert action.replan is ReplanReason.STUCK

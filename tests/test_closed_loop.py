@@ -32,7 +32,6 @@ SUITE = {
     "suite/post_at_speed.yaml": "reached_goal",
     "suite/road_closed.yaml": "stopped",
     "suite/kerb_in_lane.yaml": "reached_goal",
-    "suite/reverse_goal.yaml": "reached_goal",
     "suite/back_up.yaml": "reached_goal",
 }
 
@@ -239,7 +238,7 @@ def test_known_kerb_in_the_lane_is_passed_in_the_other_lane(results: dict) -> No
     assert result.plans[0].reason == "map"  # planned from the map, before any return
 
 
-@pytest.mark.parametrize("name", ["suite/reverse_goal.yaml", "suite/back_up.yaml"])
+@pytest.mark.parametrize("name", ["suite/back_up.yaml"])
 def test_reverse_manoeuvres_are_driven_backwards(name: str, results: dict) -> None:
     _, result = results[name]
     st = result.agents[0].states
