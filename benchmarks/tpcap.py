@@ -27,14 +27,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 TPCAP = ROOT / "benchmarks" / "data" / "tpcap"
 
-#: Planner settings for the parking cases, on top of the scenario's own (reverse: true).
-#: time_limit_s is the issue's per-case cap; the rest is documented in docs/benchmarks.md.
-SETTINGS: dict[str, Any] = {
-    "reverse": True,
-    "safety_margin_m": 0.1,  # R_coll: 0.2 m leaves no room in the slots of Cases 1 and 9
-    "time_limit_s": 10.0,
-    "max_expansions": 400_000,
-}
+#: Planner settings on top of the converted file's own `planner:` (which holds what the cases
+#: need: see convert/tpcap.py and docs/benchmarks.md); --set adds more.
+SETTINGS: dict[str, Any] = {}  # nothing beyond what `convert tpcap` writes into the file
 
 
 def densify(path: np.ndarray, step_m: float = 0.02, step_rad: float = math.radians(0.5)

@@ -254,3 +254,47 @@ def test_quickest_case_is_planned_and_its_path_is_collision_free() -> None:
     walls = shapely.union_all([Polygon(p) for p in scenario.obstacle_polygons])
     assert not np.any(shapely.intersects(footprints, walls))
     assert np.all(shapely.within(footprints, box(*scenario.bounds)))
+
+
+QUICK_CASES = {"Case1", "Case3", "Case20"}
+TPCAP_CASES = data_files("tpcap", "Case*.csv", at_least=20)
+
+
+@pytest.mark.parametrize(
+    "path",
+    [pytest.param(p, marks=[*(() if p.stem in QUICK_CASES else (pytest.mark.slow,)),
+                            *((pytest.mark.xfail(strict=True, reason="Case 7 is not solved "
+                                                 "(docs/planner.md, known limits)"),)
+                              if p.stem == "Case7" else ())])
+     for p in TPCAP_CASES], ids=[p.stem for p in TPCAP_CASES])
+def test_case_is_solved_through_convert_and_plan(path: Path, tmp_path: Path,
+                                                 capsys: pytest.CaptureFixture[str]) -> None:
+    # What a user runs: `convert tpcap CaseN.csv --out c.yaml && plan c.yaml`, nothing added
+    # but a deadline no test may depend on (the file's 400,000-expansion cap still binds; the
+    # wall time is measured in benchmarks/tpcap.py).
+    import json
+
+    from hybrid_planner.planning.api import params_for, problem_from_scenario
+    from hybrid_planner.planning.consistency import check_path
+
+    out = tmp_path / "c.yaml"
+    assert main(["convert", "tpcap", str(path), "--out", str(out)]) == 0
+    capsys.readouterr()
+    text = out.read_text().replace("time_limit_s: 10.0", "time_limit_s: 600.0")
+    assert "time_limit_s: 600.0" in text
+    out.write_text(text)
+    assert main(["plan", str(out), "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["status"] == "FOUND" and result["consistent"]
+    scenario = load_scenario(out)
+    problem = problem_from_scenario(scenario)
+    params = params_for(scenario)
+    path_ = np.array(result["path"])
+    goal = scenario.ego.goal
+    assert result["goal_error_m"] == 0.0
+    assert np.allclose(path_[-1, :2], [goal.x, goal.y], atol=1e-5)
+    assert abs(math.remainder(path_[-1, 2] - goal.yaw, math.tau)) < 1e-5
+    check = check_path(path_, np.array(result["directions"], float), problem.start.as_array(),
+                       problem.goal.as_array(), params.max_curvature(problem.vehicle.wheelbase),
+                       params.collision_step_m, end_tolerance=2e-6)
+    assert check.ok, check.violations

@@ -45,9 +45,13 @@ TPCAP_AREA_MARGIN_M = 8.0
 
 
 def _default_planner() -> dict[str, Any]:
-    # Parking needs reverse gear; everything else is left to the planner's defaults, which the
-    # benchmark (docs/benchmarks.md) states explicitly.
-    return {"reverse": True}
+    """What the parking cases need, written into the converted file so that ``plan`` solves
+    them with nothing added by hand (docs/benchmarks.md): reverse gear; R_coll 0.1 m (0.2 m
+    leaves no room in the slots of Cases 1 and 9); the benchmark's 10 s per case and room
+    for the expansions that take; and an exact end on the goal pose (a parked car, not one
+    inside the goal region)."""
+    return {"reverse": True, "safety_margin_m": 0.1, "time_limit_s": 10.0,
+            "max_expansions": 400_000, "goal_region_end": False}
 
 
 @dataclass(frozen=True)

@@ -189,3 +189,6 @@ def warm_up() -> None:
                               points=np.array([[11.0, 1.0]]))
     for reverse in (False, True):
         plan_path(problem, PlannerParams(reverse=reverse, time_limit_s=600.0))
+    from .search import _bent
+
+    _bent(np.array([0.1, 0.1, 0.1, 0.1, 0.1, 1.0]), 4)  # the bent last motion's kernel
