@@ -8,8 +8,13 @@
 3. ``lane``: vehicles on a 2 m lane between road boundaries: the minimum distance to the
    boundaries and the largest lateral deviation.
 4. ``step_time``: one ``TrafficModel.decide`` for 10 vehicles (goal <= 1 ms), median and p95.
+5. ``swaps``: 2-8 vehicles on a circle of 7 m swap sides through its middle (``circle_swap``;
+   seed 0 exactly symmetric, the others rotated and perturbed), 40 s each, with the
+   right-of-way layer and without it: success (every vehicle within 0.5 m of its goal),
+   time until the last one arrives, minimum footprint distance (shapely), contacts.
 
-Usage: ``python benchmarks/traffic.py [--runs 100] [--seed 0] [--steps 300]``.
+Usage: ``python benchmarks/traffic.py [--runs 100] [--seed 0] [--steps 300] [--swap-seeds 3]``
+(``--only swaps`` runs one part).
 """
 
 from __future__ import annotations
@@ -29,6 +34,8 @@ from hybrid_planner.traffic import (
     TrafficAgent,
     TrafficModel,
     TrafficParams,
+    YieldParams,
+    circle_swap,
     rollout,
 )
 from hybrid_planner.vehicle import VehicleGeometry, VehicleState
@@ -237,19 +244,76 @@ def bench_step_time(seed: int, repeats: int = 300) -> dict[str, object]:
             "lines_per_vehicle_mean": float(decision.line_count.mean())}
 
 
+def swap_scene(count: int, seed: int) -> list[TrafficAgent]:
+    """Seed 0: the symmetric circle; others: rotated at random, perturbed, speed 1.5 or 2."""
+    if seed == 0:
+        return circle_swap(count)
+    rng = np.random.default_rng(seed)
+    return circle_swap(count, rotation_rad=float(rng.uniform(0, 2 * math.pi)), rng=rng,
+                       speed_mps=1.5 if seed % 2 == 0 else 2.0)
+
+
+def arrival_times(states: dict[str, np.ndarray], agents: list[TrafficAgent],
+                  tolerance_m: float = 0.5) -> list[float]:
+    """First time (s) each vehicle's footprint centre is within ``tolerance_m`` of its goal
+    (``inf`` if never)."""
+    out = []
+    for a in agents:
+        rows = states[a.id]
+        centre = rows[:, 1:3] + GEOM.center_offset * np.stack([np.cos(rows[:, 3]),
+                                                               np.sin(rows[:, 3])], axis=1)
+        near = np.nonzero(np.hypot(*(centre - a.path[-1]).T) <= tolerance_m)[0]
+        out.append(float(rows[near[0], 0]) if len(near) else math.inf)
+    return out
+
+
+def bench_swaps(seeds: int, steps: int = 800) -> dict[str, object]:
+    out: dict[str, object] = {"duration_s": steps * DT, "seeds": seeds}
+    for label, params in (("right_of_way", TrafficParams()),
+                          ("plain_borca", TrafficParams(yielding=YieldParams(enabled=False)))):
+        rows = []
+        for count in range(2, 9):
+            for seed in range(seeds):
+                agents = swap_scene(count, seed)
+                res = rollout(TrafficModel(agents, params=params), steps, DT)
+                times = arrival_times(res.states, agents)
+                d = min_distance(res.states, [a.id for a in agents])
+                rows.append({"vehicles": count, "seed": seed, "success": bool(
+                    np.all(np.isfinite(times))), "arrived": int(np.sum(np.isfinite(times))),
+                    "resolve_s": max(times), "min_distance_m": d})
+        ok = [r for r in rows if r["success"]]
+        out[label] = {
+            "runs": len(rows), "success": len(ok),
+            "success_by_count": {str(n): sum(r["success"] for r in rows if r["vehicles"] == n)
+                                 for n in range(2, 9)},
+            "vehicles_arrived": f"{sum(int(r['arrived']) for r in rows)}/"
+                                f"{sum(int(r['vehicles']) for r in rows)}",
+            "contacts": int(sum(float(r["min_distance_m"]) <= 0.0 for r in rows)),
+            "min_distance_m": float(min(float(r["min_distance_m"]) for r in rows)),
+            "resolve_s_of_successes": _stats([float(r["resolve_s"]) for r in ok]) if ok else {},
+            "failed": [f"{r['vehicles']}/seed{r['seed']}" for r in rows if not r["success"]],
+        }
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=100)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--steps", type=int, default=300)
+    parser.add_argument("--swap-seeds", type=int, default=3)
+    parser.add_argument("--only", choices=("step_time", "encounters", "ego", "lane", "swaps"))
     args = parser.parse_args()
     t0 = time.perf_counter()
-    result = {
-        "step_time": bench_step_time(args.seed),
-        "encounters": bench_encounters(args.runs, args.seed, args.steps),
-        "ego": bench_ego(max(args.runs // 4, 5), args.seed, args.steps),
-        "lane": bench_lane(args.seed, args.steps),
+    parts = {
+        "step_time": lambda: bench_step_time(args.seed),
+        "encounters": lambda: bench_encounters(args.runs, args.seed, args.steps),
+        "ego": lambda: bench_ego(max(args.runs // 4, 5), args.seed, args.steps),
+        "lane": lambda: bench_lane(args.seed, args.steps),
+        "swaps": lambda: bench_swaps(args.swap_seeds),
     }
+    result: dict[str, object] = {name: run() for name, run in parts.items()
+                                 if args.only in (None, name)}
     result["wall_time_s"] = time.perf_counter() - t0
     print(json.dumps(result, indent=2))
 

@@ -130,18 +130,22 @@ def test_tracking_error_bound_holds_for_one_step() -> None:
 
 # --- closed-loop behaviour ------------------------------------------------------------------
 
-def test_head_on_pair_passes_and_each_deviates_about_half() -> None:
+def test_head_on_pair_passes_keeping_right() -> None:
+    """Both keep right: the eastbound car passes south of the westbound one."""
     a = _agent("a", (2.0, 10.0), (18.0, 10.0))
     b = _agent("b", (18.0, 10.0), (2.0, 10.0))
     out = rollout(TrafficModel([a, b]), 300, DT)
     assert _min_pair_distance(out.states) > 0.0
-    dev_a = np.abs(_centre(out.states["a"])[:, 1] - 10.0).max()
-    dev_b = np.abs(_centre(out.states["b"])[:, 1] - 10.0).max()
-    # Together they open at least the width of a car; each takes about half.
+    ca, cb = _centre(out.states["a"]), _centre(out.states["b"])
+    dev_a = np.abs(ca[:, 1] - 10.0).max()
+    dev_b = np.abs(cb[:, 1] - 10.0).max()
+    # Together they open at least the width of a car, and both move aside.
     assert dev_a + dev_b >= 1.5
-    assert dev_a == pytest.approx(dev_b, rel=0.25)
+    assert min(dev_a, dev_b) >= 0.3
+    meet = int(np.argmin(np.abs(ca[:, 0] - cb[:, 0])))
+    assert ca[meet, 1] < cb[meet, 1] - 1.5  # left side to left side
     # They pass: each ends beyond the other's start side.
-    assert _centre(out.states["a"])[-1, 0] > 15.0 and _centre(out.states["b"])[-1, 0] < 5.0
+    assert ca[-1, 0] > 15.0 and cb[-1, 0] < 5.0
 
 
 def test_four_vehicles_at_a_crossing() -> None:
@@ -199,7 +203,8 @@ def test_controls_within_limits_and_stop_at_path_end() -> None:
                            np.array([[12.0, 5.0], [9.0, 16.0]]), 3.0, lim)]
     model = TrafficModel(agents)
     states = model.initial_states()
-    for _ in range(400):
+    # b crosses a's path and gives way to it (a ranks first), then drives round it.
+    for _ in range(600):
         controls = model.decide(states, None, DT)
         for a in agents:
             c = controls[a.id]

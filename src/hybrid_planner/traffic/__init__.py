@@ -20,6 +20,8 @@ from .agents import (
     rollout,
 )
 from .orca import HAVE_NUMBA, orca_lines, solve_velocities, solve_velocity
+from .scenes import circle_swap
+from .yielding import YieldParams
 
 __all__ = [
     "HAVE_NUMBA",
@@ -30,6 +32,8 @@ __all__ = [
     "TrafficDecision",
     "TrafficModel",
     "TrafficParams",
+    "YieldParams",
+    "circle_swap",
     "model_from_scenario",
     "orca_lines",
     "preferred_velocity",

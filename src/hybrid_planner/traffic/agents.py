@@ -38,6 +38,7 @@ from ..geometry import FloatArray, readonly
 from ..vehicle import VehicleGeometry, VehicleLimits, VehicleState, step
 from . import borca
 from .orca import halfplane_lines, orca_lines, solve_velocities
+from .yielding import YieldParams, choose_preferred
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..scenario.model import Scenario
@@ -73,6 +74,9 @@ class TrafficParams:
     """Comfortable deceleration used to stop at the end of the path."""
     goal_tolerance_m: float = 0.1
     """A vehicle whose reference point is this close to its path's end wants to stand."""
+    past_end_radius_m: float = 0.5
+    """A vehicle past its path's end (its projection on the path is at the end) stands when
+    it is this close to the end; farther off (it was pushed aside) it drives to the end."""
     rigid_disc_velocities: bool = False
     """Map each disc's ORCA half-plane through its rigid-body velocity (eq. 2 of ``borca``)
     instead of letting every disc translate with u (B-ORCA's holonomic trajectory)."""
@@ -86,10 +90,14 @@ class TrafficParams:
     """Clearance beyond the half-width that the corridor of a detour must keep."""
     bounds_as_walls: bool = False
     """Treat the world bounds as boundaries too (off by default: paths may leave the world)."""
+    yielding: YieldParams = field(default_factory=YieldParams)
+    """Right of way (priority by id, keep right) applied to the preferred velocities, so
+    that crowded encounters do not freeze (``yielding``)."""
 
     def __post_init__(self) -> None:
         positive = ("time_horizon_s", "obstacle_time_horizon_s", "neighbor_distance_m",
                     "obstacle_distance_m", "lookahead_m", "stop_decel_mps2", "goal_tolerance_m",
+                    "past_end_radius_m",
                     "detour_step_deg", "detour_lookahead_m")
         for name in positive:
             value = getattr(self, name)
@@ -105,6 +113,11 @@ class TrafficParams:
                 raise ValueError(f"{name} must lie in (0, 1]")
 
 
+TRAFFIC_LIMITS = VehicleLimits(max_reverse_speed_mps=1.0)
+"""Default limits of a traffic vehicle: the ego's defaults, and it may back up at 1 m/s (it
+does so only to get out of a deadlock, ``YieldParams.escape_*``)."""
+
+
 @dataclass(frozen=True, eq=False)
 class TrafficAgent:
     """A traffic vehicle: id, initial state, footprint, the path (N, 2) its reference point
@@ -115,7 +128,7 @@ class TrafficAgent:
     geometry: VehicleGeometry = field(default_factory=VehicleGeometry)
     path: FloatArray = field(default_factory=lambda: np.zeros((0, 2)))
     desired_speed: float = 1.5
-    limits: VehicleLimits = field(default_factory=VehicleLimits)
+    limits: VehicleLimits = field(default_factory=lambda: TRAFFIC_LIMITS)
 
     def __post_init__(self) -> None:
         path = np.asarray(self.path, dtype=float).reshape(-1, 2)
@@ -209,7 +222,8 @@ def preferred_velocity(
     end = np.asarray(path.points[-1])
     to_end = float(np.hypot(*(end - point)))
     # At (or past) the end of its path a vehicle wants to stand still.
-    if remaining <= params.goal_tolerance_m or to_end <= params.goal_tolerance_m:
+    if to_end <= params.goal_tolerance_m or (
+            remaining <= params.goal_tolerance_m and to_end <= params.past_end_radius_m):
         return np.zeros(2)
     lookahead = max(params.lookahead_m, params.lookahead_time_s * speed)
     target = _path_point(path, s_here + lookahead)
@@ -217,7 +231,7 @@ def preferred_velocity(
     norm = float(np.hypot(*direction))
     if norm < 1e-9:
         return np.zeros(2)
-    stop_speed = math.sqrt(2.0 * params.stop_decel_mps2 * remaining)
+    stop_speed = math.sqrt(2.0 * params.stop_decel_mps2 * max(remaining, to_end))
     return direction / norm * min(desired_speed, stop_speed)
 
 
@@ -268,7 +282,8 @@ def _preferred_many(
     s_here = cumulative[rows, i] + t[rows, i] * lengths[rows, i]
     remaining = total - s_here
     to_end = np.hypot(ends[:, 0] - point[:, 0], ends[:, 1] - point[:, 1])
-    stand = (remaining <= params.goal_tolerance_m) | (to_end <= params.goal_tolerance_m)
+    stand = (to_end <= params.goal_tolerance_m) | (
+        (remaining <= params.goal_tolerance_m) & (to_end <= params.past_end_radius_m))
     s_t = np.minimum(s_here + np.maximum(params.lookahead_m, params.lookahead_time_s * speed),
                      total)
     j = np.maximum(np.sum(cumulative <= s_t[:, None], axis=1) - 1, 0)
@@ -279,9 +294,49 @@ def _preferred_many(
     norm = np.hypot(direction[:, 0], direction[:, 1])
     stand |= norm < 1e-9
     speed_pref = np.minimum(desired, np.sqrt(2.0 * params.stop_decel_mps2
-                                             * np.maximum(remaining, 0.0)))
+                                             * np.maximum(remaining, to_end)))
     scale = np.where(stand, 0.0, speed_pref / np.where(norm > 1e-9, norm, 1.0))
     return np.asarray(direction * scale[:, None])
+
+
+def _turn_forward(preferred: FloatArray, yaw: FloatArray, max_turn: float) -> FloatArray:
+    """Preferred velocities more than ``max_turn`` (rad) off the heading, turned to that
+    angle on their side: a car cannot follow a velocity behind it (the allowed set is a
+    forward wedge, the closest point to such a velocity is standing still), but it can drive
+    a turn towards it."""
+    ang = np.arctan2(preferred[:, 1], preferred[:, 0])
+    off = (ang - yaw + math.pi) % (2 * math.pi) - math.pi
+    speed = np.hypot(preferred[:, 0], preferred[:, 1])
+    wide = (np.abs(off) > max_turn) & (speed > 1e-9)
+    if not wide.any():
+        return preferred
+    new = yaw + np.sign(off) * max_turn
+    out = preferred.copy()
+    out[wide] = speed[wide, None] * np.stack([np.cos(new[wide]), np.sin(new[wide])], axis=1)
+    return out
+
+
+def _no_orbit(preferred: FloatArray, raw: FloatArray, ref: FloatArray, ends: FloatArray,
+              wheelbase: FloatArray, max_steer: FloatArray) -> FloatArray:
+    """Drive straight on while the path's end lies inside the vehicle's tightest turning
+    circle on its side: turning towards it would only circle round it for ever (a car that
+    missed its goal by a metre); straight on, it soon lies outside and can be reached."""
+    x, y, yaw = raw[:, 0], raw[:, 1], raw[:, 2]
+    h = np.stack([np.cos(yaw), np.sin(yaw)], axis=1)
+    hp = np.stack([-h[:, 1], h[:, 0]], axis=1)
+    to_end = ends - ref
+    side = np.sign(np.einsum("ij,ij->i", hp, to_end))
+    radius = wheelbase / np.tan(max_steer)  # rear axle
+    centre = np.stack([x, y], axis=1) + (side * radius)[:, None] * hp
+    d_end = np.hypot(*(ends - centre).T)
+    reach = np.hypot(radius, np.hypot(*(ref - np.stack([x, y], axis=1)).T))
+    speed = np.hypot(preferred[:, 0], preferred[:, 1])
+    orbit = (d_end < reach) & (speed > 1e-9) & (np.hypot(*to_end.T) < 2.0 * reach)
+    if not orbit.any():
+        return preferred
+    out = preferred.copy()
+    out[orbit] = speed[orbit, None] * h[orbit]
+    return out
 
 
 def _segment_distances(a0: FloatArray, a1: FloatArray, b0: FloatArray, b1: FloatArray
@@ -312,6 +367,15 @@ def _closest_on_segments(points: FloatArray, seg_a: FloatArray, seg_e: FloatArra
     ee = np.where(ee > 0, ee, 1.0)
     t = np.clip(np.einsum("...j,...j->...", points - seg_a, seg_e) / ee, 0.0, 1.0)
     return np.asarray(seg_a + t[..., None] * seg_e)
+
+
+class _Standing(NamedTuple):
+    """Footprint edges (S, 2, 2) of standing bodies, the body (S,) of each edge and that
+    body's footprint centre (S, 2)."""
+
+    edges: FloatArray
+    owner: np.ndarray
+    centre: FloatArray
 
 
 class TrafficModel:
@@ -383,6 +447,16 @@ class TrafficModel:
             segs.append(np.stack([box, np.roll(box, -1, axis=0)], axis=1))
         self.segments = readonly(np.concatenate(segs) if segs else np.zeros((0, 2, 2)))
         self.bounds = bounds
+        y = self.params.yielding
+        # Memory of the deadlock escape: seconds stood while blocked, seconds of back-up left.
+        self._blocked_s = np.zeros(len(self.agents))
+        self._escape_s = np.zeros(len(self.agents))
+        self._escape_time_s = y.escape_time_s
+        self._escape_speed = np.array([min(y.escape_speed_mps, lim.max_reverse_speed_mps)
+                                       for lim in lims])
+        # Order of way: the sorted ids (a deterministic symmetry breaker); rank 0 goes first.
+        self._rank = np.argsort(np.argsort(np.array(ids, dtype=object), kind="stable"),
+                                kind="stable").astype(np.int64)
 
     def initial_states(self) -> dict[str, VehicleState]:
         return {a.id: a.state for a in self.agents}
@@ -440,9 +514,12 @@ class TrafficModel:
 
         # --- allowed velocities (never relaxed) --------------------------------------------
         na = n_agents
+        # Backing out of a deadlock (``yielding.escape_*``): reverse gear for a while.
+        backing = self._escape_s > 0
         allowed, allowed_b2, radius = borca.allowed_halfplanes_many(
             yaw[:na], speed[:na], steer[:na], d_c[:na], wheelbase[:na], self._max_speed,
-            self._max_accel, self._max_decel, self._max_steer, self._steer_rate * dt, dt)
+            self._max_accel, self._max_decel, self._max_steer, self._steer_rate * dt, dt,
+            np.where(backing, self._escape_speed, 0.0))
         allowed_n = allowed.reshape(-1, 2)
         allowed_b = allowed_b2.reshape(-1)
         allowed_owner = np.repeat(np.arange(n_agents), 4)
@@ -459,8 +536,29 @@ class TrafficModel:
         preferred = _preferred_many(
             self._p_starts, self._p_vectors, self._p_lengths, self._p_cumulative, self._p_total,
             self._p_ends, ref[:na], speed[:na], self._desired, p)
-        preferred = self._detour(preferred, ref[:na], yaw[:na], self._half_width,
-                                 self._half_length)
+        if p.yielding.enabled:
+            preferred = _turn_forward(preferred, yaw[:na], math.radians(p.yielding.max_turn_deg))
+            preferred = _no_orbit(preferred, raw[:na], ref[:na], self._p_ends, wheelbase[:na],
+                                  self._max_steer)
+        standing = self._standing_segments(raw, geoms) if p.yielding.enabled else None
+        preferred = self._detour(preferred, ref[:na], yaw[:na], standing)
+        if p.yielding.enabled:
+            vel = borca.point_velocities(yaw, speed, steer, wheelbase, d_c, np.zeros(len(yaw)),
+                                         np.zeros(len(yaw)))
+            offs = np.stack([b.disc_offsets for b in bodies])
+            rad = np.array([b.disc_radius for b in bodies]) + grow
+
+            def right_clear(agents: np.ndarray, ang: FloatArray) -> np.ndarray:
+                return self._corridor_clear(agents, ang[:, None], ref[:na], standing)[:, 0]
+
+            preferred, _ = choose_preferred(
+                preferred, ref, yaw, vel, offs, rad, np.array([0.5 * g.width for g in geoms]),
+                na, self._rank, p.neighbor_distance_m, right_clear, p.yielding)
+
+        if backing.any():
+            heading = np.stack([np.cos(yaw[:na]), np.sin(yaw[:na])], axis=1)
+            preferred = np.where(backing[:, None], -self._escape_speed[:, None] * heading,
+                                 preferred)
 
         # --- stack per agent: allowed, static, vehicles; then the linear programs ----------
         normals = np.concatenate([allowed_n, static_n, agent_n])
@@ -483,7 +581,9 @@ class TrafficModel:
 
         accel, steer_cmd = borca.controls_from_velocity(
             u, yaw[:na], speed[:na], steer[:na], wheelbase[:na], d_c[:na], self._max_accel,
-            self._max_decel, self._max_steer, dt)
+            self._max_decel, self._max_steer, dt, backing)
+        if p.yielding.enabled:
+            self._remember_blocking(preferred, u, speed[:na], backing, dt)
         controls = {
             a.id: TrafficControl(float(accel[i]), float(steer_cmd[i]))
             for i, a in enumerate(self.agents)
@@ -491,27 +591,56 @@ class TrafficModel:
         return TrafficDecision(ids, controls, readonly(u), readonly(preferred),
                                readonly(status, np.int64), readonly(counts, np.int64))
 
+    def _remember_blocking(self, preferred: FloatArray, u: FloatArray, speed: FloatArray,
+                           backing: np.ndarray, dt: float) -> None:
+        """Count how long each vehicle has stood although it wants to go (its preferred
+        velocity is not zero, so it does not give way) and ORCA lets it not move. After
+        ``escape_after_s`` it backs up for ``escape_time_s``: a car whose nose is against
+        another car cannot turn away from it forwards. A back-up ends early when the
+        vehicle cannot move backwards either."""
+        y = self.params.yielding
+        want = np.hypot(preferred[:, 0], preferred[:, 1]) > y.blocked_pref_mps
+        still = np.hypot(u[:, 0], u[:, 1]) < y.blocked_speed_mps
+        stuck = want & still & (np.abs(speed) < y.blocked_speed_mps) & ~backing
+        self._blocked_s = np.where(stuck, self._blocked_s + dt, 0.0)
+        start = (self._blocked_s >= y.escape_after_s) & (self._escape_speed > 0)
+        self._escape_s = np.where(backing, self._escape_s - dt, self._escape_s)
+        began = self._escape_time_s - self._escape_s
+        # Backing but not moving once it could have started: blocked behind too.
+        stopped = backing & still & (began > y.escape_start_s)
+        self._escape_s = np.where(stopped, 0.0, self._escape_s)
+        self._escape_s = np.where(start, self._escape_time_s, self._escape_s)
+        self._blocked_s = np.where(start, 0.0, self._blocked_s)
+
+    def _standing_segments(self, raw: FloatArray, geoms: Sequence[VehicleGeometry]
+                           ) -> _Standing | None:
+        """The bodies that stand (slower than ``yielding.standing_speed_mps``): obstacles to
+        drive round, like the static ones."""
+        slow = np.nonzero(np.abs(raw[:, 3]) < self.params.yielding.standing_speed_mps)[0]
+        if len(slow) == 0:
+            return None
+        edges, centres = [], []
+        for b in slow.tolist():
+            g = geoms[b]
+            c = g.corners(raw[b, 0], raw[b, 1], raw[b, 2])
+            edges.append(np.stack([c, np.roll(c, -1, axis=0)], axis=1))
+            centres.append(np.repeat(c.mean(axis=0)[None], 4, axis=0))
+        return _Standing(np.concatenate(edges), np.repeat(slow, 4), np.concatenate(centres))
+
     def _detour(self, preferred: FloatArray, ref: FloatArray, yaw: FloatArray,
-                half_width: FloatArray, half_length: FloatArray) -> FloatArray:
+                standing: _Standing | None = None) -> FloatArray:
         """Turn blocked preferred velocities towards the free corridor closest to the
-        vehicle's heading (so that a detour, once begun, keeps its side)."""
+        vehicle's heading (so that a detour, once begun, keeps its side). ``standing``: the
+        edges of standing bodies and their owners, obstacles too (not for their owner)."""
         p = self.params
         segs = self.segments
         speed = np.hypot(preferred[:, 0], preferred[:, 1])
         moving = np.nonzero(speed > 1e-9)[0]
-        if len(segs) == 0 or len(moving) == 0:
+        if (len(segs) == 0 and standing is None) or len(moving) == 0:
             return preferred
-        length = p.detour_lookahead_m + half_length
-        need = half_width + p.detour_clearance_m
 
         def clear_of(agents: np.ndarray, ang: FloatArray) -> np.ndarray:
-            """(M, K) whether the corridors at headings ``ang`` (M, K) are free."""
-            start = ref[agents][:, None, :]
-            tip = start + length[agents][:, None, None] * np.stack(
-                [np.cos(ang), np.sin(ang)], axis=-1)
-            dist = _segment_distances(start[:, :, None, :], tip[:, :, None, :],
-                                      segs[None, None, :, 0], segs[None, None, :, 1])
-            return np.asarray(dist.min(axis=2) >= need[agents][:, None])
+            return self._corridor_clear(agents, ang, ref, standing)
 
         base_all = np.arctan2(preferred[:, 1], preferred[:, 0])
         # The straight corridor first, for every moving vehicle; the fan only where blocked.
@@ -532,6 +661,40 @@ class TrafficModel:
                 a = ang[row, free[int(np.argmin(turn))]]
                 out[agent] = speed[agent] * np.array([math.cos(a), math.sin(a)])
         return out
+
+    def _corridor_clear(self, agents: np.ndarray, ang: FloatArray, ref: FloatArray,
+                        standing: _Standing | None = None) -> np.ndarray:
+        """(M, K) whether the corridors of the vehicles ``agents`` (M,) from their reference
+        points towards the headings ``ang`` (M, K) are free of static segments (and of the
+        edges of standing bodies other than the vehicle itself)."""
+        p = self.params
+        need = self._half_width[agents] + p.detour_clearance_m
+        start = ref[agents][:, None, :]
+        unit = np.stack([np.cos(ang), np.sin(ang)], axis=-1)
+        half = self._half_length[agents][:, None, None]
+        segs = self.segments
+        tip = start + (p.detour_lookahead_m + half) * unit
+        dist = _segment_distances(start[:, :, None, :], tip[:, :, None, :],
+                                  segs[None, None, :, 0], segs[None, None, :, 1])
+        clear = dist.min(axis=2, initial=np.inf) >= need[:, None]
+        if standing is not None:
+            # Standing vehicles only within a shorter corridor: most of them wait and will
+            # leave, a long detour round them would carry the vehicle far off its path.
+            segs, owner, centre = standing
+            tip = start + (p.yielding.standing_lookahead_m + half) * unit
+            dist = _segment_distances(start[:, :, None, :], tip[:, :, None, :],
+                                      segs[None, None, :, 0], segs[None, None, :, 1])
+            # Not for the vehicle itself, nor for a body that stands at the vehicle's path's
+            # end: driving round it leads nowhere; ORCA stops the vehicle in front of it
+            # until it leaves.
+            ends = self._p_ends[np.asarray(agents)]
+            at_end = np.hypot(ends[:, None, 0] - centre[None, :, 0],
+                              ends[:, None, 1] - centre[None, :, 1]) \
+                <= p.yielding.goal_occupied_m
+            skip = (owner[None, :] == np.asarray(agents)[:, None]) | at_end
+            dist = np.where(skip[:, None, :], np.inf, dist)
+            clear &= dist.min(axis=2, initial=np.inf) >= need[:, None]
+        return np.asarray(clear)
 
     def _static_halfplanes(
         self,

@@ -217,9 +217,14 @@ def allowed_halfplanes_many(
     max_steer: FloatArray,
     max_steer_step: FloatArray,
     dt: float,
+    reverse_speed: FloatArray | None = None,
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """``allowed_halfplanes`` for A vehicles at once (arrays (A,); ``max_steer_step`` is the
     steering change reachable in one step, rad, ``inf`` without a rate limit).
+
+    ``reverse_speed`` (A,) > 0 puts a vehicle in reverse gear: its allowed set is the mirrored
+    wedge behind it, rear-axle speeds in ``[max(-reverse_speed, v - a_dec dt), min(0,
+    v + a_acc dt)]`` (``vehicle.step``'s convention; eq. 1 holds for negative speeds too).
 
     Returns normals (A, 4, 2), offsets (A, 4) and radii (A,).
     """
@@ -234,7 +239,19 @@ def allowed_halfplanes_many(
     k_hi = d_c * np.tan(s_hi) / wheelbase
     normals = np.stack([h, -h, k_hi[:, None] * h - hp, hp - k_lo[:, None] * h], axis=1)
     offsets = np.stack([lo, -hi, np.zeros_like(lo), np.zeros_like(lo)], axis=1)
-    radius = hi * np.hypot(1.0, np.maximum(np.abs(k_lo), np.abs(k_hi))) * 1.001 + 1e-6
+    top = hi
+    if reverse_speed is not None and np.any(reverse_speed > 0):
+        back = reverse_speed > 0
+        r_hi = np.minimum(0.0, speed + max_accel * dt)
+        r_lo = np.minimum(np.maximum(-reverse_speed, speed - max_decel * dt), r_hi)
+        # along <= 0: lateral = k along with k in [k_lo, k_hi], i.e. between k_hi along and
+        # k_lo along.
+        rev_n = np.stack([h, -h, hp - k_hi[:, None] * h, k_lo[:, None] * h - hp], axis=1)
+        rev_b = np.stack([r_lo, -r_hi, np.zeros_like(lo), np.zeros_like(lo)], axis=1)
+        normals = np.where(back[:, None, None], rev_n, normals)
+        offsets = np.where(back[:, None], rev_b, offsets)
+        top = np.where(back, np.abs(r_lo), hi)
+    radius = top * np.hypot(1.0, np.maximum(np.abs(k_lo), np.abs(k_hi))) * 1.001 + 1e-6
     return normals, offsets, radius
 
 
@@ -249,16 +266,24 @@ def controls_from_velocity(
     max_decel: FloatArray,
     max_steer: FloatArray,
     dt: float,
+    reverse: np.ndarray | None = None,
 ) -> tuple[FloatArray, FloatArray]:
     """Accelerations (m/s^2) and steering angles (rad) that follow the reference velocities
-    ``u`` (N, 2) by eq. (1), within the limits. At a standstill command the steering is held."""
+    ``u`` (N, 2) by eq. (1), within the limits. At a standstill command the steering is held.
+    Vehicles with ``reverse`` (N,) True follow u backwards (negative speed); the others
+    never command a negative speed."""
     uu = np.asarray(u, dtype=float).reshape(-1, 2)
     c, s = np.cos(yaw), np.sin(yaw)
     along = uu[:, 0] * c + uu[:, 1] * s
     lateral = -uu[:, 0] * s + uu[:, 1] * c
-    target = np.maximum(along, 0.0)
+    if reverse is None:
+        target = np.maximum(along, 0.0)
+    else:
+        target = np.where(reverse, np.minimum(along, 0.0), np.maximum(along, 0.0))
+    # The model's convention (``vehicle.step``): speed may rise by max_accel dt and fall by
+    # max_decel dt per step, in either gear.
     accel = np.clip((target - speed) / dt, -max_decel, max_accel)
-    moving = target > 1e-6
+    moving = np.abs(target) > 1e-6
     safe = np.where(moving, target, 1.0)
     steer_cmd = np.where(moving, np.arctan(wheelbase * lateral / (d_c * safe)), steer)
     return accel, np.clip(steer_cmd, -max_steer, max_steer)

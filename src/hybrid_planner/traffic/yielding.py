@@ -1,0 +1,208 @@
+"""Right of way for the B-ORCA traffic: which preferred velocity each vehicle hands to ORCA.
+
+ORCA alone is local. Vehicles that swap sides through one open area slow down symmetrically,
+turn their noses into each other's sides and stand there: a car cannot move sideways or (our
+traffic) backwards, so once it faces another car closely, waiting is all that is left.
+Drivers avoid that before it happens. This module applies their rules to the *preferred*
+velocity, before the linear program:
+
+* **keep right** (the passing side): a vehicle with an oncoming body ahead of it, not yet
+  clearly on its left, turns its preferred direction ``keep_right_deg`` to the right. Both
+  vehicles of an oncoming pair do it, so they pass left side to left side.
+* **give way** (priority, a deterministic symmetry breaker): the vehicles are ranked by id.
+  A vehicle waits (preferred velocity 0) when its preferred motion would come into contact
+  within ``horizon_s`` with a higher-ranked vehicle or with a body that does not take part
+  (the ego), both predicted at their current velocities, and waiting lets all of those pass:
+  standing still, it is not reached within ``wait_horizon_s``. If waiting does not help
+  (the other one comes straight at it), the vehicle does not wait; ORCA and keep right do
+  the rest. Lower-ranked vehicles give way to it.
+
+Contact is judged with the discs that cover the footprints (the ORCA discs with their
+margins, plus ``clearance_m``), translating with the two velocities.
+
+The model adds two helpers to the path's preferred velocity (``agents``): a preferred
+direction more than ``max_turn_deg`` off the heading is turned to that angle (a car can only
+turn towards a point behind it, the closest allowed velocity to it would be standing still),
+and standing vehicles (slower than ``standing_speed_mps``) are obstacles of the detour, like
+static ones, within ``standing_lookahead_m``.
+
+Only the preferred velocity changes: the ORCA half-planes, the allowed velocities and the
+static half-planes that give the collision-avoidance guarantee are the same as without this
+layer, so the guarantee is unchanged.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..geometry import FloatArray
+
+
+@dataclass(frozen=True, slots=True)
+class YieldParams:
+    """Parameters of the right-of-way layer. Angles in degrees, times in s, distances in m."""
+
+    enabled: bool = True
+    """Off: every vehicle hands its path's preferred velocity to ORCA unchanged (B-ORCA as
+    it was, which can stand in a deadlock)."""
+    horizon_s: float = 4.0
+    """How far ahead the straight-line predictions look for a conflict (and, times the two
+    speeds, how far ahead an oncoming body makes a vehicle keep right)."""
+    wait_horizon_s: float = 10.0
+    """Waiting is a way out of a conflict only if the other one does not reach the waiting
+    vehicle within this time (waiting must not merely postpone the meeting)."""
+    clearance_m: float = 0.2
+    """Added to the two disc radii for a conflict: below the 0.26 m between the discs of two
+    cars side by side in neighbouring 2 m lanes, so lane traffic does not wait."""
+    keep_right_deg: float = 20.0
+    """Turn of the preferred direction to the right when an oncoming body is ahead."""
+    pass_clearance_m: float = 1.0
+    """An oncoming body is no longer a reason to keep right once it is this far beyond the
+    two half-widths to the side."""
+    max_turn_deg: float = 60.0
+    """A preferred velocity further off the vehicle's heading is turned to this angle."""
+    standing_speed_mps: float = 0.2
+    """Bodies slower than this stand: nobody waits for them, they are driven round."""
+    standing_lookahead_m: float = 4.5
+    """Length of the corridor ahead (beyond the half-length) that must be free of standing
+    bodies; a blocked one turns the preferred direction like a static obstacle does."""
+    goal_occupied_m: float = 3.0
+    """A standing body whose footprint centre is this close to a vehicle's path end is not
+    driven round by that vehicle (it waits in front of it until it leaves)."""
+    blocked_pref_mps: float = 0.3
+    """A vehicle whose preferred speed is above this wants to go ..."""
+    blocked_speed_mps: float = 0.05
+    """... and is blocked when it and its ORCA velocity are slower than this."""
+    escape_after_s: float = 2.0
+    """Blocked this long, a vehicle backs up (if its limits let it reverse)."""
+    escape_time_s: float = 1.5
+    """How long it backs up, straight back ..."""
+    escape_speed_mps: float = 0.5
+    """... at most this fast (and within its reverse limit); ORCA keeps it clear behind."""
+    escape_start_s: float = 0.3
+    """A back-up that has not got going after this long is given up (blocked behind too)."""
+
+    def __post_init__(self) -> None:
+        for name in ("horizon_s", "wait_horizon_s", "keep_right_deg", "max_turn_deg",
+                     "standing_speed_mps", "standing_lookahead_m", "goal_occupied_m",
+                     "blocked_pref_mps", "blocked_speed_mps", "escape_after_s", "escape_time_s",
+                     "escape_speed_mps", "escape_start_s"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be > 0")
+        for name in ("clearance_m", "pass_clearance_m"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"{name} must be >= 0")
+        if self.wait_horizon_s < self.horizon_s:
+            raise ValueError("wait_horizon_s must be >= horizon_s")
+        if self.keep_right_deg >= 90 or self.max_turn_deg >= 90:
+            raise ValueError("keep_right_deg and max_turn_deg must be < 90")
+
+
+def choose_preferred(
+    preferred: FloatArray,
+    ref: FloatArray,
+    yaw: FloatArray,
+    velocity: FloatArray,
+    disc_offsets: FloatArray,
+    disc_radius: FloatArray,
+    half_width: FloatArray,
+    n_agents: int,
+    rank: np.ndarray,
+    neighbor_distance_m: float,
+    right_clear: Callable[[np.ndarray, FloatArray], np.ndarray] | None,
+    params: YieldParams,
+) -> tuple[FloatArray, np.ndarray]:
+    """Preferred velocities (A, 2) after the right-of-way rules, and per vehicle what it does:
+    0 follows its path, 1 waits (gives way), 2 keeps right.
+
+    Args:
+        preferred: (A, 2) the path's preferred velocities of the A traffic vehicles.
+        ref, yaw, velocity: (B, ...) reference points, headings and current reference-point
+            velocities of all B bodies (the A vehicles first, then the passive ones).
+        disc_offsets: (B, m) disc centres along each body's axis from its reference point.
+        disc_radius: (B,) disc radii (with the tracking-error margin).
+        half_width: (B,) half the footprint widths.
+        rank: (A,) position of each vehicle in the order of way (0 goes first).
+        right_clear: ``(agents (M,), angles (M,)) -> (M,) bool``: whether the corridor of
+            each vehicle towards the absolute direction is free of static obstacles.
+    """
+    out = np.array(preferred, dtype=float, copy=True)
+    action = np.zeros(n_agents, np.int64)
+    if not params.enabled or n_agents == 0 or len(ref) < 2:
+        return out, action
+    na, nb = n_agents, len(ref)
+    sp = np.hypot(preferred[:, 0], preferred[:, 1])
+    go = sp > 1e-9
+    h = np.where(go[:, None], preferred / np.where(go, sp, 1.0)[:, None], 0.0)
+    g_speed = np.hypot(velocity[:, 0], velocity[:, 1])
+    rel = ref[None, :, :] - ref[:na, None, :]  # (A, B, 2)
+    gap = np.hypot(rel[..., 0], rel[..., 1])
+    near = (gap <= neighbor_distance_m) & (g_speed >= params.standing_speed_mps)[None, :]
+    near &= go[:, None]
+    near[np.arange(na), np.arange(na)] = False
+    # Keep right: an oncoming body ahead, not yet clearly on the vehicle's left. Where the
+    # others head: the vehicles by their own preferred velocities (also while they stand,
+    # blocked), the passive bodies by their velocities.
+    intent = np.concatenate([preferred, velocity[na:]])
+    i_speed = np.hypot(intent[:, 0], intent[:, 1])
+    along = np.einsum("abj,aj->ab", rel, h)
+    lateral = rel[..., 1] * h[:, None, 0] - rel[..., 0] * h[:, None, 1]
+    opposite = np.einsum("bj,aj->ab", intent, h) < -0.5 * i_speed[None, :]
+    lane = half_width[:na, None] + half_width[None, :] + params.pass_clearance_m
+    reach = (sp[:, None] + i_speed[None, :]) * params.horizon_s
+    meets = (gap <= neighbor_distance_m) & go[:, None] & (i_speed > 1e-9)[None, :]
+    meets[np.arange(na), np.arange(na)] = False
+    oncoming = meets & opposite & (along > 0) & (along <= reach) & (np.abs(lateral) < lane)
+    keep = np.nonzero(oncoming.any(axis=1))[0]
+    if len(keep):
+        base = np.arctan2(preferred[keep, 1], preferred[keep, 0])
+        right = base - math.radians(params.keep_right_deg)
+        if right_clear is not None:
+            free = right_clear(keep, right)
+            keep, right = keep[free], right[free]
+        out[keep] = sp[keep, None] * np.stack([np.cos(right), np.sin(right)], axis=1)
+        action[keep] = 2
+    # Give way: to the passive bodies and to higher-ranked vehicles, when waiting lets them
+    # pass (judged further ahead: waiting must not merely postpone the meeting).
+    order = np.concatenate([np.asarray(rank), np.full(nb - na, -1)])
+    higher = near & (order[None, :] < np.asarray(rank)[:, None])
+    if not higher.any():
+        return out, action
+    heading = np.stack([np.cos(yaw), np.sin(yaw)], axis=1)
+    discs = ref[:, None, :] + disc_offsets[..., None] * heading[:, None, :]  # (B, m, 2)
+    radius = disc_radius + 0.5 * params.clearance_m
+    t_go = _contact_times(discs, radius, na, out, velocity, params.horizon_s)
+    t_wait = _contact_times(discs, radius, na, np.zeros((na, 2)), velocity,
+                            params.wait_horizon_s)
+    conflict = higher & np.isfinite(t_go)
+    wait = conflict.any(axis=1) & ~np.any(conflict & np.isfinite(t_wait), axis=1)
+    out[wait] = 0.0
+    action[wait] = 1
+    return out, action
+
+
+def _contact_times(discs: FloatArray, radius: FloatArray, na: int, own_velocity: FloatArray,
+                   velocity: FloatArray, horizon_s: float) -> FloatArray:
+    """(A, B) earliest time (s) at which vehicle a, moving with ``own_velocity[a]``, and body
+    b, moving with ``velocity[b]``, touch while closing in (discs translating); ``inf`` when
+    not within the horizon."""
+    rel_p = discs[None, :, None, :, :] - discs[:na, None, :, None, :]  # (A, B, m, m, 2)
+    rel_v = (velocity[None, :, :] - own_velocity[:, None, :])[:, :, None, None, :]
+    reach = (radius[:na, None] + radius[None, :])[:, :, None, None]
+    pw = np.einsum("...j,...j->...", rel_p, rel_v)
+    ww = np.einsum("...j,...j->...", rel_v, rel_v)
+    pp = np.einsum("...j,...j->...", rel_p, rel_p)
+    inside = pp <= reach * reach
+    disc = pw * pw - ww * (pp - reach * reach)
+    safe_ww = np.where(ww > 1e-12, ww, 1.0)
+    t_hit = (-pw - np.sqrt(np.maximum(disc, 0.0))) / safe_ww
+    hits = (~inside) & (disc >= 0) & (ww > 1e-12) & (t_hit >= 0) & (t_hit <= horizon_s)
+    closing = inside & (pw < 0)
+    t = np.where(closing, 0.0, np.where(hits, t_hit, np.inf))
+    return np.asarray(t.reshape(t.shape[0], t.shape[1], -1).min(axis=2))
