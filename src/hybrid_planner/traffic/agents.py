@@ -652,6 +652,13 @@ class TrafficModel:
         angles = np.radians(p.detour_step_deg) * np.stack([k, -k], axis=1).reshape(-1)
         ang = base_all[blocked][:, None] + angles[None, :]
         clear = clear_of(blocked, ang)
+        if standing is not None:
+            # Standing bodies (mostly waiting ones, soon gone) are driven round only by a
+            # small turn; a wider one takes the vehicle far off its path for nothing.
+            wide = np.abs(angles) > math.radians(p.yielding.standing_max_turn_deg)
+            # A wide turn only where a static obstacle blocks the straight way.
+            by_static = ~self._corridor_clear(blocked, base_all[blocked][:, None], ref)[:, 0]
+            clear[:, wide] &= by_static[:, None]
         out = preferred.copy()
         for row, agent in enumerate(blocked):
             free = np.nonzero(clear[row])[0]

@@ -70,6 +70,9 @@ class YieldParams:
     standing_lookahead_m: float = 4.5
     """Length of the corridor ahead (beyond the half-length) that must be free of standing
     bodies; a blocked one turns the preferred direction like a static obstacle does."""
+    standing_max_turn_deg: float = 40.0
+    """Largest detour turn for standing bodies alone (a wider one only for static
+    obstacles): beyond it the vehicle keeps its direction and ORCA stops it behind them."""
     goal_occupied_m: float = 3.0
     """A standing body whose footprint centre is this close to a vehicle's path end is not
     driven round by that vehicle (it waits in front of it until it leaves)."""
@@ -89,6 +92,7 @@ class YieldParams:
     def __post_init__(self) -> None:
         for name in ("horizon_s", "wait_horizon_s", "keep_right_deg", "max_turn_deg",
                      "standing_speed_mps", "standing_lookahead_m", "goal_occupied_m",
+                     "standing_max_turn_deg",
                      "blocked_pref_mps", "blocked_speed_mps", "escape_after_s", "escape_time_s",
                      "escape_speed_mps", "escape_start_s"):
             value = getattr(self, name)
