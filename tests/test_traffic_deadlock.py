@@ -80,28 +80,29 @@ def test_plain_borca_freezes_in_a_swap_of_six() -> None:
     stand still 6-8 m apart and nobody arrives (the behaviour issue 13 reported)."""
     agents = circle_swap(6)
     plain = TrafficParams(yielding=YieldParams(enabled=False))
-    out = rollout(TrafficModel(agents, params=plain), SWAP_STEPS, DT)
+    out = rollout(TrafficModel(agents, params=plain), 600, DT)
     speeds = np.array([out.states[a.id][:, 4] for a in agents])
-    assert np.all(speeds[:, -200:] < 0.01)  # the last 10 s: all stand
+    assert np.all(speeds[:, -200:] < 0.01)  # from 20 s to 30 s: all stand
     assert all(math.isinf(t) for t in _arrival_times(out.states, agents))
 
 
 # --- circle swaps: every vehicle arrives within 40 s, no contact ------------------------------
 
-@pytest.mark.parametrize("count", [2, 3, 4, 5, 6, 7, 8])
+# The default run keeps a sample (the hardest symmetric case and one perturbed one); the
+# slow set covers 2-8 vehicles, symmetric and with three perturbed seeds each.
+@pytest.mark.parametrize("count", [3, 8])
 def test_symmetric_swap_resolves(count: int) -> None:
     _check_swap(count, 0)
 
 
-@pytest.mark.parametrize(("count", "seed"), [(4, 1), (6, 2), (8, 3)])
-def test_perturbed_swap_resolves(count: int, seed: int) -> None:
-    _check_swap(count, seed)
+def test_perturbed_swap_resolves() -> None:
+    _check_swap(6, 2)
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("count", [2, 3, 4, 5, 6, 7, 8])
-@pytest.mark.parametrize("seed", [1, 2, 3])
-def test_perturbed_swaps_resolve_all_seeds(count: int, seed: int) -> None:
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_swaps_resolve_all_counts_and_seeds(count: int, seed: int) -> None:
     _check_swap(count, seed)
 
 
