@@ -116,12 +116,13 @@ def test_swap_is_deterministic() -> None:
 # --- the rules, one at a time ----------------------------------------------------------------
 
 def _one_step(preferred: np.ndarray, ref: np.ndarray, yaw: np.ndarray, velocity: np.ndarray,
-              n_agents: int, rank: list[int]) -> tuple[np.ndarray, np.ndarray]:
+              n_agents: int, rank: list[int], params: YieldParams | None = None
+              ) -> tuple[np.ndarray, np.ndarray]:
     b = len(ref)
     offs = np.tile(np.array([-1.0, 0.0, 1.0]), (b, 1))
     return choose_preferred(preferred, ref, yaw, velocity, offs, np.full(b, 0.95),
                             np.full(b, 0.75), n_agents, np.array(rank), 12.0, None,
-                            YieldParams())
+                            params if params is not None else YieldParams())
 
 
 def test_oncoming_pair_both_turn_right() -> None:
@@ -153,13 +154,17 @@ def test_nobody_waits_for_traffic_that_passes_behind() -> None:
     assert list(action) == [0, 0]
 
 
-def test_gives_way_to_a_moving_ego_but_not_to_a_standing_one() -> None:
+def test_gives_way_to_the_ego_only_when_asked_and_never_to_a_standing_one() -> None:
     ref = np.array([[0.0, 0.0], [5.0, -5.0]])
     pref = np.array([[1.5, 0.0]])
     yaw = np.array([0.0, math.pi / 2])
-    _, action = _one_step(pref, ref, yaw, np.array([[1.5, 0.0], [0.0, 1.5]]), 1, [0])
+    moving, standing = np.array([[1.5, 0.0], [0.0, 1.5]]), np.array([[1.5, 0.0], [0.0, 0.0]])
+    _, action = _one_step(pref, ref, yaw, moving, 1, [0])
+    assert list(action) == [0]  # default: ORCA (full responsibility) handles the ego
+    asked = YieldParams(give_way_to_ego=True)
+    _, action = _one_step(pref, ref, yaw, moving, 1, [0], asked)
     assert list(action) == [1]
-    _, action = _one_step(pref, ref, yaw, np.array([[1.5, 0.0], [0.0, 0.0]]), 1, [0])
+    _, action = _one_step(pref, ref, yaw, standing, 1, [0], asked)
     assert list(action) == [0]
 
 

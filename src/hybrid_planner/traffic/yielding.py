@@ -11,11 +11,11 @@ velocity, before the linear program:
   vehicles of an oncoming pair do it, so they pass left side to left side.
 * **give way** (priority, a deterministic symmetry breaker): the vehicles are ranked by id.
   A vehicle waits (preferred velocity 0) when its preferred motion would come into contact
-  within ``horizon_s`` with a higher-ranked vehicle or with a body that does not take part
-  (the ego), both predicted at their current velocities, and waiting lets all of those pass:
-  standing still, it is not reached within ``wait_horizon_s``. If waiting does not help
-  (the other one comes straight at it), the vehicle does not wait; ORCA and keep right do
-  the rest. Lower-ranked vehicles give way to it.
+  within ``horizon_s`` with a higher-ranked vehicle (and, with ``give_way_to_ego``, a body
+  that does not take part), both predicted at their current velocities, and waiting lets
+  all of those pass: standing still, it is not reached within ``wait_horizon_s``. If
+  waiting does not help (the other one comes straight at it), the vehicle does not wait;
+  ORCA and keep right do the rest. Lower-ranked vehicles give way to it.
 
 Contact is judged with the discs that cover the footprints (the ORCA discs with their
 margins, plus ``clearance_m``), translating with the two velocities.
@@ -23,8 +23,9 @@ margins, plus ``clearance_m``), translating with the two velocities.
 The model adds two helpers to the path's preferred velocity (``agents``): a preferred
 direction more than ``max_turn_deg`` off the heading is turned to that angle (a car can only
 turn towards a point behind it, the closest allowed velocity to it would be standing still),
-and standing vehicles (slower than ``standing_speed_mps``) are obstacles of the detour, like
-static ones, within ``standing_lookahead_m``.
+standing vehicles (slower than ``standing_speed_mps``) are obstacles of the detour, like
+static ones, within ``standing_lookahead_m``, and a vehicle blocked for ``escape_after_s``
+backs up for ``escape_time_s`` (reverse gear of the allowed set) to get out of a deadlock.
 
 Only the preferred velocity changes: the ORCA half-planes, the allowed velocities and the
 static half-planes that give the collision-avoidance guarantee are the same as without this
@@ -73,6 +74,10 @@ class YieldParams:
     standing_max_turn_deg: float = 40.0
     """Largest detour turn for standing bodies alone (a wider one only for static
     obstacles): beyond it the vehicle keeps its direction and ORCA stops it behind them."""
+    give_way_to_ego: bool = False
+    """Give way to the passive bodies (the ego) as to higher-ranked vehicles. Off by default:
+    the ego's own planner gives way to traffic, and two that each wait for the other would
+    stand together (ORCA with full responsibility keeps the traffic clear of the ego)."""
     goal_occupied_m: float = 3.0
     """A standing body whose footprint centre is this close to a vehicle's path end is not
     driven round by that vehicle (it waits in front of it until it leaves)."""
@@ -172,9 +177,10 @@ def choose_preferred(
             keep, right = keep[free], right[free]
         out[keep] = sp[keep, None] * np.stack([np.cos(right), np.sin(right)], axis=1)
         action[keep] = 2
-    # Give way: to the passive bodies and to higher-ranked vehicles, when waiting lets them
-    # pass (judged further ahead: waiting must not merely postpone the meeting).
-    order = np.concatenate([np.asarray(rank), np.full(nb - na, -1)])
+    # Give way: to higher-ranked vehicles (and the passive bodies, if asked), when waiting
+    # lets them pass (judged further ahead: waiting must not merely postpone the meeting).
+    order = np.concatenate([np.asarray(rank),
+                            np.full(nb - na, -1 if params.give_way_to_ego else na)])
     higher = near & (order[None, :] < np.asarray(rank)[:, None])
     if not higher.any():
         return out, action
