@@ -14,7 +14,7 @@
    time until the last one arrives, minimum footprint distance (shapely), contacts.
 
 Usage: ``python benchmarks/traffic.py [--runs 100] [--seed 0] [--steps 300] [--swap-seeds 3]``
-(``--only swaps`` runs one part).
+(``--only swaps`` runs one part; ``--give-way-to-ego`` for the ego part).
 """
 
 from __future__ import annotations
@@ -159,7 +159,7 @@ def bench_encounters(runs: int, seed: int, steps: int) -> dict[str, object]:
     }
 
 
-def bench_ego(runs: int, seed: int, steps: int) -> dict[str, object]:
+def bench_ego(runs: int, seed: int, steps: int, give_way: bool = False) -> dict[str, object]:
     out: dict[str, object] = {}
     for resp in (1.0, 0.5):
         rng = np.random.default_rng(seed + 1)
@@ -172,7 +172,8 @@ def bench_ego(runs: int, seed: int, steps: int) -> dict[str, object]:
             ego = EgoObservation(VehicleState(float(start[0]), float(start[1]), yaw, 1.5), GEOM)
             if not _separated([*agents, TrafficAgent("ego", ego.state, GEOM, np.zeros((1, 2)))]):
                 continue
-            model = TrafficModel(agents, params=TrafficParams(ego_responsibility=resp))
+            model = TrafficModel(agents, params=TrafficParams(
+                ego_responsibility=resp, yielding=YieldParams(give_way_to_ego=give_way)))
             res = rollout(model, steps, DT, ego=ego)
             ego_poly = shapely.polygons(_footprint(res.states["ego"]))
             d = min(float(np.min(shapely.distance(ego_poly,
@@ -302,13 +303,16 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--steps", type=int, default=300)
     parser.add_argument("--swap-seeds", type=int, default=3)
+    parser.add_argument("--give-way-to-ego", action="store_true",
+                        help="the traffic gives way to the ego (YieldParams.give_way_to_ego)")
     parser.add_argument("--only", choices=("step_time", "encounters", "ego", "lane", "swaps"))
     args = parser.parse_args()
     t0 = time.perf_counter()
     parts = {
         "step_time": lambda: bench_step_time(args.seed),
         "encounters": lambda: bench_encounters(args.runs, args.seed, args.steps),
-        "ego": lambda: bench_ego(max(args.runs // 4, 5), args.seed, args.steps),
+        "ego": lambda: bench_ego(max(args.runs // 4, 5), args.seed, args.steps,
+                                 args.give_way_to_ego),
         "lane": lambda: bench_lane(args.seed, args.steps),
         "swaps": lambda: bench_swaps(args.swap_seeds),
     }
