@@ -139,3 +139,16 @@ def test_association_never_swaps_two_nearby_cars() -> None:
             major = int(np.bincount(lab[lab >= 0]).argmax())
             assert car_of.setdefault(tr.id, major) == major
     assert set(car_of.values()) == {0, 1}
+
+
+def test_a_dropped_bin_does_not_split_a_car_when_the_sensor_has_dropout() -> None:
+    car = rectangle_corners(5.0, 2.0, 4.5, 1.8, math.radians(20.0))
+    s = scan(Pose(0.0, 0.0, 0.0), world_segments(footprints=[car]), LidarParams())
+    keep = np.ones(s.n_points, dtype=bool)
+    keep[s.n_points // 2] = False  # one bin in the middle of the car returns nothing
+    pts = s.points[keep]
+    assert len(detect(pts, DetectionParams.for_sensor(1.0, 0.0), origin=s.origin)) == 2
+    dets = detect(pts, DetectionParams.for_sensor(1.0, 0.0, dropout=0.05), origin=s.origin)
+    assert len(dets) == 1
+    # Edges next to a possibly dropped (empty) bin are not trusted as the car's ends.
+    assert dets[0].edge_points.shape[0] == 0

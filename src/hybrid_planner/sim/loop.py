@@ -296,8 +296,9 @@ class ClosedLoop:
             max_reverse_speed_mps=VelocityParams().max_reverse_speed_mps)
         self.noise = scenario.uncertainty.model_noise
         self.lidar = LidarParams.from_spec(scenario.sensor)
-        self.det_params = DetectionParams.for_sensor(self.lidar.resolution_deg,
-                                                     self.lidar.noise_std_m)
+        self.det_params = DetectionParams.for_sensor(
+            self.lidar.resolution_deg, self.lidar.noise_std_m, dropout=self.lidar.dropout,
+            range_m=self.lidar.range_m)
         self.tracker = Tracker(TrackerParams())
         base = planner_params or PlannerParams.from_overrides(scenario.planner_overrides)
         if not p.danger.block_margin_m < base.safety_margin_m:
