@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import IO, Any
 
@@ -42,7 +42,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
-def _tasks(args: argparse.Namespace) -> tuple[list[Any], str]:
+def _tasks(args: argparse.Namespace) -> tuple[Sequence[Any], str]:
     from ..errors import InputError
     from ..evaluation.campaign import tasks_from_directory, tasks_from_generator
     from ._checks import nonnegative_int
@@ -110,27 +110,34 @@ class _Progress:
         self.bar.stop()
 
 
-def _figure_maker(tasks: list[Any]) -> Any:
+def _task_index(tasks: Sequence[Any]) -> dict[tuple[str, int], int]:
+    """(scenario, seed) -> position in ``tasks`` (built only when a failure needs a re-run)."""
+    return {t.key: i for i, t in enumerate(tasks)}
+
+
+def _figure_maker(tasks: Sequence[Any]) -> Any:
     """Re-runs a failed scenario to draw its figure when its worker could not (Dask workers on
     other machines); None when the figure module is not there."""
     try:
         from ..viz.figure import save_figure
     except ImportError:
         return None
-    by_key = {t.key: t for t in tasks}
+    by_key: dict[tuple[str, int], int] = {}
 
     def make(record: dict[str, Any], path: Path) -> None:
         from ..sim.loop import simulate
 
-        task = by_key[(record["scenario"], record["seed"])]
+        if not by_key:
+            by_key.update(_task_index(tasks))
+        task = tasks[by_key[(record["scenario"], record["seed"])]]
         scenario = task.load()
         save_figure(scenario, simulate(scenario, seed=task.seed), path)
 
     return make
 
 
-def _make_replays(tasks: list[Any], records: Sequence[Any], folder: Path,
-                  limit: int = 50) -> list[Any]:
+def _make_replays(tasks: Sequence[Any], records: Iterable[Any], folder: Path,
+                  limit: int = 50) -> Iterator[Any]:
     """Replays of the failed runs that have none (Dask workers cannot write them here): each
     costs a re-run, so at most ``limit``; a failure to make one is noted, never fatal."""
     from ..evaluation.html_report import replay_filename
@@ -138,14 +145,19 @@ def _make_replays(tasks: list[Any], records: Sequence[Any], folder: Path,
     from ..sim.recording import Recording
     from ..viz.replay import save_replay
 
-    by_key = {t.key: t for t in tasks}
-    out, made = [], 0
+    by_key: dict[tuple[str, int], int] = {}
+    made = 0
     for rec in records:
         rec = dict(rec)
         key = (rec.get("scenario"), rec.get("seed"))
         if (rec.get("outcome") not in ("reached_goal", "error") and not rec.get("replay")
-                and made < limit and key in by_key):
-            task = by_key[key]
+                and made < limit):
+            if not by_key:
+                by_key.update(_task_index(tasks))
+            if key not in by_key:
+                yield rec
+                continue
+            task = tasks[by_key[key]]
             try:
                 scenario = task.load()
                 recording = Recording()
@@ -157,8 +169,7 @@ def _make_replays(tasks: list[Any], records: Sequence[Any], folder: Path,
                 made += 1
             except Exception as exc:
                 rec["replay_error"] = f"{type(exc).__name__}: {exc}"
-        out.append(rec)
-    return out
+        yield rec
 
 
 def _check_outputs(out: Path) -> None:
@@ -260,7 +271,7 @@ def run(args: argparse.Namespace) -> int:
             lock.close()
 
 
-def _evaluate(args: argparse.Namespace, tasks: list[Any], what: str, out: Path) -> int:
+def _evaluate(args: argparse.Namespace, tasks: Sequence[Any], what: str, out: Path) -> int:
     from ..evaluation.campaign import RESULTS_DIR, SimulateRunner, run_campaign
     from ..evaluation.html_report import REPLAYS_DIR, write_html_report
     from ..evaluation.report import FIGURES_DIR, write_report
@@ -286,7 +297,7 @@ def _evaluate(args: argparse.Namespace, tasks: list[Any], what: str, out: Path) 
     finally:
         progress.stop()
     wall = time.perf_counter() - t0
-    summary = summarize(result.records)
+    summary = summarize(result.stream)  # results.jsonl streamed, never all in memory
     summary["wall_time_s"] = round(wall, 3)
     summary["resumed"] = result.skipped
     (out / "summary.json").write_text(dumps_json(summary, indent=2) + "\n", encoding="utf-8")
@@ -305,9 +316,9 @@ def _evaluate(args: argparse.Namespace, tasks: list[Any], what: str, out: Path) 
     if result.extra_records:
         notes.append(f"results.jsonl holds {result.extra_records} lines of other scenarios, "
                      "left out of this report")
-    write_report(out, result.records, summary, title=f"Campaign: {what}", notes=notes,
+    write_report(out, result.stream, summary, title=f"Campaign: {what}", notes=notes,
                  figure_maker=_figure_maker(tasks))
-    records: list[Any] = list(result.records)
+    records: Iterable[Any] = result.stream
     if args.dask:  # the workers could not write here: replay the failures now
         records = _make_replays(tasks, records, out / REPLAYS_DIR)
     write_html_report(out, records, summary, title=f"Campaign: {what}", notes=notes)

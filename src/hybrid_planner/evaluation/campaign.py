@@ -32,11 +32,11 @@ import signal
 import threading
 import time
 from collections import deque
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from multiprocessing.connection import Connection, wait
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, overload
 
 from ..errors import InputError
 from ..fileio import atomic_write_bytes, dumps_json
@@ -107,16 +107,50 @@ def key_of(record: Mapping[str, Any]) -> tuple[str, int] | None:
     return (name, seed)
 
 
-def tasks_from_generator(environment: str, count: int, gen_seed: int, seed: int = 0
-                         ) -> list[Task]:
-    """Tasks for generated scenarios 0..count-1 (each worker generates its own scenario)."""
-    from ..scenario.generate import scenario_name
+class GeneratedTasks(Sequence[Task]):
+    """The tasks of generated scenarios 0..count-1, made when asked for (a 100,000-scenario
+    campaign holds no list of tasks); each worker generates its own scenario."""
 
+    def __init__(self, environment: str, count: int, gen_seed: int, seed: int = 0) -> None:
+        self.environment, self.size, self.gen_seed, self.seed = (environment, count,
+                                                                  gen_seed, seed)
+
+    def __len__(self) -> int:
+        return self.size
+
+    def _task(self, i: int) -> Task:
+        from ..scenario.generate import scenario_name
+
+        env, gen = self.environment, self.gen_seed
+        return Task(name=scenario_name(env, gen, i), seed=self.seed, environment=env,
+                    generate=(env, gen, i))
+
+    @overload
+    def __getitem__(self, index: int) -> Task: ...
+
+    @overload
+    def __getitem__(self, index: slice) -> list[Task]: ...
+
+    def __getitem__(self, index: int | slice) -> Task | list[Task]:
+        if isinstance(index, slice):
+            return [self._task(i) for i in range(*index.indices(self.size))]
+        if index < 0:
+            index += self.size
+        if not 0 <= index < self.size:
+            raise IndexError(index)
+        return self._task(index)
+
+    def __iter__(self) -> Iterator[Task]:
+        return (self._task(i) for i in range(self.size))
+
+
+def tasks_from_generator(environment: str, count: int, gen_seed: int, seed: int = 0
+                         ) -> GeneratedTasks:
+    """Tasks for generated scenarios 0..count-1 (a lazy sequence; each worker generates its
+    own scenario)."""
     if count < 1:
         raise InputError(f"--count: must be >= 1, got {count}")
-    return [Task(name=scenario_name(environment, gen_seed, i), seed=seed,
-                 environment=environment, generate=(environment, gen_seed, i))
-            for i in range(count)]
+    return GeneratedTasks(environment, count, gen_seed, seed)
 
 
 def tasks_from_directory(directory: str | Path, seed: int = 0) -> list[Task]:
@@ -369,6 +403,71 @@ def read_results(path: str | Path, repair: bool = False) -> ResultsFile:
     return ResultsFile(tuple(records), torn, bad)
 
 
+def scan_results(path: str | Path, repair: bool = False
+                 ) -> Iterator[tuple[int, Record | None]]:
+    """Stream a results file line by line: ``(byte offset, record)`` per non-blank line,
+    ``record`` None for a line that is not a result object. A torn last line (no newline) is
+    not yielded and, with ``repair``, cut off the file once the scan reaches it."""
+    p = Path(path)
+    try:
+        f = open(p, "rb")
+    except FileNotFoundError:
+        return
+    offset = 0
+    torn_at: int | None = None
+    with f:
+        for line in f:
+            here, offset = offset, offset + len(line)
+            if not line.endswith(b"\n"):
+                torn_at = here
+                break
+            if not line.strip():
+                continue
+            try:
+                rec = json.loads(line)
+            except ValueError:
+                yield here, None
+                continue
+            yield here, rec if isinstance(rec, dict) and key_of(rec) is not None else None
+    if torn_at is not None and repair:
+        with open(p, "r+b") as g:
+            g.truncate(torn_at)
+            g.flush()
+            os.fsync(g.fileno())
+
+
+def read_line_at(path: str | Path, offset: int) -> Record:
+    """The record on the line that starts at byte ``offset`` of a results file."""
+    with open(path, "rb") as f:
+        f.seek(offset)
+        rec: Record = json.loads(f.readline())
+    return rec
+
+
+class RecordStream:
+    """The records of some keys of a results file in the keys' order, re-read from the file
+    on every iteration (nothing but one byte offset per key is kept in memory)."""
+
+    def __init__(self, path: str | Path, keys: Iterable[tuple[str, int]],
+                 offsets: Mapping[tuple[str, int], int]) -> None:
+        self.path = Path(path)
+        self._keys = keys
+        self._offsets = offsets
+
+    def __len__(self) -> int:
+        return sum(1 for k in self._keys if k in self._offsets)
+
+    def __iter__(self) -> Iterator[Record]:
+        if not self._offsets:  # nothing recorded (the file may not exist yet)
+            return
+        with open(self.path, "rb") as f:
+            for k in self._keys:
+                off = self._offsets.get(k)
+                if off is not None:
+                    f.seek(off)
+                    yield json.loads(f.readline())
+
+
 class ResultWriter:
     """Appends one record per line; each line is on disk (fsync) before ``append`` returns."""
 
@@ -376,11 +475,14 @@ class ResultWriter:
         self.path = Path(path)
         self._f = open(self.path, "ab")
 
-    def append(self, record: Mapping[str, Any]) -> None:
+    def append(self, record: Mapping[str, Any]) -> int:
+        """Append one line; returns the byte offset where it starts."""
         line = dumps_json(_plain(record), separators=(",", ":")) + "\n"
+        offset = self._f.seek(0, os.SEEK_END)
         self._f.write(line.encode("utf-8"))
         self._f.flush()
         os.fsync(self._f.fileno())
+        return offset
 
     def close(self) -> None:
         self._f.close()
@@ -398,9 +500,10 @@ class ResultWriter:
 @dataclass(frozen=True)
 class CampaignRun:
     """What :func:`run_campaign` did: every task's record (from the file or new, in task
-    order), how many were already there, how many ran now, and repairs of the file."""
+    order; ``stream`` re-reads them from the file one at a time, ``records`` loads them all),
+    how many were already there, how many ran now, and repairs of the file."""
 
-    records: tuple[Record, ...]
+    stream: RecordStream
     skipped: int
     ran: int
     torn_tail: bool = False
@@ -409,8 +512,13 @@ class CampaignRun:
     wall_time_s: float = 0.0
     missing: tuple[tuple[str, int], ...] = field(default=())
 
+    @property
+    def records(self) -> tuple[Record, ...]:
+        """Every task's record, all in memory (small campaigns; at scale iterate ``stream``)."""
+        return tuple(self.stream)
 
-OnStart = Callable[[int, Sequence[Record]], None]
+
+OnStart = Callable[[int, RecordStream], None]
 OnResult = Callable[[Record], None]
 
 
@@ -435,57 +543,117 @@ def run_campaign(tasks: Sequence[Task], out_dir: str | Path, *, runner: Runner =
     called once with the records already in the file, ``on_result(record)`` after each new
     line is on disk (for progress bars; the campaign itself prints nothing).
     """
-    keys = [t.key for t in tasks]
-    if len(set(keys)) != len(keys):
-        dup = next(k for k in keys if keys.count(k) > 1)
-        raise InputError(f"scenario {dup[0]!r} with seed {dup[1]} appears twice in the campaign")
     if workers is not None and workers < 1:
         raise InputError(f"--workers: must be >= 1, got {workers}")
     if time_limit_s is not None and not time_limit_s > 0:
         raise InputError(f"--time-limit: must be > 0, got {time_limit_s:g}")
+    wanted: set[tuple[str, int]] = set()
+    for t in tasks:
+        if t.key in wanted:
+            raise InputError(f"scenario {t.key[0]!r} with seed {t.key[1]} appears twice in "
+                             "the campaign")
+        wanted.add(t.key)
+    keys = _Keys(tasks)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    path = out / RESULTS_FILE
     t0 = time.perf_counter()
-    existing = read_results(out / RESULTS_FILE, repair=True)
-    wanted = set(keys)
-    done: dict[tuple[str, int], Record] = {}
-    extra = 0
-    for rec in existing.records:
-        k = key_of(rec)
-        if k in wanted:
-            done.setdefault(k, rec)
+    # Only one byte offset per finished key is kept, never the records.
+    offsets: dict[tuple[str, int], int] = {}
+    extra = bad = 0
+    torn = path.is_file() and path.stat().st_size > 0 and not _ends_with_newline(path)
+    for offset, rec in scan_results(path, repair=True):
+        k = None if rec is None else key_of(rec)
+        if k is None:
+            bad += 1
+        elif k in wanted:
+            offsets.setdefault(k, offset)
         else:
             extra += 1
-    todo = [t for t in tasks if t.key not in done]
+    skipped = len(offsets)
     if on_start is not None:
-        on_start(len(tasks), [done[k] for k in keys if k in done])
-    new: dict[tuple[str, int], Record] = {}
-    with ResultWriter(out / RESULTS_FILE) as writer:
+        on_start(len(tasks), RecordStream(path, keys, dict(offsets)))
+    with ResultWriter(path) as writer:
         def emit(rec: Record) -> None:
-            writer.append(rec)
+            offset = writer.append(rec)
             k = key_of(rec)
             if k is not None:
-                new[k] = rec
+                offsets[k] = offset
             if on_result is not None:
                 on_result(rec)
 
-        if todo:
+        todo = (t for t in tasks if t.key not in offsets)
+        if skipped < len(wanted):
             if dask_address is not None or dask_client is not None:
                 _run_dask(todo, runner, time_limit_s, emit, dask_address, dask_client)
             else:
-                n = min(workers or default_workers(), len(todo))
+                n = min(workers or default_workers(), len(wanted) - skipped)
                 _run_local(todo, runner, time_limit_s, emit, n, start_method)
-    merged = {**done, **new}
     return CampaignRun(
-        records=tuple(merged[k] for k in keys if k in merged),
-        skipped=len(done), ran=len(new), torn_tail=existing.torn_tail,
-        bad_lines=existing.bad_lines, extra_records=extra,
+        stream=RecordStream(path, keys, offsets), skipped=skipped, ran=len(offsets) - skipped,
+        torn_tail=torn, bad_lines=bad, extra_records=extra,
         wall_time_s=time.perf_counter() - t0,
-        missing=tuple(k for k in keys if k not in merged),
+        missing=tuple(k for k in keys if k not in offsets),
     )
 
 
+def _ends_with_newline(path: Path) -> bool:
+    with open(path, "rb") as f:
+        f.seek(-1, os.SEEK_END)
+        return f.read(1) == b"\n"
+
+
+class _Keys(Sequence[tuple[str, int]]):
+    """The keys of a task sequence, computed when asked for (no list of them is kept)."""
+
+    def __init__(self, tasks: Sequence[Task]) -> None:
+        self._tasks = tasks
+
+    def __len__(self) -> int:
+        return len(self._tasks)
+
+    @overload
+    def __getitem__(self, index: int) -> tuple[str, int]: ...
+
+    @overload
+    def __getitem__(self, index: slice) -> list[tuple[str, int]]: ...
+
+    def __getitem__(self, index: int | slice) -> tuple[str, int] | list[tuple[str, int]]:
+        if isinstance(index, slice):
+            return [t.key for t in self._tasks[index]]
+        return self._tasks[index].key
+
+    def __iter__(self) -> Iterator[tuple[str, int]]:
+        return (t.key for t in self._tasks)
+
+
 # --- local process pool ------------------------------------------------------------------------
+
+
+class _Peekable:
+    """A queue over an iterator: the next task is looked at before it is taken, and tasks are
+    drawn from the iterator only when a worker is free for them."""
+
+    def __init__(self, items: Iterable[Task]) -> None:
+        self._it = iter(items)
+        self._head: deque[Task] = deque(maxlen=1)
+
+    def __bool__(self) -> bool:
+        if not self._head:
+            for item in self._it:
+                self._head.append(item)
+                break
+        return bool(self._head)
+
+    def __getitem__(self, index: int) -> Task:
+        if index != 0 or not self:
+            raise IndexError(index)
+        return self._head[0]
+
+    def popleft(self) -> Task:
+        if not self:
+            raise IndexError("empty")
+        return self._head.popleft()
 
 
 _READY = "ready"
@@ -577,13 +745,13 @@ def _context(start_method: str | None) -> Any:
     return ctx
 
 
-def _run_local(todo: list[Task], runner: Runner, time_limit_s: float | None,
+def _run_local(todo: Iterator[Task], runner: Runner, time_limit_s: float | None,
                emit: Callable[[Record], None], n_workers: int, start_method: str | None) -> None:
     ctx = _context(start_method)
     # The worker's own alarm fires at the limit; the kill is the backstop for a scenario
     # stuck outside Python (a C loop that never returns to the interpreter).
     hard = None if time_limit_s is None else time_limit_s + max(2.0, 0.25 * time_limit_s)
-    pending = deque(todo)
+    pending = _Peekable(todo)
     pool = [_Worker(ctx, runner, time_limit_s) for _ in range(n_workers)]
     try:
         while True:
@@ -635,7 +803,7 @@ def _run_local(todo: list[Task], runner: Runner, time_limit_s: float | None,
 # --- Dask ----------------------------------------------------------------------------------------
 
 
-def _run_dask(todo: list[Task], runner: Runner, time_limit_s: float | None,
+def _run_dask(todo: Iterator[Task], runner: Runner, time_limit_s: float | None,
               emit: Callable[[Record], None], address: str | None, client: Any) -> None:
     try:
         from distributed import Client, as_completed
@@ -651,7 +819,7 @@ def _run_dask(todo: list[Task], runner: Runner, time_limit_s: float | None,
     try:
         threads = sum(client.nthreads().values()) or 1
         window = max(8, 4 * threads)  # a bounded number in flight: 100,000 tasks stay cheap
-        queue = deque(t.with_text() if t.path is not None else t for t in todo)
+        queue = _Peekable(t.with_text() if t.path is not None else t for t in todo)
         futures: dict[Any, Task] = {}
         ac = as_completed()
 
@@ -662,7 +830,9 @@ def _run_dask(todo: list[Task], runner: Runner, time_limit_s: float | None,
             futures[fut] = task
             ac.add(fut)
 
-        for _ in range(min(window, len(queue))):
+        for _ in range(window):
+            if not queue:
+                break
             submit()
         for fut in ac:
             task = futures.pop(fut)

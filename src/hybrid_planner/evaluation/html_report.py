@@ -12,12 +12,13 @@ import base64
 import html
 import json
 import math
-from collections.abc import Mapping, Sequence
+import os
+from collections.abc import Iterable, Mapping, Sequence
 from importlib.resources import files
 from pathlib import Path
 from typing import Any
 
-from ..fileio import atomic_write_text
+from ..fileio import TMP_SUFFIX
 from .report import CLEARANCE_PNG, PLAN_TIME_PNG, _detail
 
 REPLAYS_DIR = "replays"
@@ -75,16 +76,19 @@ def _plot(path: Path, alt: str) -> str:
     return f'<img alt="{html.escape(alt)}" src="data:image/png;base64,{data}">'
 
 
-def write_html_report(out_dir: str | Path, records: Sequence[Mapping[str, Any]],
+def _json(value: Any) -> str:
+    return json.dumps(_plain(value), separators=(",", ":"), allow_nan=False,
+                      default=lambda v: None).replace("<", "\\u003c")
+
+
+def write_html_report(out_dir: str | Path, records: Iterable[Mapping[str, Any]],
                       summary: Mapping[str, Any], *, title: str = "Campaign report",
                       notes: Sequence[str] = ()) -> Path:
     """Write ``out_dir/report.html`` (after :func:`~.report.write_report`, whose PNGs it
-    embeds); returns its path."""
+    embeds); returns its path. The runs' rows are written one at a time as ``records`` is
+    read (once), so a 10,000-run page never holds its runs in memory."""
     out = Path(out_dir)
-    data = _plain({"title": title, "notes": list(notes), "summary": summary,
-                   "runs": [run_row(r, out) for r in records]})
-    text = json.dumps(data, separators=(",", ":"), allow_nan=False,
-                      default=lambda v: None).replace("<", "\\u003c")
+    head_data = _json({"title": title, "notes": list(notes), "summary": summary})
     plots = (_plot(out / PLAN_TIME_PNG, "plan-time histogram")
              + _plot(out / CLEARANCE_PNG, "min-clearance distribution"))
     template = files("hybrid_planner").joinpath("data/report.html").read_text(encoding="utf-8")
@@ -92,5 +96,17 @@ def write_html_report(out_dir: str | Path, records: Sequence[Mapping[str, Any]],
     mid1, rest = rest.split("__PLOTS__", 1)
     mid2, tail = rest.split("__DATA__", 1)
     path = out / REPORT_HTML
-    atomic_write_text(path, head + html.escape(title) + mid1 + plots + mid2 + text + tail)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}{TMP_SUFFIX}")
+    try:
+        with open(tmp, "w", encoding="utf-8") as f:
+            f.write(head + html.escape(title) + mid1 + plots + mid2)
+            # The same text as one json.dumps of {..., "runs": [...]}: "runs" is the last key.
+            f.write(head_data[:-1] + ',"runs":[')
+            for i, r in enumerate(records):
+                f.write(("," if i else "") + _json(run_row(r, out)))
+            f.write("]}" + tail)
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
     return path

@@ -7,7 +7,8 @@ the Agg canvas, so it never touches pyplot's global state or the user's backend.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+from array import array
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -22,7 +23,7 @@ FIGURES_DIR = "figures"
 FigureMaker = Callable[[Mapping[str, Any], Path], None]
 
 
-def _save_hist(path: Path, values: Sequence[float], xlabel: str, title: str,
+def _save_hist(path: Path, values: Sequence[float] | np.ndarray, xlabel: str, title: str,
                marker: float | None = None, marker_label: str = "") -> None:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -30,7 +31,7 @@ def _save_hist(path: Path, values: Sequence[float], xlabel: str, title: str,
     fig = Figure(figsize=(6.4, 3.6))
     FigureCanvasAgg(fig)
     ax = fig.add_subplot(1, 1, 1)
-    if values:
+    if len(values):
         ax.hist(np.asarray(values, float), bins=min(50, max(5, len(values) // 4)),
                 color="tab:blue", edgecolor="white")
     else:
@@ -66,26 +67,35 @@ def _detail(r: Mapping[str, Any]) -> str:
     return f"sim time {_fmt(r.get('sim_time_s'), 1)} s"
 
 
-def write_report(out_dir: str | Path, records: Sequence[Mapping[str, Any]],
+def write_report(out_dir: str | Path, records: Iterable[Mapping[str, Any]],
                  summary: Mapping[str, Any], *, title: str = "Campaign report",
                  notes: Sequence[str] = (), figure_maker: FigureMaker | None = None,
                  max_figures: int = 50) -> Path:
     """Write ``out_dir/report.md`` and its PNGs; returns the report's path.
 
-    A scenario that did not reach its goal links the figure its worker drew (``figure`` in the
-    record); without one, ``figure_maker`` is asked for it (at most ``max_figures``, they
-    cost a re-run each). When no figure can be made the report says why instead.
+    ``records`` is read a few times over and never held (a list, or a campaign's
+    ``RecordStream`` re-reading ``results.jsonl``). The first ``max_figures`` scenarios of
+    each kind of failure (collision, timeout, stopped) get a section with a figure: the one
+    their worker drew (``figure`` in the record) or, without one, one ``figure_maker`` makes
+    (a re-run each); the report says why when none can be made. Further failures of that kind
+    are listed in a table (their worker's figure linked when there is one).
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    times = [t for r in records for t in plan_times(r)]
-    clearances = [float(r["min_clearance_m"]) for r in records
-                  if r.get("outcome") != "error"
-                  and isinstance(r.get("min_clearance_m"), (int, float))]
-    _save_hist(out / PLAN_TIME_PNG, times, "plan time (s)",
-               f"{len(times)} plans of {len(records)} scenarios",
-               REAL_TIME_LIMIT_S if times and max(times) > 0.5 * REAL_TIME_LIMIT_S else None,
-               "real-time bound 1 s")
+    times = array("d")
+    clearance_list = array("d")
+    n_records = 0
+    for r in records:
+        n_records += 1
+        times.extend(plan_times(r))
+        if r.get("outcome") != "error" and isinstance(r.get("min_clearance_m"), (int, float)):
+            clearance_list.append(float(r["min_clearance_m"]))
+    clearances = np.frombuffer(clearance_list, dtype=float)
+    plan_t = np.frombuffer(times, dtype=float)
+    _save_hist(out / PLAN_TIME_PNG, plan_t, "plan time (s)",
+               f"{len(times)} plans of {n_records} scenarios",
+               REAL_TIME_LIMIT_S if len(times) and plan_t.max() > 0.5 * REAL_TIME_LIMIT_S
+               else None, "real-time bound 1 s")
     _save_hist(out / CLEARANCE_PNG, clearances, "min clearance (m)",
                f"smallest ego clearance per scenario ({len(clearances)} scenarios)", 0.0,
                "contact")
@@ -139,37 +149,65 @@ def write_report(out_dir: str | Path, records: Sequence[Mapping[str, Any]],
         f"![min-clearance distribution]({CLEARANCE_PNG})", "",
     ]
 
-    failed = [r for r in records if r.get("outcome") not in ("reached_goal", "error")]
-    errors = [r for r in records if r.get("outcome") == "error"]
     lines += ["## Scenarios that did not reach their goal", ""]
-    if not failed:
-        lines += ["None.", ""]
-    made = 0
-    for r in failed:
+    shown: dict[str, int] = {}
+    beyond = 0
+    for r in records:
+        kind = str(r.get("outcome"))
+        if kind in ("reached_goal", "error"):
+            continue
+        if shown.get(kind, 0) >= max_figures:
+            beyond += 1
+            continue
+        shown[kind] = shown.get(kind, 0) + 1
         name, seed = str(r.get("scenario")), r.get("seed")
         lines.append(f"### {name} (seed {seed}): {r.get('outcome')}, {_detail(r)}")
         lines.append("")
         fig = r.get("figure")
         if isinstance(fig, str) and (out / fig).is_file():
             lines.append(f"![{name}]({fig})")
-        elif figure_maker is not None and made < max_figures:
+        elif figure_maker is not None:
             rel = f"{FIGURES_DIR}/{name}-seed{seed}.png"
             (out / FIGURES_DIR).mkdir(exist_ok=True)
             try:
                 figure_maker(r, out / rel)
-                made += 1
                 lines.append(f"![{name}]({rel})")
             except Exception as exc:
                 lines.append(f"(no figure: {type(exc).__name__}: {exc})")
         else:
-            why = r.get("figure_error") or ("figure limit reached" if figure_maker
-                                            else "no figure maker available")
+            why = r.get("figure_error") or "no figure maker available"
             lines.append(f"(no figure: {why})")
         lines.append("")
-    if errors:
-        lines += ["## Errors", "", "| scenario | seed | message |", "|---|---:|---|"]
-        lines += [f"| {r.get('scenario')} | {r.get('seed')} | {_detail(r)} |" for r in errors]
-        lines.append("")
+    if not shown:
+        lines += ["None.", ""]
     path = out / "report.md"
-    path.write_text("\n".join(lines), encoding="utf-8")
+    with open(path, "w", encoding="utf-8") as f:
+        f.write("\n".join(lines))
+        if beyond:
+            f.write(f"\n### {beyond} more (past the first {max_figures} of each kind)\n\n"
+                    "| scenario | seed | outcome | detail | figure |\n|---|---:|---|---|---|")
+            seen: dict[str, int] = {}
+            for r in records:
+                kind = str(r.get("outcome"))
+                if kind in ("reached_goal", "error"):
+                    continue
+                seen[kind] = seen.get(kind, 0) + 1
+                if seen[kind] <= max_figures:
+                    continue
+                fig = r.get("figure")
+                link = (f"[figure]({fig})" if isinstance(fig, str) and (out / fig).is_file()
+                        else "-")
+                f.write(f"\n| {r.get('scenario')} | {r.get('seed')} | {kind} | {_detail(r)} | "
+                        f"{link} |")
+            f.write("\n")
+        header = False
+        for r in records:
+            if r.get("outcome") != "error":
+                continue
+            if not header:
+                f.write("\n## Errors\n\n| scenario | seed | message |\n|---|---:|---|")
+                header = True
+            f.write(f"\n| {r.get('scenario')} | {r.get('seed')} | {_detail(r)} |")
+        if header:
+            f.write("\n")
     return path

@@ -8,6 +8,7 @@ result line), linear interpolation between order statistics (numpy's default).
 
 from __future__ import annotations
 
+from array import array
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
@@ -25,8 +26,8 @@ def plan_times(record: Mapping[str, Any]) -> list[float]:
     return [float(v) for v in values if isinstance(v, (int, float)) and not isinstance(v, bool)]
 
 
-def _stats(values: Sequence[float], digits: int = 6) -> dict[str, Any]:
-    if not values:
+def _stats(values: Sequence[float] | np.ndarray, digits: int = 6) -> dict[str, Any]:
+    if len(values) == 0:
         return {"count": 0, "mean": None, "min": None, "p50": None, "p95": None, "p99": None,
                 "max": None}
     a = np.asarray(values, dtype=float)
@@ -41,46 +42,70 @@ def _rate(part: int, whole: int) -> float | None:
     return round(part / whole, 6) if whole else None
 
 
-def summarize(records: Iterable[Mapping[str, Any]]) -> dict[str, Any]:
-    """The summary of result lines (one per scenario)."""
-    recs = list(records)
-    counts = dict.fromkeys(OUTCOMES, 0)
-    other = 0
-    for r in recs:
+class SummaryBuilder:
+    """:func:`summarize` one record at a time (a campaign's ``results.jsonl`` streamed): it
+    keeps the counts and, for the exact percentiles, one float per plan and two per scenario
+    (clearance, wall time), never the records themselves."""
+
+    def __init__(self) -> None:
+        self.counts = dict.fromkeys(OUTCOMES, 0)
+        self.other = 0
+        self.n = 0
+        self.times = array("d")
+        self.clearances = array("d")
+        self.walls = array("d")
+        self.by_env: dict[str, SummaryBuilder] = {}
+
+    def add(self, r: Mapping[str, Any], _nested: bool = False) -> None:
+        """Count one result line."""
         outcome = r.get("outcome")
-        if outcome in counts:
-            counts[str(outcome)] += 1
+        if outcome in self.counts:
+            self.counts[str(outcome)] += 1
         else:
-            other += 1
-    n = len(recs)
-    ran = n - counts["error"] - other
-    times = [t for r in recs for t in plan_times(r)]
-    clearances = [float(r["min_clearance_m"]) for r in recs
-                  if r.get("outcome") != "error"
-                  and isinstance(r.get("min_clearance_m"), (int, float))]
-    walls = [float(r["wall_time_s"]) for r in recs
-             if isinstance(r.get("wall_time_s"), (int, float))]
-    envs = sorted({str(r.get("environment")) for r in recs if r.get("environment")})
-    out: dict[str, Any] = {
-        "count": n,
-        "reached_goal": counts["reached_goal"],
-        "collisions": counts["collision"],
-        "timeouts": counts["timeout"],
-        "stopped": counts["stopped"],
-        "errors": counts["error"] + other,
-        "collision_free_rate": _rate(ran - counts["collision"], ran),
-        "reached_goal_rate": _rate(counts["reached_goal"], ran),
-        "plan_time_s": _stats(times),
-        "plans_over_real_time_limit": sum(t >= REAL_TIME_LIMIT_S for t in times),
-        "min_clearance_m": _stats(clearances, 4),
-        "scenario_wall_time_s": _stats(walls, 4),
-        "environments": envs,
-    }
-    if len(envs) > 1:
-        out["by_environment"] = {
-            env: {k: v for k, v in summarize(
-                [r for r in recs if r.get("environment") == env]).items()
-                if k not in ("environments", "by_environment")}
-            for env in envs
+            self.other += 1
+        self.n += 1
+        self.times.extend(plan_times(r))
+        if r.get("outcome") != "error" and isinstance(r.get("min_clearance_m"), (int, float)):
+            self.clearances.append(float(r["min_clearance_m"]))
+        if isinstance(r.get("wall_time_s"), (int, float)):
+            self.walls.append(float(r["wall_time_s"]))
+        env = r.get("environment")
+        if env and not _nested:
+            self.by_env.setdefault(str(env), SummaryBuilder()).add(r, _nested=True)
+
+    def result(self) -> dict[str, Any]:
+        """The summary of every line added so far."""
+        counts, n = self.counts, self.n
+        ran = n - counts["error"] - self.other
+        times = np.frombuffer(self.times, dtype=float)
+        envs = sorted(self.by_env)
+        out: dict[str, Any] = {
+            "count": n,
+            "reached_goal": counts["reached_goal"],
+            "collisions": counts["collision"],
+            "timeouts": counts["timeout"],
+            "stopped": counts["stopped"],
+            "errors": counts["error"] + self.other,
+            "collision_free_rate": _rate(ran - counts["collision"], ran),
+            "reached_goal_rate": _rate(counts["reached_goal"], ran),
+            "plan_time_s": _stats(times),
+            "plans_over_real_time_limit": int(np.count_nonzero(times >= REAL_TIME_LIMIT_S)),
+            "min_clearance_m": _stats(np.frombuffer(self.clearances, dtype=float), 4),
+            "scenario_wall_time_s": _stats(np.frombuffer(self.walls, dtype=float), 4),
+            "environments": envs,
         }
-    return out
+        if len(envs) > 1:
+            out["by_environment"] = {
+                env: {k: v for k, v in self.by_env[env].result().items()
+                      if k not in ("environments", "by_environment")}
+                for env in envs
+            }
+        return out
+
+
+def summarize(records: Iterable[Mapping[str, Any]]) -> dict[str, Any]:
+    """The summary of result lines (one per scenario), read once and not kept."""
+    builder = SummaryBuilder()
+    for r in records:
+        builder.add(r)
+    return builder.result()
