@@ -7,6 +7,8 @@ the Agg canvas, so it never touches pyplot's global state or the user's backend.
 
 from __future__ import annotations
 
+import shutil
+import tempfile
 from array import array
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
@@ -82,14 +84,46 @@ def write_report(out_dir: str | Path, records: Iterable[Mapping[str, Any]],
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    # One pass for the plots' values and the first failures' sections; one more only when
+    # failures past the cap or errors are to be listed.
     times = array("d")
     clearance_list = array("d")
     n_records = 0
+    sections: list[str] = []
+    shown: dict[str, int] = {}
+    beyond = 0
+    any_error = False
     for r in records:
         n_records += 1
         times.extend(plan_times(r))
         if r.get("outcome") != "error" and isinstance(r.get("min_clearance_m"), (int, float)):
             clearance_list.append(float(r["min_clearance_m"]))
+        kind = str(r.get("outcome"))
+        any_error = any_error or kind == "error"
+        if kind in ("reached_goal", "error"):
+            continue
+        if shown.get(kind, 0) >= max_figures:
+            beyond += 1
+            continue
+        shown[kind] = shown.get(kind, 0) + 1
+        name, seed = str(r.get("scenario")), r.get("seed")
+        sections.append(f"### {name} (seed {seed}): {r.get('outcome')}, {_detail(r)}")
+        sections.append("")
+        fig = r.get("figure")
+        if isinstance(fig, str) and (out / fig).is_file():
+            sections.append(f"![{name}]({fig})")
+        elif figure_maker is not None:
+            rel = f"{FIGURES_DIR}/{name}-seed{seed}.png"
+            (out / FIGURES_DIR).mkdir(exist_ok=True)
+            try:
+                figure_maker(r, out / rel)
+                sections.append(f"![{name}]({rel})")
+            except Exception as exc:
+                sections.append(f"(no figure: {type(exc).__name__}: {exc})")
+        else:
+            why = r.get("figure_error") or "no figure maker available"
+            sections.append(f"(no figure: {why})")
+        sections.append("")
     clearances = np.frombuffer(clearance_list, dtype=float)
     plan_t = np.frombuffer(times, dtype=float)
     _save_hist(out / PLAN_TIME_PNG, plan_t, "plan time (s)",
@@ -150,46 +184,23 @@ def write_report(out_dir: str | Path, records: Iterable[Mapping[str, Any]],
     ]
 
     lines += ["## Scenarios that did not reach their goal", ""]
-    shown: dict[str, int] = {}
-    beyond = 0
-    for r in records:
-        kind = str(r.get("outcome"))
-        if kind in ("reached_goal", "error"):
-            continue
-        if shown.get(kind, 0) >= max_figures:
-            beyond += 1
-            continue
-        shown[kind] = shown.get(kind, 0) + 1
-        name, seed = str(r.get("scenario")), r.get("seed")
-        lines.append(f"### {name} (seed {seed}): {r.get('outcome')}, {_detail(r)}")
-        lines.append("")
-        fig = r.get("figure")
-        if isinstance(fig, str) and (out / fig).is_file():
-            lines.append(f"![{name}]({fig})")
-        elif figure_maker is not None:
-            rel = f"{FIGURES_DIR}/{name}-seed{seed}.png"
-            (out / FIGURES_DIR).mkdir(exist_ok=True)
-            try:
-                figure_maker(r, out / rel)
-                lines.append(f"![{name}]({rel})")
-            except Exception as exc:
-                lines.append(f"(no figure: {type(exc).__name__}: {exc})")
-        else:
-            why = r.get("figure_error") or "no figure maker available"
-            lines.append(f"(no figure: {why})")
-        lines.append("")
+    lines += sections
     if not shown:
         lines += ["None.", ""]
     path = out / "report.md"
-    with open(path, "w", encoding="utf-8") as f:
+    with open(path, "w", encoding="utf-8") as f, tempfile.TemporaryFile("w+") as errs:
         f.write("\n".join(lines))
         if beyond:
             f.write(f"\n### {beyond} more (past the first {max_figures} of each kind)\n\n"
                     "| scenario | seed | outcome | detail | figure |\n|---|---:|---|---|---|")
+        if beyond or any_error:
             seen: dict[str, int] = {}
             for r in records:
                 kind = str(r.get("outcome"))
-                if kind in ("reached_goal", "error"):
+                if kind == "error":
+                    errs.write(f"\n| {r.get('scenario')} | {r.get('seed')} | {_detail(r)} |")
+                    continue
+                if kind == "reached_goal":
                     continue
                 seen[kind] = seen.get(kind, 0) + 1
                 if seen[kind] <= max_figures:
@@ -199,15 +210,11 @@ def write_report(out_dir: str | Path, records: Iterable[Mapping[str, Any]],
                         else "-")
                 f.write(f"\n| {r.get('scenario')} | {r.get('seed')} | {kind} | {_detail(r)} | "
                         f"{link} |")
+        if beyond:
             f.write("\n")
-        header = False
-        for r in records:
-            if r.get("outcome") != "error":
-                continue
-            if not header:
-                f.write("\n## Errors\n\n| scenario | seed | message |\n|---|---:|---|")
-                header = True
-            f.write(f"\n| {r.get('scenario')} | {r.get('seed')} | {_detail(r)} |")
-        if header:
+        if any_error:
+            f.write("\n## Errors\n\n| scenario | seed | message |\n|---|---:|---|")
+            errs.seek(0)
+            shutil.copyfileobj(errs, f)
             f.write("\n")
     return path
