@@ -44,7 +44,8 @@ def test_every_data_file_is_in_its_checksum_list() -> None:
 
 # The parent folder of a developer's checkout holds a `shared` folder that a user's clone does
 # not have. Built from pieces so that this file does not match itself.
-_PARENT_SHARED = re.compile(r"\.\./" + "shared" + r"|parent\s*/\s*[\"']" + "shared" + r"[\"']")
+_NAME = "sha" + "red"
+_PARENT_SHARED = re.compile(r"\.\./" + _NAME + r"|parent\s*/\s*[\"']" + _NAME + r"[\"']")
 
 
 def test_no_test_or_benchmark_reads_outside_the_repository() -> None:
