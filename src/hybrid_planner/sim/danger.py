@@ -52,20 +52,25 @@ class DangerParams:
             raise ValueError("hard_margin_m/block_margin_m: need 0 <= hard < block margin")
 
 
-def swept_mask(poses: FloatArray, points: FloatArray, length: float, width: float,
-               rear: float, margin: float) -> np.ndarray:
-    """Mask of the points inside the footprint (grown by ``margin``) at any of ``poses``."""
-    if len(points) == 0 or len(poses) == 0:
-        return np.zeros(len(points), dtype=bool)
+def _inside(poses: FloatArray, points: FloatArray, length: float, width: float,
+            rear: float, margin: float) -> np.ndarray:
+    """(poses, points) mask: point j inside the footprint at pose i, grown by ``margin``."""
     c = np.cos(poses[:, 2])[:, None]
     s = np.sin(poses[:, 2])[:, None]
     dx = points[None, :, 0] - poses[:, 0:1]
     dy = points[None, :, 1] - poses[:, 1:2]
     u = c * dx + s * dy
     v = -s * dx + c * dy
-    inside = (u >= -rear - margin) & (u <= length - rear + margin) & (np.abs(v) <= 0.5 * width
-                                                                        + margin)
-    return np.asarray(inside.any(axis=0))
+    return np.asarray((u >= -rear - margin) & (u <= length - rear + margin)
+                      & (np.abs(v) <= 0.5 * width + margin))
+
+
+def swept_mask(poses: FloatArray, points: FloatArray, length: float, width: float,
+               rear: float, margin: float) -> np.ndarray:
+    """Mask of the points inside the footprint (grown by ``margin``) at any of ``poses``."""
+    if len(points) == 0 or len(poses) == 0:
+        return np.zeros(len(points), dtype=bool)
+    return np.asarray(_inside(poses, points, length, width, rear, margin).any(axis=0))
 
 
 def points_in_swept_footprint(poses: FloatArray, points: FloatArray, length: float,
@@ -112,14 +117,7 @@ def first_contact_s(poses: FloatArray, s_values: FloatArray, points: FloatArray,
     if len(points) == 0 or len(poses) == 0:
         return float("inf")
     g = geom
-    c = np.cos(poses[:, 2])[:, None]
-    sn = np.sin(poses[:, 2])[:, None]
-    dx = points[None, :, 0] - poses[:, 0:1]
-    dy = points[None, :, 1] - poses[:, 1:2]
-    u = c * dx + sn * dy
-    v = -sn * dx + c * dy
-    inside = ((u >= -g.rear_overhang - margin) & (u <= g.length - g.rear_overhang + margin)
-              & (np.abs(v) <= 0.5 * g.width + margin)).any(axis=1)
+    inside = _inside(poses, points, g.length, g.width, g.rear_overhang, margin).any(axis=1)
     hit = np.flatnonzero(inside)
     return float(s_values[hit[0]]) if len(hit) else float("inf")
 
