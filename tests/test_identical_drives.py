@@ -1,7 +1,8 @@
 """A sample of benchmarks/identical_results.py as a test: a closed-loop drive with the
 compiled per-step kernels equals the same drive with their numpy originals patched in (the
 footprint tests of the danger check, the vehicle contacts of the ground truth, the path
-projection), field by field, state by state, frame by frame."""
+projection, its many-point projection and first contact), field by field, state by state,
+frame by frame."""
 
 from __future__ import annotations
 
@@ -18,7 +19,11 @@ from hybrid_planner.planning import PlannerParams
 from hybrid_planner.sim import danger, world
 from hybrid_planner.sim.loop import SimParams, TimingParams
 
-from .test_project_kernel import window_reference
+from .test_project_kernel import (
+    first_contact_reference,
+    project_points_reference,
+    window_reference,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -57,6 +62,8 @@ def _numpy_kernels(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(danger._kernels, "first_pose_holding", _first_pose)
     monkeypatch.setattr(world._kernels, "footprint_contacts", _contacts)
     monkeypatch.setattr(control_path, "project_window", window_reference)
+    monkeypatch.setattr(control_path, "project_points_window", project_points_reference)
+    monkeypatch.setattr(control_path, "first_contact_window", first_contact_reference)
 
 
 def _fingerprint(scenario: hp.Scenario) -> tuple[dict[str, Any], list[np.ndarray]]:

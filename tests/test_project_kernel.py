@@ -68,3 +68,153 @@ def test_projection_equals_the_numpy_search(seed: int) -> None:
         i, t, fx, fy, dist = _reference(path, x, y, hint, window_m=window, extend=extend)
         assert (proj.segment, proj.s, proj.x, proj.y, proj.distance) == (
             i, float(path.s[i]) + t, fx, fy, dist)
+
+
+def project_points_reference(points: np.ndarray, s: np.ndarray, seg_dir: np.ndarray,
+                             seg_len: np.ndarray, p: np.ndarray, s_min: float, s_max: float
+                             ) -> tuple[np.ndarray, np.ndarray]:
+    """The numpy original of TrackPath.project_points, with the kernel's signature."""
+    k = len(p)
+    s0, s1 = s[:-1], s[1:]
+    idx = np.nonzero((s1 >= s_min) & (s0 <= s_max))[0]
+    if k == 0 or idx.size == 0 or s_max < s_min:
+        return np.full(k, math.nan), np.full(k, math.inf)
+    a = points[idx]
+    d = seg_dir[idx]
+    t = (p[:, None, 0] - a[None, :, 0]) * d[None, :, 0] + (
+        p[:, None, 1] - a[None, :, 1]
+    ) * d[None, :, 1]
+    t_lo = np.maximum(s_min - s0[idx], 0.0)
+    t_hi = np.minimum(s_max - s0[idx], seg_len[idx])
+    t = np.clip(t, t_lo[None], t_hi[None])
+    fx = a[None, :, 0] + t * d[None, :, 0]
+    fy = a[None, :, 1] + t * d[None, :, 1]
+    dist = np.hypot(p[:, None, 0] - fx, p[:, None, 1] - fy)
+    best = np.argmin(dist, axis=1)
+    rows = np.arange(k)
+    return s0[idx][best] + t[rows, best], dist[rows, best]
+
+
+def first_contact_reference(points: np.ndarray, s: np.ndarray, seg_dir: np.ndarray,
+                            seg_len: np.ndarray, p: np.ndarray, r: float, s_min: float,
+                            s_max: float) -> np.ndarray:
+    """The numpy original of TrackPath.first_contact, with the kernel's signature."""
+    k = len(p)
+    out = np.full(k, math.inf)
+    s0, s1 = s[:-1], s[1:]
+    idx = np.nonzero((s1 >= s_min) & (s0 <= s_max))[0]
+    if k == 0 or idx.size == 0 or s_max < s_min:
+        return out
+    a = points[idx]
+    ends = np.vstack([a, points[idx + 1]])
+    lo, hi = ends.min(axis=0) - r, ends.max(axis=0) + r
+    near = np.nonzero(np.all((p >= lo) & (p <= hi), axis=1))[0]
+    if near.size == 0:
+        return out
+    q = p[near]
+    d = seg_dir[idx]
+    wx = q[:, None, 0] - a[None, :, 0]
+    wy = q[:, None, 1] - a[None, :, 1]
+    along = wx * d[None, :, 0] + wy * d[None, :, 1]
+    t_lo = np.maximum(s_min - s0[idx], 0.0)[None]
+    t_hi = np.minimum(s_max - s0[idx], seg_len[idx])[None]
+    t = np.clip(along, t_lo, t_hi)
+    ex = wx - t * d[None, :, 0]
+    ey = wy - t * d[None, :, 1]
+    ok = ex * ex + ey * ey <= r * r
+    ok &= ~((along < t_lo - 1e-9) & (s0[idx] < s_min)[None])
+    ok &= ~((along > t_hi + 1e-9) & (s1[idx] > s_max)[None])
+    s_hit = np.where(ok, s0[idx][None] + t, math.inf)
+    out[near] = np.min(s_hit, axis=1)
+    return out
+
+
+def _random_path(rng: np.random.Generator, poses: bool) -> TrackPath:
+    n = int(rng.integers(2, 80))
+    heading = np.cumsum(rng.normal(0.0, float(rng.choice([0.05, 0.5])), n))
+    xy = np.cumsum(np.column_stack([np.cos(heading), np.sin(heading)])
+                   * rng.uniform(0.05, 0.5, (n, 1)), axis=0)
+    # some vertices on a coarse grid: points exactly on vertices and on the segments' lines
+    if rng.random() < 0.5:
+        xy = np.round(xy * 4.0) / 4.0
+        keep = np.r_[True, np.hypot(*np.diff(xy, axis=0).T) > 0]
+        xy, heading = xy[keep], heading[keep]
+        if len(xy) < 2:
+            xy = np.array([[0.0, 0.0], [1.0, 0.0]])
+            heading = np.zeros(2)
+    if poses and len(xy) > 2:
+        seg = np.arctan2(*np.diff(xy, axis=0).T[::-1])
+        return TrackPath(np.column_stack([xy, np.r_[seg, seg[-1]]]))
+    return TrackPath(xy)
+
+
+def _queries(rng: np.random.Generator, path: TrackPath) -> np.ndarray:
+    lo, hi = path.points.min(axis=0) - 3.0, path.points.max(axis=0) + 3.0
+    k = int(rng.choice([0, 1, 7, 200]))
+    q = rng.uniform(lo, hi, (k, 2))
+    if k:
+        # exactly on vertices, on the quarter grid, and duplicates (ties between segments)
+        m = min(k, len(path.points))
+        q[:m] = path.points[rng.integers(0, len(path.points), m)]
+        q[m:2 * m] = np.round(q[m:2 * m] * 4.0) / 4.0
+    return q
+
+
+def _window(rng: np.random.Generator, path: TrackPath) -> tuple[float, float]:
+    kind = rng.integers(0, 5)
+    if kind == 0:
+        return -math.inf, math.inf
+    if kind == 1:  # on vertices exactly
+        a, b = sorted(rng.choice(path.s, 2))
+        return float(a), float(b)
+    if kind == 2:  # empty or reversed
+        return float(path.length + 1.0), float(rng.uniform(-1.0, path.length))
+    a, b = sorted(rng.uniform(-1.0, path.length + 1.0, 2))
+    return float(a), float(b)
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_project_points_and_first_contact_equal_the_numpy_originals(seed: int) -> None:
+    rng = np.random.default_rng(100 + seed)
+    path = _random_path(rng, poses=bool(seed % 2))
+    args = (path.points, path.s, path._seg_dir, path._seg_len)
+    for _ in range(40):
+        q = _queries(rng, path)
+        s_min, s_max = _window(rng, path)
+        s_k, d_k = path.project_points(q, s_min, s_max)
+        s_r, d_r = project_points_reference(*args, q, s_min, s_max)
+        np.testing.assert_array_equal(s_k, s_r)
+        np.testing.assert_array_equal(d_k, d_r)
+        assert np.signbit(s_k).tolist() == np.signbit(s_r).tolist()
+        r = float(rng.choice([0.0, 0.25, 1.0, 3.0]))
+        f_k = path.first_contact(q, r, s_min, s_max)
+        np.testing.assert_array_equal(f_k, first_contact_reference(*args, q, r, s_min, s_max))
+
+
+def test_project_points_known_answers() -> None:
+    path = TrackPath([[0.0, 0.0], [2.0, 0.0], [2.0, 2.0]])
+    s, d = path.project_points([[1.0, 1.0], [3.0, 1.0], [-1.0, 0.0], [2.0, 0.0]])
+    # (1, 1): 1 m from both segments (s 1 and s 3): the first one; beyond the start: s 0
+    np.testing.assert_allclose(s, [1.0, 3.0, 0.0, 2.0])
+    np.testing.assert_allclose(d, [1.0, 1.0, 1.0, 0.0])
+    s, d = path.project_points([[1.0, 1.0]], 2.5, 4.0)  # the window: the second leg only
+    np.testing.assert_allclose((s[0], d[0]), (3.0, 1.0))
+    s, d = path.project_points([[1.0, 0.0]], 2.5, 4.0)  # its foot clamped to the window start
+    np.testing.assert_allclose((s[0], d[0]), (2.5, math.hypot(1.0, 0.5)))
+    s, d = path.project_points([[1.0, 1.0]], 5.0, 6.0)  # beyond the end: empty
+    assert math.isnan(s[0]) and d[0] == math.inf
+    assert path.project_points(np.zeros((0, 2)))[0].shape == (0,)
+
+
+def test_first_contact_known_answers() -> None:
+    path = TrackPath([[0.0, 0.0], [2.0, 0.0], [2.0, 2.0], [0.0, 2.0]])
+    # (1, 1) is 1 m from all three legs: within 1 m the first pass counts (s = 1)
+    np.testing.assert_allclose(path.first_contact([[1.0, 1.0]], 1.0, 0.0, 6.0), [1.0])
+    # within 0.9 m of nothing
+    assert path.first_contact([[1.0, 1.0]], 0.9, 0.0, 6.0)[0] == math.inf
+    # the first leg behind s_min: the point's foot would lie behind, the second leg counts
+    np.testing.assert_allclose(path.first_contact([[1.0, 1.0]], 1.0, 2.5, 6.0), [3.0])
+    # a point behind the window start (beside the ego) is not counted
+    assert path.first_contact([[0.5, 0.2]], 1.0, 1.0, 6.0)[0] == math.inf
+    # and one beyond its end neither
+    assert path.first_contact([[1.9, 0.0]], 0.5, 0.0, 1.0)[0] == math.inf

@@ -69,3 +69,168 @@ def project_window(points: np.ndarray, s: np.ndarray, seg_dir: np.ndarray,
     while k + 1 < m and dist[k + 1] < dist[k] - 1e-12:
         k += 1
     return idx[k], ts[k], fxs[k], fys[k], dist[k]
+
+
+# numpy's element-wise maximum / minimum (and so np.clip) on floats: NaN propagates, and of
+# two equal values (0.0 and -0.0) the second is returned. Python's max/min return the first,
+# so they are spelled out here to give numpy's bits.
+@_jit
+def _np_max(a: float, b: float) -> float:
+    if a != a:
+        return a
+    return a if a > b else b
+
+
+@_jit
+def _np_min(a: float, b: float) -> float:
+    if a != a:
+        return a
+    return a if a < b else b
+
+
+@_jit
+def _window_segments(s: np.ndarray, s_min: float, s_max: float) -> np.ndarray:
+    """Indices of the segments whose arc-length range meets [s_min, s_max], in order."""
+    n_seg = s.shape[0] - 1
+    idx = np.empty(n_seg, dtype=np.int64)
+    m = 0
+    for i in range(n_seg):
+        if s[i + 1] >= s_min and s[i] <= s_max:
+            idx[m] = i
+            m += 1
+    return idx[:m]
+
+
+@_jit
+def project_points_window(points: np.ndarray, s: np.ndarray, seg_dir: np.ndarray,
+                          seg_len: np.ndarray, p: np.ndarray, s_min: float, s_max: float
+                          ) -> tuple[np.ndarray, np.ndarray]:
+    """(s, distance) of the foot point of each row of ``p`` (K, 2) on the segments meeting
+    [s_min, s_max], clamped to that range (no extension): the nearest one, the first of equal
+    ones (numpy's argmin). NaN / inf when no segment is in range."""
+    k = p.shape[0]
+    out_s = np.full(k, np.nan)
+    out_d = np.full(k, np.inf)
+    idx = _window_segments(s, s_min, s_max)
+    m = idx.shape[0]
+    if k == 0 or m == 0 or s_max < s_min:
+        return out_s, out_d
+    t_lo = np.empty(m)
+    t_hi = np.empty(m)
+    box = np.empty((m, 4))  # each segment's bounding box: no foot point on it lies outside
+    for j in range(m):
+        i = idx[j]
+        t_lo[j] = _np_max(s_min - s[i], 0.0)
+        t_hi[j] = _np_min(s_max - s[i], seg_len[i])
+        box[j, 0] = min(points[i, 0], points[i + 1, 0])
+        box[j, 1] = min(points[i, 1], points[i + 1, 1])
+        box[j, 2] = max(points[i, 0], points[i + 1, 0])
+        box[j, 3] = max(points[i, 1], points[i + 1, 1])
+    lb = np.empty(m)
+    for q in range(k):
+        px, py = p[q, 0], p[q, 1]
+        # Squared distance to each box: a lower bound of the distance to the segment. The
+        # segment of the smallest bound gives an upper bound of the answer; segments whose
+        # bound exceeds it by more than the margin cannot hold the nearest foot point (nor
+        # one as near), so they are skipped and the answer is the full search's, bit for bit.
+        j_lb = 0
+        for j in range(m):
+            ex = max(box[j, 0] - px, 0.0, px - box[j, 2])
+            ey = max(box[j, 1] - py, 0.0, py - box[j, 3])
+            lb[j] = ex * ex + ey * ey
+            if lb[j] < lb[j_lb]:
+                j_lb = j
+        bound = _foot(points, seg_dir, idx[j_lb], t_lo[j_lb], t_hi[j_lb], px, py)[1]
+        cut = (bound + 1e-6) * (bound + 1e-6)
+        if not cut < np.inf:  # NaN or inf: no skipping
+            cut = np.inf
+        best_d = np.inf
+        best_s = np.nan
+        first = True
+        for j in range(m):
+            if lb[j] > cut:
+                continue
+            i = idx[j]
+            t, d = _foot(points, seg_dir, i, t_lo[j], t_hi[j], px, py)
+            # argmin: the first minimum; a NaN is the minimum at once
+            if first or (best_d == best_d and (d < best_d or d != d)):
+                best_d = d
+                best_s = s[i] + t
+                first = False
+        out_s[q] = best_s
+        out_d[q] = best_d
+    return out_s, out_d
+
+
+@_jit
+def _foot(points: np.ndarray, seg_dir: np.ndarray, i: int, t_lo: float, t_hi: float,
+          px: float, py: float) -> tuple[float, float]:
+    """(t, distance) of the foot point of (px, py) on segment i clamped to [t_lo, t_hi]."""
+    dx, dy = seg_dir[i, 0], seg_dir[i, 1]
+    ax, ay = points[i, 0], points[i, 1]
+    t = (px - ax) * dx + (py - ay) * dy
+    t = _np_min(_np_max(t, t_lo), t_hi)
+    fx = ax + t * dx
+    fy = ay + t * dy
+    return t, math.hypot(px - fx, py - fy)
+
+
+@_jit
+def first_contact_window(points: np.ndarray, s: np.ndarray, seg_dir: np.ndarray,
+                         seg_len: np.ndarray, p: np.ndarray, r: float, s_min: float,
+                         s_max: float) -> np.ndarray:
+    """Per row of ``p`` (K, 2): the smallest arc length in [s_min, s_max] of a foot point on
+    the path within ``r`` of it (inf where none), as TrackPath.first_contact describes."""
+    k = p.shape[0]
+    out = np.full(k, np.inf)
+    idx = _window_segments(s, s_min, s_max)
+    m = idx.shape[0]
+    if k == 0 or m == 0 or s_max < s_min:
+        return out
+    # the window's bounding box grown by r (the numpy original's prefilter, same bounds)
+    x0, y0 = np.inf, np.inf
+    x1, y1 = -np.inf, -np.inf
+    for j in range(m):
+        i = idx[j]
+        for e in (i, i + 1):
+            x0 = _np_min(x0, points[e, 0])
+            y0 = _np_min(y0, points[e, 1])
+            x1 = _np_max(x1, points[e, 0])
+            y1 = _np_max(y1, points[e, 1])
+    x0 -= r
+    y0 -= r
+    x1 += r
+    y1 += r
+    t_lo = np.empty(m)
+    t_hi = np.empty(m)
+    for j in range(m):
+        i = idx[j]
+        t_lo[j] = _np_max(s_min - s[i], 0.0)
+        t_hi[j] = _np_min(s_max - s[i], seg_len[i])
+    rr = r * r
+    for q in range(k):
+        px, py = p[q, 0], p[q, 1]
+        if not (px >= x0 and px <= x1 and py >= y0 and py <= y1):
+            continue
+        best = np.inf
+        for j in range(m):
+            i = idx[j]
+            dx, dy = seg_dir[i, 0], seg_dir[i, 1]
+            wx = px - points[i, 0]
+            wy = py - points[i, 1]
+            along = wx * dx + wy * dy
+            t = _np_min(_np_max(along, t_lo[j]), t_hi[j])
+            ex = wx - t * dx
+            ey = wy - t * dy
+            if not ex * ex + ey * ey <= rr:
+                continue
+            # clamped at the window's start: behind s_min; at its end: beyond s_max
+            if along < t_lo[j] - 1e-9 and s[i] < s_min:
+                continue
+            if along > t_hi[j] + 1e-9 and s[i + 1] > s_max:
+                continue
+            hit = s[i] + t
+            if hit < best:
+                best = hit
+        out[q] = best
+    return out

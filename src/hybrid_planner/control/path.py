@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..geometry import FloatArray, readonly, wrap_angle
-from ._project_kernel import project_window
+from ._project_kernel import first_contact_window, project_points_window, project_window
 
 __all__ = ["PathProjection", "TrackPath"]
 
@@ -312,26 +312,12 @@ class TrackPath:
         is empty. Used by the velocity planner for obstacle points, where the question is
         "how far along the path does this point come within d_y", not which pass the ego is on.
         """
-        p = np.asarray(points, dtype=float).reshape(-1, 2)
-        k = len(p)
-        s0, s1 = self.s[:-1], self.s[1:]
-        idx = np.nonzero((s1 >= s_min) & (s0 <= s_max))[0]
-        if k == 0 or idx.size == 0 or s_max < s_min:
-            return np.full(k, math.nan), np.full(k, math.inf)
-        a = self.points[idx]
-        d = self._seg_dir[idx]
-        t = (p[:, None, 0] - a[None, :, 0]) * d[None, :, 0] + (
-            p[:, None, 1] - a[None, :, 1]
-        ) * d[None, :, 1]
-        t_lo = np.maximum(s_min - s0[idx], 0.0)
-        t_hi = np.minimum(s_max - s0[idx], self._seg_len[idx])
-        t = np.clip(t, t_lo[None], t_hi[None])
-        fx = a[None, :, 0] + t * d[None, :, 0]
-        fy = a[None, :, 1] + t * d[None, :, 1]
-        dist = np.hypot(p[:, None, 0] - fx, p[:, None, 1] - fy)
-        best = np.argmin(dist, axis=1)
-        rows = np.arange(k)
-        return s0[idx][best] + t[rows, best], dist[rows, best]
+        # Compiled (control/_project_kernel.py; tests/test_project_kernel.py holds the numpy
+        # original and checks that both give the same bits). A writable C-ordered copy: one
+        # compiled variant whatever the caller passes.
+        p = np.array(points, dtype=float, copy=True).reshape(-1, 2)
+        return project_points_window(self.points, self.s, self._seg_dir, self._seg_len, p,
+                                     float(s_min), float(s_max))
 
     def first_contact(
         self, points: ArrayLike, lateral_range_m: float, s_min: float, s_max: float
@@ -345,37 +331,6 @@ class TrackPath:
         A point whose foot would lie behind ``s_min`` (beside or behind the ego) or beyond
         ``s_max`` is not counted.
         """
-        p = np.asarray(points, dtype=float).reshape(-1, 2)
-        k = len(p)
-        out = np.full(k, math.inf)
-        s0, s1 = self.s[:-1], self.s[1:]
-        idx = np.nonzero((s1 >= s_min) & (s0 <= s_max))[0]
-        if k == 0 or idx.size == 0 or s_max < s_min:
-            return out
-        a = self.points[idx]
-        r = float(lateral_range_m)
-        # Points outside the window's bounding box grown by d_y cannot be within d_y of it;
-        # dropping them first keeps the (points x segments) work to the few that can.
-        ends = np.vstack([a, self.points[idx + 1]])
-        lo, hi = ends.min(axis=0) - r, ends.max(axis=0) + r
-        near = np.nonzero(np.all((p >= lo) & (p <= hi), axis=1))[0]
-        if near.size == 0:
-            return out
-        q = p[near]
-        d = self._seg_dir[idx]
-        wx = q[:, None, 0] - a[None, :, 0]
-        wy = q[:, None, 1] - a[None, :, 1]
-        along = wx * d[None, :, 0] + wy * d[None, :, 1]
-        t_lo = np.maximum(s_min - s0[idx], 0.0)[None]
-        t_hi = np.minimum(s_max - s0[idx], self._seg_len[idx])[None]
-        t = np.clip(along, t_lo, t_hi)
-        ex = wx - t * d[None, :, 0]
-        ey = wy - t * d[None, :, 1]
-        ok = ex * ex + ey * ey <= r * r
-        # Clamping at the window start means the point is behind s_min, not ahead of the ego.
-        ok &= ~((along < t_lo - 1e-9) & (s0[idx] < s_min)[None])
-        # Clamping at the window end likewise means the point lies beyond s_max.
-        ok &= ~((along > t_hi + 1e-9) & (s1[idx] > s_max)[None])
-        s_hit = np.where(ok, s0[idx][None] + t, math.inf)
-        out[near] = np.min(s_hit, axis=1)
-        return out
+        p = np.array(points, dtype=float, copy=True).reshape(-1, 2)
+        return first_contact_window(self.points, self.s, self._seg_dir, self._seg_len, p,
+                                    float(lateral_range_m), float(s_min), float(s_max))
