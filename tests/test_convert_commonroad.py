@@ -294,7 +294,77 @@ def test_a_goal_met_at_the_initial_state_still_writes_a_checkable_solution(
     imp = convert_commonroad(f)
     r = simulate(imp.scenario, seed=0)
     ego = next(a for a in r.agents if a.id == "ego")
+    # the loop ends at the first checked step in the goal (0.1 s): two states
+    assert r.outcome == "reached_goal" and r.sim_time_s == pytest.approx(0.1)
     w = write_solution(f, imp.planning_problem_id, ego.states, tmp_path / "s.xml")
-    assert w.states == 2 and "checker needs two" in " ".join(w.notes)
+    assert w.states == 2
     verdict = check_solution(f, tmp_path / "s.xml")
     assert verdict.valid, verdict.reason
+    # a longer drive is cut after its first state in the goal, keeping two
+    e = imp.scenario.ego
+    standing = np.array([[0.05 * k, e.pose.x, e.pose.y, e.pose.yaw, 0.0] for k in range(21)])
+    w = write_solution(f, imp.planning_problem_id, standing, tmp_path / "s2.xml")
+    assert w.states == 2 and "checker needs two" in " ".join(w.notes)
+    assert check_solution(f, tmp_path / "s2.xml").valid
+
+
+@pytest.mark.parametrize(("name", "pid"), [
+    ("ZAM_Loading_Bay-1_1_T.xml", 101), ("USA_US101-3_3_T-1.xml", 396),
+    ("ZAM_Tutorial-1_1_T-1.xml", 100), ("test_reading_planning_problem.xml", 1000),
+    ("DEU_Flensburg-31_1_T-1.xml", 123)])
+def test_goal_regions_agree_with_commonroads_own_goal_test(name: str, pid: int) -> None:
+    """The converted goal regions hold for exactly the states commonroad-io's
+    ``GoalRegion.is_reached`` accepts (vehicle centre, orientation, velocity, time step), on
+    states sampled around the goal: the loop's goal test is the CommonRoad goal."""
+    from commonroad.scenario.state import KSState
+
+    f = CR / name
+    imp = convert_commonroad(f, pid)
+    s = imp.scenario
+    cr, problems = read_commonroad(f)
+    pp = problems.planning_problem_dict[pid]
+    regions = s.ego.goal_regions
+    assert regions and "reached in the CommonRoad goal" in " ".join(imp.notes)
+    goal_states = pp.goal.state_list
+    rng = np.random.default_rng(0)
+    b = s.ego.vehicle.center_offset
+    g = s.ego.goal
+    # centres around the goal pose's centre and the regions' corners, headings around the
+    # goal's, speeds around the goal's interval, time steps around its window
+    corners = np.vstack([r.polygon for r in regions])
+    t_lo = min(int(getattr(gs.time_step, "start", 0)) for gs in goal_states)
+    t_hi = max(int(getattr(gs.time_step, "end", 0)) for gs in goal_states)
+    hits = misses = 0
+    for k in range(600):
+        base = (g.x + b * math.cos(g.yaw), g.y + b * math.sin(g.yaw)) if k % 2 else \
+            corners[rng.integers(len(corners))]
+        spread = 0.05 if k % 4 < 2 else 1.0
+        cx, cy = base[0] + rng.normal(0, spread), base[1] + rng.normal(0, spread)
+        yaw = g.yaw + rng.normal(0, 0.003 if k % 3 else 0.5)
+        v = float(rng.choice([0.0, rng.uniform(-2, 12)]))
+        step = int(rng.integers(max(t_lo - 3, 0), min(t_hi, 400) + 4))
+        theirs = bool(pp.goal.is_reached(KSState(
+            position=np.array([cx, cy]), orientation=yaw, velocity=v, steering_angle=0.0,
+            time_step=step)))
+        t = (step - int(pp.initial_state.time_step)) * cr.dt
+        ours = any(r.holds(t, cx - b * math.cos(yaw), cy - b * math.sin(yaw), yaw, v,
+                           s.ego.vehicle) for r in regions)
+        assert ours == theirs, (k, cx, cy, yaw, v, step)
+        hits += theirs
+        misses += not theirs
+    assert hits >= 10 and misses >= 10  # both answers were exercised
+    # and the goal pose (standing, at a step in the window) meets it
+    t_in = (max(t_lo, int(pp.initial_state.time_step)) - int(pp.initial_state.time_step)) * cr.dt
+    assert any(r.holds(t_in, g.x, g.y, g.yaw, 0.0, s.ego.vehicle) for r in regions)
+
+
+def test_a_circle_keeps_its_radius() -> None:
+    """commonroad-io 2024.3's Circle.shapely_object has half the radius; goal circles and
+    circular obstacles are built from the radius itself."""
+    from commonroad.geometry.shape import Circle
+
+    from hybrid_planner.convert.commonroad import _shapely
+
+    geom = _shapely(Circle(2.0, np.array([10.0, 0.0])))
+    assert geom.area == pytest.approx(math.pi * 4.0, rel=1e-3)
+    assert geom.contains(Point(11.99, 0.0)) and not geom.contains(Point(12.01, 0.0))

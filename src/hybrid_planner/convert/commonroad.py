@@ -15,6 +15,10 @@ What is imported, for one planning problem of the file:
   segment start -> goal.
   (Since round 2: the route of commonroad-route-planner, resampled every 0.25 m and joined
   smoothly to the start and goal poses; see :class:`CommonRoadParams`.)
+  The goal itself, when every goal state has a position, is the CommonRoad goal: its states
+  become ``ego.goal_regions`` (vehicle centre in the position, orientation, velocity and
+  time-step intervals, checked at the file's time steps), so the closed loop ends a drive
+  where CommonRoad's goal test would; the goal pose is where the ego aims, inside it.
 * **Static obstacles**: their shapes at the initial time as polygons (circles become polygons
   from shapely's buffer), clipped to the window.
 * **Dynamic obstacles**: vehicles (rectangles; other shapes by their bounding square) with the
@@ -56,6 +60,7 @@ from ..scenario.model import (
     MAX_SPEED_MPS,  # the format's limit: faster recorded speeds are clipped
     BoxObstacle,
     Ego,
+    GoalRegion,
     PolygonObstacle,
     Road,
     Scenario,
@@ -197,7 +202,14 @@ def _centre_to_rear(x: float, y: float, yaw: float, v: VehicleGeometry) -> tuple
 
 def _shapely(shape: Any) -> Any:
     """The shapely geometry of a commonroad-io shape; a ShapeGroup (2024.x has no
-    ``shapely_object`` on it) is the union of its members."""
+    ``shapely_object`` on it) is the union of its members. A circle is built here from its
+    centre and radius: commonroad-io 2024.3's ``Circle.shapely_object`` has half the radius
+    (its ``contains_point`` the right one); 256 vertices, within 0.02 % of the radius."""
+    radius, centre = getattr(shape, "radius", None), getattr(shape, "center", None)
+    if radius is not None and centre is not None:
+        from shapely.geometry import Point
+
+        return Point(float(centre[0]), float(centre[1])).buffer(float(radius), quad_segs=64)
     geom = getattr(shape, "shapely_object", None)
     if geom is not None:
         return geom
@@ -919,6 +931,15 @@ def convert_commonroad(path: str | Path, planning_problem_id: int | None = None,
     road = Road(lane_width=lanes.lane_width(), boundaries=tuple(boundaries)) if boundaries \
         else None
 
+    regions = _goal_regions(goal_states, t0, dt)
+    if regions:
+        notes.append(f"goal: reached in the CommonRoad goal ({len(regions)} region(s): the "
+                     "vehicle centre in the position, and the orientation, velocity and time "
+                     "intervals where given, at the file's time steps); the goal pose lies "
+                     "in it")
+    elif gpos is not None:
+        notes.append("goal: some goal states have no position; reached at the goal pose")
+
     ego = Ego(
         pose=Pose(sx, sy, syaw),
         path=readonly(path_pts),
@@ -926,6 +947,7 @@ def convert_commonroad(path: str | Path, planning_problem_id: int | None = None,
         speed=min(speed0, MAX_SPEED_MPS),
         desired_speed=round(min(desired, MAX_SPEED_MPS), 2),
         vehicle=ev,
+        goal_regions=regions,
     )
     scenario = Scenario(
         name=f"{Path(path).stem}-pp{pid}",
@@ -942,6 +964,32 @@ def convert_commonroad(path: str | Path, planning_problem_id: int | None = None,
     )
     checked = scenario_from_dict(scenario.to_dict(), source)
     return CommonRoadImport(checked, pid, tuple(notes))
+
+
+def _goal_regions(goal_states: list[Any], t0: int, dt: float) -> tuple[GoalRegion, ...]:
+    """The CommonRoad goal as our goal regions, one per polygon of each goal state's position
+    (any of them; a circle is shapely's inscribed polygon), with its orientation, velocity
+    (clipped to the format's speed limit) and time-step intervals (as seconds from the
+    initial time step), checked at the file's time steps. None when a goal state has no
+    position (a time-only goal: the ego then aims at its goal pose)."""
+    if not goal_states or any(_attr(g, "position") is None for g in goal_states):
+        return ()
+    out = []
+    for g in goal_states:
+        orient = _interval(_attr(g, "orientation"))
+        speed = _interval(_attr(g, "velocity"))
+        time = _interval(_attr(g, "time_step"))
+        yaw = None
+        if orient is not None and orient[1] - orient[0] < 2.0 * math.pi:
+            yaw = (orient[0], orient[1])
+        if speed is not None:
+            speed = (min(max(speed[0], -MAX_SPEED_MPS), MAX_SPEED_MPS),
+                     min(max(speed[1], -MAX_SPEED_MPS), MAX_SPEED_MPS))
+        t_s = None if time is None else (max(time[0] - t0, 0.0) * dt,
+                                         max(time[1] - t0, 0.0) * dt)
+        for ring in _polygons_of(_shapely(_attr(g, "position"))):
+            out.append(GoalRegion(readonly(ring), yaw, speed, t_s, dt))
+    return tuple(out)
 
 
 GOAL_CLEARANCE_M = 0.5  # clearance that makes a goal point in a region "good enough"

@@ -10,7 +10,9 @@ time step ``dt`` from the planning problem's initial time step. The closed loop 
 ``dt_s`` (0.05 s); its states are interpolated at the file's steps. The solution ends at the
 first state that meets the CommonRoad goal (``goal.is_reached``: position region, orientation,
 speed and time window), as a CommonRoad solution does (with at least two states: the checker
-cannot check one); the loop itself drives on to its goal pose and stops there.
+cannot check one). A converted scene whose goal has positions carries it as
+``ego.goal_regions``, and the loop ends the drive at that first state itself; for a time-only
+goal the loop drives on to its goal pose and stops there.
 
 When the drive ends at the goal before the goal's time window opens, the ego brakes straight
 ahead at 4 m/s^2 to a standstill and stands there until it does: a CommonRoad goal is met only

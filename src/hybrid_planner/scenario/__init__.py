@@ -4,6 +4,7 @@ from .io import load_scenario, loads_scenario, scenario_from_dict, write_scenari
 from .model import (
     BoxObstacle,
     Ego,
+    GoalRegion,
     PolygonObstacle,
     Road,
     Scenario,
@@ -13,7 +14,7 @@ from .model import (
 )
 
 __all__ = [
-    "BoxObstacle", "Ego", "PolygonObstacle", "Road", "Scenario", "SensorSpec",
+    "BoxObstacle", "Ego", "GoalRegion", "PolygonObstacle", "Road", "Scenario", "SensorSpec",
     "TrafficVehicle", "Uncertainty", "load_scenario", "loads_scenario", "scenario_from_dict",
     "write_scenario",
 ]

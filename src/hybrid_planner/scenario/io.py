@@ -35,6 +35,7 @@ from .model import (
     MAX_SPEED_MPS,
     BoxObstacle,
     Ego,
+    GoalRegion,
     PolygonObstacle,
     Road,
     Scenario,
@@ -275,6 +276,38 @@ class _Reader:
         return VehicleGeometry(**kw)
 
 
+def _interval(r: _Reader, value: Any, where: str, **bounds: float) -> tuple[float, float]:
+    if not isinstance(value, list) or len(value) != 2:
+        raise r.fail(where, f"must be an interval [lo, hi], got {_kind(value)}")
+    lo, hi = (r.number(v, f"{where}[{k}]", **bounds) for k, v in enumerate(value))
+    if lo > hi:
+        raise r.fail(where, f"must have lo <= hi, got [{lo:g}, {hi:g}]")
+    return lo, hi
+
+
+def _goal_region(r: _Reader, value: Any, where: str) -> GoalRegion:
+    d = r.mapping(value, where, {"polygon", "yaw_deg", "speed", "time_s", "check_every_s"},
+                  {"polygon"})
+    pts = r.points(d["polygon"], where + ".polygon", 3, "vertices", MAX_POLYGON_VERTICES)
+    _check_simple_polygon(r, pts, where + ".polygon")
+    yaw = None
+    if d.get("yaw_deg") is not None:
+        lo, hi = _interval(r, d["yaw_deg"], where + ".yaw_deg")
+        if hi - lo >= 360.0:
+            yaw = None  # every heading
+        else:
+            yaw = (math.radians(lo), math.radians(hi))
+    return GoalRegion(
+        polygon=pts, yaw=yaw,
+        speed=None if d.get("speed") is None else _interval(
+            r, d["speed"], where + ".speed", ge=-MAX_SPEED_MPS, le=MAX_SPEED_MPS),
+        time_s=None if d.get("time_s") is None else _interval(r, d["time_s"],
+                                                                where + ".time_s", ge=0.0),
+        check_every_s=None if d.get("check_every_s") is None else r.number(
+            d["check_every_s"], where + ".check_every_s", gt=0.0),
+    )
+
+
 def _join(where: str, key: str) -> str:
     return f"{where}.{key}" if where else key
 
@@ -356,7 +389,7 @@ def scenario_from_dict(doc: Any, source: str = "<scenario>", name_default: str =
 
     # Ego
     e = r.mapping(d["ego"], "ego", {"pose", "speed", "desired_speed", "path", "goal", "vehicle",
-                                    "max_steer_rate_deg_s"}, {"pose", "path"})
+                                    "max_steer_rate_deg_s", "goal_regions"}, {"pose", "path"})
     ego_pose = r.pose(e["pose"], "ego.pose")
     inside(ego_pose.xy, "ego.pose")
     ego_path = path(e["path"], "ego.path")
@@ -375,6 +408,9 @@ def scenario_from_dict(doc: Any, source: str = "<scenario>", name_default: str =
         vehicle=r.vehicle(e.get("vehicle"), "ego.vehicle"),
         max_steer_rate_deg_s=None if e.get("max_steer_rate_deg_s") is None else r.number(
             e["max_steer_rate_deg_s"], "ego.max_steer_rate_deg_s", gt=0.0),
+        goal_regions=tuple(_goal_region(r, g, f"ego.goal_regions[{i}]") for i, g in enumerate(
+            r.sequence(e.get("goal_regions") or [], "ego.goal_regions", MAX_OBSTACLES,
+                       "regions"))),
     )
 
     # Static obstacles

@@ -12,7 +12,14 @@ from typing import Any, Literal
 
 import numpy as np
 
-from ..geometry import FloatArray, Pose, polygon_signed_area, readonly, rectangle_corners
+from ..geometry import (
+    FloatArray,
+    Pose,
+    points_in_polygon,
+    polygon_signed_area,
+    readonly,
+    rectangle_corners,
+)
 from ..sensing.lidar import LidarParams
 from ..vehicle import ModelNoise, VehicleGeometry
 
@@ -101,6 +108,52 @@ class Road:
 
 
 @dataclass(frozen=True, eq=False)
+class GoalRegion:
+    """A goal as a region, as CommonRoad states goals: the drive has reached it when the
+    centre of the ego's footprint lies in ``polygon`` (N, 2) and, where given, its heading
+    lies in ``yaw`` [lo, hi] (rad, compared modulo 2 pi), its speed in ``speed`` [lo, hi]
+    (m/s, signed: negative when reversing) and the time in ``time_s`` [lo, hi] (s from the
+    start). ``check_every_s``: checked only at the multiples of it (a CommonRoad file's time
+    step: its solutions have states only there); none: every step."""
+
+    polygon: FloatArray
+    yaw: tuple[float, float] | None = None
+    speed: tuple[float, float] | None = None
+    time_s: tuple[float, float] | None = None
+    check_every_s: float | None = None
+
+    def holds(self, t: float, x: float, y: float, yaw: float, speed: float,
+              vehicle: VehicleGeometry) -> bool:
+        """Whether a rear-axle state (x, y, yaw, signed speed) at time ``t`` meets it."""
+        if self.check_every_s is not None:
+            k = t / self.check_every_s
+            if abs(k - round(k)) > 1e-6:
+                return False
+        if self.time_s is not None and not self.time_s[0] - 1e-9 <= t <= self.time_s[1] + 1e-9:
+            return False
+        if self.speed is not None and not self.speed[0] <= speed <= self.speed[1]:
+            return False
+        if self.yaw is not None and (yaw - self.yaw[0]) % (2.0 * math.pi) > (
+                self.yaw[1] - self.yaw[0]):
+            return False
+        c = vehicle.center_offset
+        return bool(points_in_polygon([[x + c * math.cos(yaw), y + c * math.sin(yaw)]],
+                                      self.polygon)[0])
+
+    def to_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"polygon": points_to_list(self.polygon)}
+        if self.yaw is not None:
+            out["yaw_deg"] = [_r(math.degrees(a)) for a in self.yaw]
+        if self.speed is not None:
+            out["speed"] = [_r(v) for v in self.speed]
+        if self.time_s is not None:
+            out["time_s"] = [_r(v) for v in self.time_s]
+        if self.check_every_s is not None:
+            out["check_every_s"] = _r(self.check_every_s)
+        return out
+
+
+@dataclass(frozen=True, eq=False)
 class Ego:
     """The automated vehicle: its start state, reference path (N, 2), goal and geometry."""
 
@@ -112,6 +165,9 @@ class Ego:
     vehicle: VehicleGeometry = field(default_factory=VehicleGeometry)
     #: the fastest the steering angle turns (deg/s); None: it follows its command at once
     max_steer_rate_deg_s: float | None = None
+    #: the goal as regions (any one of them): the drive reaches its goal in one of them, not
+    #: at ``goal`` (which then lies in one: where the ego aims); empty: at ``goal``
+    goal_regions: tuple[GoalRegion, ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
         out = {
@@ -124,6 +180,8 @@ class Ego:
         }
         if self.max_steer_rate_deg_s is not None:  # not written when unset: files unchanged
             out["max_steer_rate_deg_s"] = _r(self.max_steer_rate_deg_s)
+        if self.goal_regions:  # likewise
+            out["goal_regions"] = [g.to_dict() for g in self.goal_regions]
         return out
 
 

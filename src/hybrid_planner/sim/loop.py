@@ -30,7 +30,7 @@ from ..geometry import (
 )
 from ..perception import DetectionParams, Track, Tracker, TrackerParams, detect
 from ..planning import PlannerParams, PlanningProblem, warm_up
-from ..scenario.model import Scenario
+from ..scenario.model import GoalRegion, Scenario
 from ..sensing import LidarParams, scan
 from ..traffic import (
     EgoObservation,
@@ -476,7 +476,7 @@ class ClosedLoop:
                 break
         else:
             if self.state.mode is Behaviour.SAFE_STOP and abs(self.ego.speed) \
-                    < self.p.end.stop_speed_mps:
+                    < self.p.end.stop_speed_mps and not self.waiting_in_region():
                 self.outcome, self.stop_reason = Outcome.STOPPED, self.state.stop_cause
         return self.result()
 
@@ -702,7 +702,33 @@ class ClosedLoop:
             if contact_ahead((ego.x, ego.y, ego.yaw), moving, reach, pts, self.ego_geom):
                 accel = -float(np.sign(v)) * self.limits.max_decel_mps2 if abs(v) > 1e-3 \
                     else 0.0
+        if self.goal_hold():
+            # In a goal region in all but its speed, which asks for a standstill: stop here
+            # (a CommonRoad standstill goal) rather than drive on to the goal pose.
+            accel = -float(np.sign(v)) * self.limits.max_decel_mps2  # 0 when standing
         return accel, cmd.steer_rad
+
+    def waiting_in_region(self) -> bool:
+        """Whether the ego stands in one of the goal regions (position and heading) before
+        its time window opens: waiting for it, not stuck."""
+        ego = self.ego
+        return any(g.time_s is not None and self.t < g.time_s[0] and GoalRegion(
+            g.polygon, g.yaw).holds(self.t, ego.x, ego.y, ego.yaw, 0.0, self.ego_geom)
+            for g in self.scenario.ego.goal_regions)
+
+    def goal_hold(self) -> bool:
+        """Whether the ego is in one of the goal regions in position, heading and time, and
+        that region's speed interval holds 0 and either the ego stands or its speed is out of
+        the interval (then it brakes to a stop there)."""
+        ego = self.ego
+        for g in self.scenario.ego.goal_regions:
+            if g.speed is None or not g.speed[0] <= 0.0 <= g.speed[1] or (
+                    ego.speed != 0.0 and g.speed[0] <= ego.speed <= g.speed[1]):
+                continue  # (standing, it stays; at a speed the region holds, it drives on)
+            if GoalRegion(g.polygon, g.yaw, time_s=g.time_s).holds(
+                    self.t, ego.x, ego.y, ego.yaw, 0.0, self.ego_geom):
+                return True
+        return False
 
     def integrate(self, k: int, accel: float, steer: float) -> None:
         """The traffic decides (full knowledge), then every agent integrates one step."""
@@ -763,7 +789,7 @@ class ClosedLoop:
 
     def judge(self) -> bool:
         """Collisions and clearance against the ground truth; True when the run is over."""
-        end, t, ego, goal = self.p.end, self.t, self.ego, self.goal
+        end, t, ego = self.p.end, self.t, self.ego
         others = self.footprints()
         ego_fp = self.ego_geom.corners(ego.x, ego.y, ego.yaw)
         contact = self.world.contact(ego_fp, others)
@@ -782,15 +808,14 @@ class ClosedLoop:
             self.outcome = Outcome.COLLISION
             self.collision = {"time_s": round(t, 6), "with": contact.with_}
             return True
-        dgoal = math.hypot(ego.x - goal.x, ego.y - goal.y)
-        if dgoal <= end.goal_tolerance_m and abs(wrap_angle(ego.yaw - goal.yaw)) <= math.radians(
-                end.goal_tolerance_deg):
+        if self.reached():
             self.outcome = Outcome.REACHED_GOAL
             self.transitions.append(Transition(t, self.state.mode, Behaviour.ARRIVED,
                                                "goal reached"))
             self.state = replace(self.state, mode=Behaviour.ARRIVED, since_t=t)
             return True
-        if abs(ego.speed) < end.stop_speed_mps and self.state.no_path:
+        if abs(ego.speed) < end.stop_speed_mps and self.state.no_path \
+                and not self.waiting_in_region():
             self.standing_since = t if self.standing_since is None else self.standing_since
             if is_stopped(self.state, t, self.standing_since, self.p.behaviour):
                 self.outcome, self.stop_reason = Outcome.STOPPED, self.state.stop_cause
@@ -798,6 +823,17 @@ class ClosedLoop:
         else:
             self.standing_since = None
         return False
+
+    def reached(self) -> bool:
+        """The goal test: in one of the scenario's goal regions (position, heading, speed,
+        time; e.g. a CommonRoad goal) when it has any, else within the tolerances of ``goal``."""
+        end, ego, goal = self.p.end, self.ego, self.goal
+        regions = self.scenario.ego.goal_regions
+        if regions:
+            return any(g.holds(self.t, ego.x, ego.y, ego.yaw, ego.speed, self.ego_geom)
+                       for g in regions)
+        return (math.hypot(ego.x - goal.x, ego.y - goal.y) <= end.goal_tolerance_m
+                and abs(wrap_angle(ego.yaw - goal.yaw)) <= math.radians(end.goal_tolerance_deg))
 
     def result(self) -> SimResult:
         g = self.ego_geom
