@@ -51,7 +51,7 @@ DATA = ROOT / "benchmarks" / "data" / "commonroad"
 
 
 def closed_loop(files: list[Path], out_dir: Path, sensor_range_m: float | None = None,
-                steer_rate_deg_s: float | None = None) -> int:
+                steer_rate_deg_s: float | None = None, replay: str = "recorded") -> int:
     from shapely.geometry import LineString, Point
 
     from hybrid_planner.convert.commonroad import (
@@ -90,6 +90,10 @@ def closed_loop(files: list[Path], out_dir: Path, sensor_range_m: float | None =
                 from dataclasses import replace
 
                 s = replace(s, ego=replace(s.ego, max_steer_rate_deg_s=steer_rate_deg_s))
+            if replay != s.replay:
+                from dataclasses import replace
+
+                s = replace(s, replay=replay)
             goal = problems.planning_problem_dict[pid].goal.state_list
             row["has_goal_region"] = any(getattr(g, "position", None) is not None for g in goal)
             if area is not None:
@@ -121,7 +125,7 @@ def closed_loop(files: list[Path], out_dir: Path, sensor_range_m: float | None =
     region = [r for r in done if r["has_goal_region"]]
     reached = [r for r in done if r["outcome"] == "reached_goal"]
     summary = {
-        "files": len(files), "problems": len(done),
+        "replay": replay, "files": len(files), "problems": len(done),
         "skipped": [f"{r['file']} pp{r.get('planning_problem', '')}" for r in rows
                     if "skipped" in r],
         "boundary_inside_lanelets_m_max": max((r.get("boundary_inside_lanelets_m", 0.0)
@@ -154,12 +158,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--steer-rate", type=float, default=None, metavar="DEG_S",
                         help="--closed-loop: the ego's ego.max_steer_rate_deg_s (default none; "
                              "KS's 0.4 rad/s is 22.9)")
+    parser.add_argument("--replay", choices=("recorded", "reactive"), default="recorded",
+                        help="--closed-loop: the scenario's replay mode (docs/scenarios.md): "
+                             "recorded vehicles as recorded (default), or reactive (IDM)")
     parser.add_argument("--figures", type=Path, default=None, metavar="DIR")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     args = parser.parse_args(argv)
     if args.closed_loop:
         return closed_loop(args.file or sorted(DATA.glob("*.xml")), args.solutions,
-                           args.sensor_range, args.steer_rate)
+                           args.sensor_range, args.steer_rate, args.replay)
     args.file = args.file[0] if args.file else BAY
 
     from hybrid_planner.convert.commonroad import convert_commonroad, planning_problem_ids

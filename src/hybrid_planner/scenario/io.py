@@ -33,6 +33,7 @@ from .model import (
     ENVIRONMENTS,
     FORMAT_VERSION,
     MAX_SPEED_MPS,
+    REPLAY_MODES,
     BoxObstacle,
     Ego,
     GoalRegion,
@@ -329,7 +330,8 @@ def _kind(value: Any) -> str:
 
 
 _TOP_KEYS = {"version", "name", "environment", "bounds", "duration_s", "dt_s", "ego",
-             "static_obstacles", "road", "vehicles", "sensor", "uncertainty", "planner"}
+             "static_obstacles", "road", "vehicles", "sensor", "uncertainty", "planner",
+             "replay"}
 
 
 def scenario_from_dict(doc: Any, source: str = "<scenario>", name_default: str = "scenario"
@@ -534,12 +536,15 @@ def scenario_from_dict(doc: Any, source: str = "<scenario>", name_default: str =
                        ge=0),
     )
     planner = _planner_overrides(r, d.get("planner") or {})
+    replay = d.get("replay", field_default(Scenario, "replay"))
+    if replay not in REPLAY_MODES:
+        raise r.fail("replay", f"must be one of {', '.join(REPLAY_MODES)}, got {_kind(replay)}")
 
     scenario = Scenario(
         name=name, environment=environment, bounds=bounds,  # type: ignore[arg-type]
         ego=ego, duration_s=duration_s, dt_s=dt_s, static_obstacles=tuple(obstacles),
         road=road, vehicles=tuple(vehicles), sensor=sensor, uncertainty=uncertainty,
-        planner=planner, version=version,
+        planner=planner, version=version, replay=replay,
     )
     _check_start_collisions(r, scenario)
     return scenario

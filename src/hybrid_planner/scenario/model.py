@@ -25,6 +25,8 @@ from ..vehicle import ModelNoise, VehicleGeometry
 
 Environment = Literal["unstructured", "semistructured"]
 ENVIRONMENTS: tuple[str, ...] = ("unstructured", "semistructured")
+#: how replayed vehicles (with a ``trajectory``) move: as recorded, or reactive (sim/replay.py)
+REPLAY_MODES: tuple[str, ...] = ("recorded", "reactive")
 FORMAT_VERSION = 1
 MAX_SPEED_MPS = 20.0  # the file format's limit on every speed (m/s); converters clip to it
 
@@ -277,6 +279,9 @@ class Scenario:
     uncertainty: Uncertainty = field(default_factory=Uncertainty)
     planner: tuple[tuple[str, Any], ...] = ()
     version: int = FORMAT_VERSION
+    #: replayed vehicles: "recorded" (their recorded states) or "reactive" (their recorded
+    #: path, progress by the IDM w.r.t. what is ahead on it: sim/replay.py)
+    replay: str = REPLAY_MODES[0]
 
     @property
     def planner_overrides(self) -> dict[str, Any]:
@@ -316,6 +321,8 @@ class Scenario:
         out["sensor"] = self.sensor.to_dict()
         out["uncertainty"] = self.uncertainty.to_dict()
         out["planner"] = dict(self.planner)
+        if self.replay != REPLAY_MODES[0]:  # not written when unset: files unchanged
+            out["replay"] = self.replay
         return out
 
     def __eq__(self, other: object) -> bool:

@@ -72,6 +72,7 @@ from .ladder import LadderParams, LadderResult, MarginLadder
 from .lane import LaneParams, give_way_goals, lane_view, plan_give_way
 from .recording import Frame as StepFrame
 from .recording import PlanFrame, Recorder, TrackView, track_view
+from .replay import REACTIVE, Body, ReactiveReplay, RecordedPath, ReplayParams, interp_trajectory
 from .result import AgentTrack, Frame, Outcome, PlanRecord, SimResult, direction_changes
 from .world import World
 
@@ -156,6 +157,7 @@ class SimParams:
     perception: PerceptionUseParams = field(default_factory=PerceptionUseParams)
     end: EndParams = field(default_factory=EndParams)
     lane: LaneParams = field(default_factory=LaneParams)  # the other lane (sim/lane.py)
+    replay: ReplayParams = field(default_factory=ReplayParams)  # reactive replay (sim/replay.py)
     arrival_tolerance_m: float = 0.6  # a traffic vehicle this close to its path's end leaves
     record_frames: bool = True
 
@@ -214,25 +216,6 @@ def _swept_box(corners: FloatArray, velocity: tuple[float, float], horizon_s: fl
     except Exception:  # degenerate (flat) boxes: keep the box itself
         return corners
     return np.asarray(pts[hull.vertices])
-
-
-def _interp_trajectory(traj: FloatArray, t: float) -> tuple[float, float, float, float]:
-    """Pose and speed of a recorded trajectory at time ``t`` (held at its ends)."""
-    ts = traj[:, 0]
-    if t <= ts[0]:
-        i = 0
-    elif t >= ts[-1]:
-        return float(traj[-1, 1]), float(traj[-1, 2]), float(traj[-1, 3]), 0.0
-    else:
-        i = int(np.searchsorted(ts, t) - 1)
-    j = min(i + 1, len(ts) - 1)
-    span = ts[j] - ts[i]
-    a = 0.0 if span <= 0 else (t - ts[i]) / span
-    x = traj[i, 1] + a * (traj[j, 1] - traj[i, 1])
-    y = traj[i, 2] + a * (traj[j, 2] - traj[i, 2])
-    yaw = traj[i, 3] + a * wrap_angle(traj[j, 3] - traj[i, 3])
-    v = math.hypot(traj[j, 1] - traj[i, 1], traj[j, 2] - traj[i, 2]) / span if span > 0 else 0.0
-    return float(x), float(y), float(wrap_angle(yaw)), float(v)
 
 
 def simulate(scenario: Scenario, seed: int = 0, params: SimParams | None = None,
@@ -378,9 +361,14 @@ class ClosedLoop:
             a.id: a.state for a in (self.traffic.agents if self.traffic is not None else ())}
         for vid, v in self.scripted.items():
             assert v.trajectory is not None
-            x, y, yaw, sp = _interp_trajectory(v.trajectory, 0.0)
+            x, y, yaw, sp = interp_trajectory(v.trajectory, 0.0)
             self.states[vid] = VehicleState(x, y, yaw, sp)
         self.geoms = {v.id: v.vehicle for v in scenario.vehicles}
+        # replay: reactive, the recorded path at the IDM's pace (sim/replay.py); else recorded
+        self.reactive = ReactiveReplay(
+            {vid: (RecordedPath(v.trajectory), v.vehicle) for vid, v in self.scripted.items()
+             if v.trajectory is not None}, p.replay) \
+            if scenario.replay == REACTIVE and self.scripted else None
         if self.traffic is not None:
             # B-ORCA's compiled kernels load (or, on a cold cache, compile) on the first
             # decision: make it here, untimed, like the planner's warm_up (decide is pure)
@@ -415,7 +403,12 @@ class ClosedLoop:
         # A replayed (recorded) vehicle leaves the scene after its last recorded state, as
         # CommonRoad's obstacles do; its states end there too.
         self.ends = {vid: float(v.trajectory[-1, 0]) for vid, v in self.scripted.items()
-                     if v.trajectory is not None}
+                     if v.trajectory is not None and self.reactive is None}
+        if self.reactive is not None:
+            # a reactive vehicle leaves at the end of its recorded path, whenever it gets there
+            for vid in self.scripted:
+                if vid not in self.appear:
+                    self.states[vid] = self.reactive.start(vid, 0.0)
         # A B-ORCA vehicle that has reached the end of its path leaves the scene too (as a
         # traffic simulator removes a vehicle at the end of its route), instead of standing.
         self.gone: set[str] = set()
@@ -739,6 +732,7 @@ class ClosedLoop:
                         if self.present(vid, self.t)]
             controls = {vid: (c[0], c[1]) for vid, c in self.traffic.decide(
                 states, EgoObservation(self.ego, self.ego_geom), dt, others=replayed).items()}
+        moved = self.replay_reactive(k * dt) if self.reactive is not None else {}
         self.t = t = k * dt
         new_ego = step(self.ego, accel, steer, dt, self.ego_geom, self.ego_limits, self.noise,
                        self.rng_ego)
@@ -747,16 +741,24 @@ class ClosedLoop:
         for vid in self.order:
             if vid in self.gone:
                 continue
-            if vid in self.scripted:
+            if vid in moved:
+                states[vid] = moved[vid]
+            elif self.reactive is not None and vid in self.scripted:
+                if vid not in self.reactive.progress and t >= self.appear.get(vid, 0.0) - 1e-9:
+                    states[vid] = self.reactive.start(vid, t)  # enters now, in step
+            elif vid in self.scripted:
                 traj = self.scripted[vid].trajectory
                 assert traj is not None
-                x, y, yaw, sp = _interp_trajectory(traj, t)
+                x, y, yaw, sp = interp_trajectory(traj, t)
                 states[vid] = VehicleState(x, y, yaw, sp)
             else:
                 a_cmd, s_cmd = controls.get(vid, (-limits.max_decel_mps2, 0.0))
                 states[vid] = step(states[vid], a_cmd, s_cmd, dt, geoms[vid], limits)
         if self.traffic is not None:
             self._retire_arrived_traffic()
+        if self.reactive is not None:
+            self.gone.update(vid for vid in self.reactive.progress
+                             if self.reactive.finished(vid, t))
         self.rows["ego"].append([t, ego.x, ego.y, ego.yaw, ego.speed])
         for vid in self.order:
             if self.present(vid, t):
@@ -765,6 +767,20 @@ class ClosedLoop:
         if p.record_frames:
             self.frames.append(Frame(t, self.pts, tuple(tr.box.corners() for tr in self.tracks),
                                      len(self.paths) - 1, self.state.mode.value))
+
+    def replay_reactive(self, t1: float) -> dict[str, VehicleState]:
+        """The reactive replayed vehicles' states at ``t1``, from everything at ``self.t``."""
+        assert self.reactive is not None
+        r, t, states = self.reactive, self.t, self.states
+        bodies = {vid: Body(self.geoms[vid].corners(st.x, st.y, st.yaw),
+                            st.speed * math.cos(st.yaw), st.speed * math.sin(st.yaw))
+                  for vid in self.order if self.present(vid, t)
+                  for st in (states[vid],)}
+        e = self.ego
+        bodies["ego"] = Body(self.ego_geom.corners(e.x, e.y, e.yaw), e.speed * math.cos(e.yaw),
+                             e.speed * math.sin(e.yaw))
+        moving = [vid for vid in self.order if vid in r.progress and self.present(vid, t)]
+        return r.step(t, t1, moving, bodies)
 
     def _retire_arrived_traffic(self) -> None:
         assert self.traffic is not None
