@@ -3,13 +3,15 @@ collision the ego causes (the rule, on closed-loop drives and on an edited resul
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
+from hybrid_planner.geometry import footprint_corners
 from hybrid_planner.scenario.io import scenario_from_dict
-from hybrid_planner.sim.fault import EGO, REAR_ENDED, collision_fault
+from hybrid_planner.sim.fault import EGO, REAR_ENDED, FaultParams, collision_fault
 from hybrid_planner.sim.loop import simulate
 
 CAR = {"length": 4.0, "width": 1.8, "wheelbase": 2.6, "rear_overhang": 0.9}
@@ -69,3 +71,51 @@ def test_a_cut_in_and_reversing_are_the_egos() -> None:
     assert collision_fault(edited, s) == EGO
     # no collision: no fault
     assert collision_fault(replace(r, collision=None), s) is None
+
+
+def _arc(s: np.ndarray, radius: float) -> np.ndarray:
+    """Rear-axle poses at arc lengths ``s`` of a left circle of ``radius`` from (0, 0, 0)."""
+    phi = s / radius
+    return np.column_stack([radius * np.sin(phi), radius * (1.0 - np.cos(phi)), phi])
+
+
+def _edited(r: Any, ego_rows: np.ndarray, other_rows: np.ndarray) -> Any:
+    """The drive ``r`` with the two tracks replaced and the collision at their first contact
+    (found with shapely)."""
+    from shapely.geometry import Polygon
+
+    ego, other = r.agents[0], r.agents[1]
+    g = CAR
+    t_hit = None
+    for e, o in zip(ego_rows, other_rows, strict=True):
+        pe = Polygon(footprint_corners(e[1], e[2], e[3], g["length"], g["width"],
+                                       g["rear_overhang"]))
+        po = Polygon(footprint_corners(o[1], o[2], o[3], g["length"], g["width"],
+                                       g["rear_overhang"]))
+        if pe.intersects(po):
+            t_hit = float(e[0])
+            break
+    assert t_hit is not None
+    keep = ego_rows[:, 0] <= t_hit + 1e-9
+    return replace(r, agents=(replace(ego, states=ego_rows[keep]),
+                              replace(other, states=other_rows[keep])),
+                   collision={"time_s": t_hit, "with": "vehicle:rec"})
+
+
+def test_a_follower_on_the_egos_track_in_a_tight_turn_rear_ends_it() -> None:
+    """Regression (DEU_Flensburg): in a tight turn the ego is further round than the car
+    behind it, so the two head 30-40 deg apart at the contact; the car drives along the ego's
+    own track and hits its rear: rear-ended, not the ego's."""
+    s, r = _rear_end()
+    t = np.arange(0.0, 4.0, 0.05)
+    ego_pose = _arc(12.0 + 2.0 * t, 6.0)
+    car_pose = _arc(6.0 * t, 6.0)
+    ego_rows = np.column_stack([t, ego_pose, np.full_like(t, 2.0)])
+    car_rows = np.column_stack([t, car_pose, np.full_like(t, 6.0)])
+    edited = _edited(r, ego_rows, car_rows)
+    t_hit = float(edited.collision["time_s"])
+    k = round(t_hit / 0.05)
+    assert math.degrees(ego_rows[k, 3] - car_rows[k, 3]) > 30.0  # beyond the same-heading rule
+    assert collision_fault(edited, s) == REAR_ENDED
+    # without the track rule (the rule before): the ego's
+    assert collision_fault(edited, s, FaultParams(track_s=0.0)) == EGO

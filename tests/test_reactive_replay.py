@@ -220,3 +220,47 @@ def test_a_follower_close_behind_is_no_leader() -> None:
     assert gap == pytest.approx(10.0 - 0.3, abs=0.26) and along == pytest.approx(10.0)
     st = rr.step(0.0, 0.05, ["a"], {"ego": behind})["a"]
     assert rr.progress["a"].in_step and st.x == pytest.approx(0.5)
+
+
+def test_a_crossing_car_waits_for_the_ego_instead_of_driving_into_its_side() -> None:
+    """A recorded car crosses the ego's road (north, at x = 30) at 5 m/s, timed to meet the
+    ego: recorded, it drives into the ego's side (the ego's collision by the fault rule);
+    reactive, it sees the ego coming along its path and waits, then goes on."""
+    ts = np.arange(0.0, 10.0 + 1e-9, 0.5)
+    traj = [[float(t), 30.0, float(-11.0 + 5.0 * t), 90.0] for t in ts]
+    doc = _doc([[0.0, 2.0, 2.0, 0.0], [1.0, 3.0, 2.0, 0.0]], None)
+    doc["bounds"] = [0, -15, 60, 45]
+    doc["duration_s"] = 12.0
+    doc["ego"]["speed"], doc["ego"]["desired_speed"] = 2.0, 2.0
+    doc["vehicles"][0].update(pose={"x": 30.0, "y": -11.0, "yaw_deg": 90.0},
+                              path=[[30.0, -11.0], [30.0, 39.0]], trajectory=traj)
+    recorded = scenario_from_dict(doc, "x")
+    r0 = simulate(recorded, seed=0)
+    assert r0.collision is not None and r0.collision["with"] == "vehicle:rec"
+    r = simulate(replace(recorded, replay="reactive"), seed=0)
+    assert r.collision is None
+    ego, car = r.agents[0].states, r.agents[1].states
+    line = LineString([(30.0, -11.0), (30.0, 39.0)])
+    for c in car:
+        assert line.distance(Point(c[1], c[2])) < 1e-9  # on its recorded path
+    # it stood while the ego passed, and went on past the road afterwards
+    assert car[:, 4].min() < 0.05 and car[-1, 2] > 14.0
+    for e, c in zip(ego, car, strict=False):
+        fe = Polygon(GEOM.corners(e[1], e[2], e[3]))
+        assert fe.distance(Polygon(GEOM.corners(c[1], c[2], c[3]))) > 0.5
+
+
+def test_the_oncoming_car_at_wervik_sees_the_ego_turn_across_its_lane() -> None:
+    """Regression (BEL_Wervik, reactive): the ego turns left across the lane of an oncoming
+    recorded car. Predicted at constant velocity the ego runs beside that lane, so the car saw
+    it only once it was on its path, braked at 8 m/s^2 and still hit it; the ego's footprints
+    along the path it follows (its intent) let the car wait in time."""
+    pytest.importorskip("commonroad")
+    from hybrid_planner.convert.commonroad import CommonRoadParams, convert_commonroad
+
+    data = Path(__file__).resolve().parents[1] / "benchmarks" / "data" / "commonroad"
+    s = convert_commonroad(data / "BEL_Wervik-4_1_T-1.xml", 1, CommonRoadParams()).scenario
+    r = simulate(replace(s, replay="reactive", duration_s=8.0), seed=0)
+    assert r.collision is None
+    car = next(a for a in r.agents if a.id == "cr317").states
+    assert car[:, 4].min() < 0.05  # it waited

@@ -12,7 +12,10 @@ A collision is **rear-ended by a replayed vehicle** when, at the collision time,
 2. the ego is not reversing (speed >= -0.05 m/s);
 3. the contact is at the ego's rear: the centroid of the overlap of the two footprints lies
    behind the ego's footprint centre by more than a quarter of the ego's length;
-4. both head the same way (within 30 deg);
+4. both head the same way (within 30 deg), or the other follows the ego's own track: within
+   the last ``track_s`` (10 s) the ego's rear axle passed within ``track_m`` (1 m) of where the
+   other's is now, heading within 30 deg of the other's heading (a follower in a turn: the ego
+   is further round the turn than the car behind it);
 5. the other is closing in: its speed along the ego's heading exceeds the ego's speed;
 6. the ego did not cut in: ``cut_in_s`` (1 s) before, the ego's footprint already lay in
    the corridor the other's footprint swept from then to the contact.
@@ -42,6 +45,8 @@ class FaultParams:
     same_heading_deg: float = 30.0
     cut_in_s: float = 1.0
     reverse_mps: float = 0.05
+    track_s: float = 10.0
+    track_m: float = 1.0
 
 
 def _state_at(track: AgentTrack, t: float) -> np.ndarray:
@@ -55,6 +60,17 @@ def _polygon(track: AgentTrack, row: np.ndarray):  # type: ignore[no-untyped-def
 
     return Polygon(footprint_corners(float(row[1]), float(row[2]), float(row[3]), track.length,
                                      track.width, track.rear_overhang))
+
+
+def _on_track(ego: AgentTrack, other: np.ndarray, t: float, p: FaultParams) -> bool:
+    """Whether the other (state row ``other``) is where the ego drove within the last
+    ``track_s`` before ``t``, heading as the ego did there."""
+    rows = ego.states[(ego.states[:, 0] >= t - p.track_s) & (ego.states[:, 0] < t)]
+    if len(rows) == 0:
+        return False
+    near = np.hypot(rows[:, 1] - other[1], rows[:, 2] - other[2]) <= p.track_m
+    turn = np.abs(np.remainder(rows[:, 3] - other[3] + math.pi, math.tau) - math.pi)
+    return bool(np.any(near & (turn <= math.radians(p.same_heading_deg))))
 
 
 def collision_fault(result: SimResult, scenario: Scenario,
@@ -87,7 +103,8 @@ def collision_fault(result: SimResult, scenario: Scenario,
     behind = (overlap.centroid.x - c.x) * ux + (overlap.centroid.y - c.y) * uy
     if not behind < -p.rear_fraction * ego.length:
         return EGO  # 3
-    if abs(math.remainder(o[3] - e[3], math.tau)) > math.radians(p.same_heading_deg):
+    if abs(math.remainder(o[3] - e[3], math.tau)) > math.radians(p.same_heading_deg) \
+            and not _on_track(ego, o, t, p):
         return EGO  # 4
     if not o[4] * math.cos(o[3] - e[3]) > e[4]:
         return EGO  # 5

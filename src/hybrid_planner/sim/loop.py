@@ -778,9 +778,22 @@ class ClosedLoop:
                   for st in (states[vid],)}
         e = self.ego
         bodies["ego"] = Body(self.ego_geom.corners(e.x, e.y, e.yaw), e.speed * math.cos(e.yaw),
-                             e.speed * math.sin(e.yaw))
+                             e.speed * math.sin(e.yaw), self.ego_future(r.p))
         moving = [vid for vid in self.order if vid in r.progress and self.present(vid, t)]
         return r.step(t, t1, moving, bodies)
+
+    def ego_future(self, rp: ReplayParams) -> tuple[FloatArray, ...] | None:
+        """The ego's footprints ahead along the path it follows at its speed, every
+        ``crossing_step_s`` over ``crossing_horizon_s`` (what the traffic sees of its intent,
+        as a driver sees a turn signal); None while it reverses or stands."""
+        f, v = self.follow, self.ego.speed
+        if v < rp.crossing_min_speed_mps or f.reverse:
+            return None
+        taus = np.arange(rp.crossing_step_s, rp.crossing_horizon_s + 1e-9, rp.crossing_step_s)
+        s = np.minimum(f.s + v * taus, f.s_values[-1])
+        k = np.clip(np.searchsorted(f.s_values, s), 0, len(f.poses) - 1)
+        g = self.ego_geom
+        return tuple(g.corners(float(q[0]), float(q[1]), float(q[2])) for q in f.poses[k])
 
     def _retire_arrived_traffic(self) -> None:
         assert self.traffic is not None

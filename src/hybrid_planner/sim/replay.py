@@ -63,12 +63,14 @@ class ReplayParams:
     crossing_step_s: float = 0.25
     crossing_window_s: float = 1.0
     crossing_min_speed_mps: float = 0.5
+    crossing_min_angle_deg: float = 45.0  # a body moving closer than this to the vehicle's
+    # heading moves along with it (a leader or a follower), it does not cross its path
 
     def __post_init__(self) -> None:
         for name in ("time_headway_s", "max_accel_mps2", "comfort_decel_mps2", "exponent",
                      "max_decel_mps2", "path_step_m", "min_lookahead_m", "lookahead_s",
                      "in_step_m", "negligible_mps2", "crossing_horizon_s", "crossing_step_s",
-                     "crossing_window_s", "crossing_min_speed_mps"):
+                     "crossing_window_s", "crossing_min_speed_mps", "crossing_min_angle_deg"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name}: must be > 0, got {getattr(self, name)!r}")
         for name in ("min_gap_m", "lateral_margin_m"):
@@ -131,11 +133,13 @@ class RecordedPath:
 @dataclass(frozen=True)
 class Body:
     """Something a reactive vehicle may meet on its path: footprint corners (4, 2) and
-    velocity (m/s, world frame)."""
+    velocity (m/s, world frame); ``future``, when known, its footprint corners at
+    ``crossing_step_s``, 2 x ``crossing_step_s``, ... (else it moves at constant velocity)."""
 
     corners: FloatArray
     vx: float
     vy: float
+    future: tuple[FloatArray, ...] | None = None
 
 
 @dataclass
@@ -186,9 +190,10 @@ class ReactiveReplay:
         """(gap, speed along the path) of ``body`` ahead of vehicle ``vid``: how far the
         vehicle's footprint (grown by the lateral margin) moves along its recorded path before
         it touches the body (inf when not within the look-ahead). A moving body that is not
-        on the path now but, at constant velocity, crosses it within ``crossing_horizon_s``
-        about when the vehicle gets there (within ``crossing_window_s``) is a standing
-        obstacle where it crosses: the IDM alone follows, it does not see crossing traffic."""
+        on the path now but crosses it within ``crossing_horizon_s`` (at constant velocity, or
+        along its ``future``), and is still there when the vehicle could get there (at most
+        ``crossing_window_s`` earlier), is a standing obstacle where it first crosses: the IDM
+        alone follows, it does not see crossing traffic."""
         p, (path, g), pr = self.p, self.paths[vid], self.progress[vid]
         reach = max(p.min_lookahead_m, p.lookahead_s * max(pr.v, 0.0))
         s_vals = pr.s + np.arange(0.0, reach + p.path_step_m, p.path_step_m)
@@ -202,34 +207,48 @@ class ReactiveReplay:
                   + speed * p.crossing_horizon_s)
         if math.hypot(c[0] - poses[0, 0], c[1] - poses[0, 1]) > radius:
             return math.inf, 0.0
-        outline = _outline(body.corners, 0.25)
-        # only what lies ahead of the vehicle's middle (the grown footprint reaches behind its
-        # rear too: a follower close behind is not a leader)
         x0, y0, yaw0 = poses[0]
-        u = (outline[:, 0] - x0) * math.cos(yaw0) + (outline[:, 1] - y0) * math.sin(yaw0)
-        outline = outline[u > 0.5 * g.length - g.rear_overhang]
-        if len(outline) == 0:
-            return math.inf, 0.0
-        hit = first_contact_s(poses, s_vals, outline, g, p.lateral_margin_m)
+        middle = 0.5 * g.length - g.rear_overhang
+
+        def ahead_of_middle(pts: FloatArray) -> FloatArray:
+            """Only what lies ahead of the vehicle's middle: the grown footprint reaches
+            behind its rear too, and a follower close behind is no leader."""
+            u = (pts[:, 0] - x0) * math.cos(yaw0) + (pts[:, 1] - y0) * math.sin(yaw0)
+            return pts[u > middle]
+
+        full = _outline(body.corners, 0.25)
+        outline = ahead_of_middle(full)
+        hit = first_contact_s(poses, s_vals, outline, g, p.lateral_margin_m) \
+            if len(outline) else math.inf
         if math.isfinite(hit):
             yaw = float(path.poses(np.array([hit]))[0, 2])
             along = body.vx * math.cos(yaw) + body.vy * math.sin(yaw)
             return hit - pr.s, max(along, 0.0)
-        if speed < p.crossing_min_speed_mps:
-            return math.inf, 0.0
+        if speed < p.crossing_min_speed_mps or (
+                body.vx * math.cos(yaw0) + body.vy * math.sin(yaw0) > speed * math.cos(
+                    math.radians(p.crossing_min_angle_deg))):
+            return math.inf, 0.0  # standing, or moving along with the vehicle: not crossing
         shift = np.array([body.vx, body.vy])
-        for tau in np.arange(p.crossing_step_s, p.crossing_horizon_s + 1e-9, p.crossing_step_s):
-            hit = first_contact_s(poses, s_vals, outline + tau * shift, g, p.lateral_margin_m)
+        taus = np.arange(p.crossing_step_s, p.crossing_horizon_s + 1e-9, p.crossing_step_s)
+        nearest = math.inf
+        for k, tau in enumerate(taus):
+            if body.future is not None:
+                if k >= len(body.future):
+                    break
+                ahead = _outline(body.future[k], 0.25)
+            else:
+                ahead = full + tau * shift
+            ahead = ahead_of_middle(ahead)
+            hit = first_contact_s(poses, s_vals, ahead, g, p.lateral_margin_m) \
+                if len(ahead) else math.inf
             if not math.isfinite(hit):
                 continue
             d = hit - pr.s  # when the vehicle gets there, speeding up at most at max_accel
             v, a = max(pr.v, 0.0), p.max_accel_mps2
             t_me = (-v + math.sqrt(v * v + 2.0 * a * d)) / a
-            if abs(t_me - tau) <= p.crossing_window_s:
-                return d, 0.0
-            if t_me < tau - p.crossing_window_s:
-                return math.inf, 0.0  # through before it comes
-        return math.inf, 0.0
+            if tau >= t_me - p.crossing_window_s:  # it is (still) there when the vehicle is
+                nearest = min(nearest, d)
+        return nearest, 0.0
 
     def idm_interaction(self, v: float, gap: float, v_lead: float, min_gap: float,
                         headway: float) -> float:
