@@ -320,3 +320,90 @@ def test_give_way_goals_behind_the_obstacle_or_ahead_once_past() -> None:
     # with the rear axle already past the obstacle: ahead of it first
     goals = give_way_goals(REF, 13.0, obstacle, HALF, GEOM, 12.0, LP)
     assert goals[0][1] == pytest.approx(12.5 + GEOM.rear_overhang + 0.5)
+
+
+# ------------------------------------------------------------------ each waiting for the other
+STALLED = replace(ENTRY, conflict=True, conflict_standing=True, traffic_ahead=True)
+
+
+def test_standing_vehicle_in_conflict_is_reported_as_standing() -> None:
+    standing = _track(3, 13.0, 2.0, 0.0, moving=False)
+    v = _view([standing], ever=(3,))
+    assert v.conflict and v.conflict_standing
+    v = _view([_track(1, 22.0, 2.0, -2.0)])
+    assert v.conflict and not v.conflict_standing  # it comes: wait for it
+    # one standing, one coming: not every vehicle in conflict waits
+    v = _view([standing, _track(1, 22.0, 2.0, -2.0)], ever=(3,))
+    assert v.conflict and not v.conflict_standing
+
+
+def test_regression_gate_wait_for_a_vehicle_that_waits_too_gives_way() -> None:
+    """semistructured-s913577-0009 / -0013: the ego stood at the lane-entry gate, its nose
+    0.04-0.1 m over the lane line; the oncoming B-ORCA car stopped beside it (0.33-0.38 m
+    between them: too little for its discs) and each waited for the other until the end. Once
+    both stand for stalled_give_way_s the ego gives way, reverse allowed, back along its lane."""
+    state, action, _ = behave(BehaviourState(still_since=1.0),
+                              obs(t=1.0, lane=replace(STALLED, conflict_standing=False)), P)
+    assert state.mode is Behaviour.WAIT_FOR_GAP and action.replan is None
+    # the vehicle comes on: wait at the gate, however long
+    for k in range(1, 30):
+        state, action, _ = behave(state, obs(t=1.0 + 0.2 * k,
+                                             lane=replace(STALLED, conflict_standing=False)), P)
+        assert action.replan is None and state.mode is Behaviour.WAIT_FOR_GAP
+    # it stops too: not at once ...
+    state2 = replace(state, still_since=10.0)
+    _, action, _ = behave(state2, obs(t=10.0 + P.stalled_give_way_s - 0.2, lane=STALLED), P)
+    assert action.replan is None
+    # ... but once the ego has stood stalled_give_way_s
+    state, action, _ = behave(state, obs(t=7.0, lane=STALLED), P)
+    assert action.replan is ReplanReason.GIVE_WAY and action.reverse
+    # the give-way is found: driven, then the ego waits for the traffic to pass
+    state, changes = after_plan(state, obs(t=7.0, lane=STALLED), PlanOutcome(
+        found=True, s_m=0.0, manoeuvre_until_s=1.5, give_way_until_s=1.5), P)
+    assert state.mode is Behaviour.MANOEUVRE and state.gate_s == math.inf
+    assert changes[-1].reason == "planned a reverse manoeuvre to give way"
+
+
+def test_regression_give_way_planned_after_standing_is_driven_before_it_is_done() -> None:
+    """The give-way counted as done at once when the ego had stood >= reverse_after_s before
+    it was planned (it had waited at the gate): standing counts from the plan on."""
+    state = BehaviourState(mode=Behaviour.WAIT_FOR_GAP, still_since=2.0)
+    state = replace(state, pending=ReplanReason.GIVE_WAY)
+    state, _ = after_plan(state, obs(t=8.0, lane=STALLED), PlanOutcome(
+        found=True, s_m=0.0, manoeuvre_until_s=1.5, give_way_until_s=1.5), P)
+    # 0.2 s later, still standing (the tracker has not got going): not done
+    state, _, changes = behave(state, obs(t=8.2, s=0.0, lane=LaneView(traffic_ahead=True)), P)
+    assert state.mode is Behaviour.MANOEUVRE and not state.gave_way and changes == ()
+    # standing on it reverse_after_s after the plan: done (a cusp stop a little short)
+    state, _, changes = behave(state, obs(t=8.0 + P.reverse_after_s, s=0.5,
+                                          lane=LaneView(traffic_ahead=True)), P)
+    assert state.gave_way and changes[-1].reason == "gave way: waiting for the traffic to pass"
+
+
+def test_regression_failed_way_round_traffic_keeps_the_gate() -> None:
+    """A failed `traffic` plan ended the gate's wait: FOLLOW ('path ahead clear'), YIELD and
+    back to WAIT_FOR_GAP one period later, every few seconds (0009 / 0013)."""
+    state, _, _ = behave(BehaviourState(), obs(lane=replace(ENTRY, conflict=True)), P)
+    gate = state.gate_s
+    state = replace(state, pending=ReplanReason.TRAFFIC)
+    state, changes = after_plan(state, obs(t=4.0, lane=replace(ENTRY, conflict=True)),
+                                PlanOutcome(found=False), P)
+    assert state.mode is Behaviour.WAIT_FOR_GAP and state.gate_s == gate and changes == ()
+    state, _, changes = behave(state, obs(t=4.2, lane=replace(ENTRY, conflict=True),
+                                          danger=Danger(by_traffic=True)), P)
+    assert state.mode is Behaviour.WAIT_FOR_GAP and changes == () and not state.no_path
+
+
+def test_give_way_goals_from_the_gate_are_behind_the_ego_on_the_reference() -> None:
+    obstacle = np.array([[x, y] for x in np.linspace(10.0, 12.5, 11) for y in (-0.7, 0.7)])
+    goals = give_way_goals(REF, 6.0, obstacle, HALF, GEOM, 12.0, LP, in_lane=True)
+    assert [s for _, s in goals] == pytest.approx([6.0 - LP.give_way_step_m,
+                                                   6.0 - 2 * LP.give_way_step_m])
+    lane = box(-5, -HALF, 50, HALF)
+    for pose, _ in goals:
+        assert lane.contains(_footprint((pose.x, pose.y, pose.yaw)))
+        # beyond the planner's goal tolerance (0.5 m) of where the ego stands: a real move
+        assert math.hypot(pose.x - 6.0, pose.y) > 0.5
+    # none before the start of the reference
+    assert [s for _, s in give_way_goals(REF, 2.0, obstacle, HALF, GEOM, 12.0, LP,
+                                         in_lane=True)] == pytest.approx([0.5])

@@ -84,6 +84,8 @@ class BehaviourParams:
     occlusion_wait_s: float = 3.0  # the other lane hidden at its entry this long: edge out
     give_way_speed_mps: float = 0.1  # a give-way is planned once the ego is this slow
     give_way_hold_s: float = 10.0  # back in the own lane, wait at most this long for traffic
+    stalled_give_way_s: float = 2.0  # standing before the other lane this long, the vehicle
+    # it waits for standing too (each waiting for the other): give way, back along the lane
 
     def __post_init__(self) -> None:
         for name in ("creep_speed_mps", "deviation_replan_m", "retry_period_s",
@@ -92,7 +94,7 @@ class BehaviourParams:
                 raise ValueError(f"{name}: must be > 0, got {getattr(self, name)!r}")
         for name in ("thin_slow_m", "yield_before_replan_s", "stuck_replan_s",
                      "track_settle_s", "reverse_after_s", "wait_after_s",
-                     "occlusion_wait_s", "give_way_hold_s"):
+                     "occlusion_wait_s", "give_way_hold_s", "stalled_give_way_s"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"{name}: must be >= 0, got {getattr(self, name)!r}")
 
@@ -122,7 +124,8 @@ class LaneView:
     predicted at constant velocity, meets the ego on that stretch before it is back;
     ``visible``: the stretch (and a look-out beyond) is not occluded within sensor range;
     ``traffic_ahead``: a vehicle (moving, or standing after it once moved) ahead on the road
-    has not passed the ego yet (computed whether or not the path leaves the lane)."""
+    has not passed the ego yet (computed whether or not the path leaves the lane);
+    ``conflict_standing``: every vehicle in conflict stands (it once moved: it waits too)."""
 
     leaves_lane: bool = False
     in_other_lane: bool = False
@@ -131,6 +134,7 @@ class LaneView:
     conflict: bool = False
     visible: bool = True
     traffic_ahead: bool = False  # a vehicle track ahead on the road has not passed the ego
+    conflict_standing: bool = False  # the vehicles in conflict stand (waiting for the ego?)
 
 
 @dataclass(frozen=True)
@@ -192,6 +196,7 @@ class BehaviourState:
     gave_way: bool = False  # the gate is the end of a give-way: wait for the traffic to pass
     edging: bool = False  # entering an occluded other lane at the creep speed until in view
     give_way_until_s: float = -math.inf  # giving way (back into the own lane) up to here
+    give_way_t: float = -math.inf  # when that give-way was planned
     braking_to_give_way: bool = False  # met in the other lane while moving: stop, then plan
 
     @property
@@ -243,6 +248,12 @@ def behave(state: BehaviourState, obs: Observation, p: BehaviourParams
     lane = obs.lane
     giving_way = obs.s_m < state.give_way_until_s
     meets = lane.in_other_lane and lane.conflict and not giving_way
+    # Standing before the other lane, the vehicle it waits for standing too: each waits for
+    # the other (the ego's nose near the other lane leaves the vehicle too little room to
+    # pass, as B-ORCA judges it). The ego gives way: back along its lane, out of the way.
+    stalled = (lane.leaves_lane and not lane.in_other_lane and lane.conflict
+               and lane.conflict_standing and not giving_way and not state.gave_way
+               and standing_for(state, t) >= p.stalled_give_way_s)
     # A give-way is planned from where the ego stands: a path that starts at a moving pose is
     # overshot while braking for its first cusp (steered for reverse while still rolling on)
     moving = abs(obs.speed_mps) > p.give_way_speed_mps
@@ -266,6 +277,8 @@ def behave(state: BehaviourState, obs: Observation, p: BehaviourParams
     elif meets:
         # met in the other lane: back into the own lane, once standing
         reason = None if moving else ReplanReason.GIVE_WAY
+    elif stalled:
+        reason = ReplanReason.GIVE_WAY
     elif d.blocked:
         reason = ReplanReason.BLOCKED
     elif (d.by_traffic and state.traffic_block_since is not None
@@ -325,8 +338,11 @@ def _give_way_hold(state: BehaviourState, obs: Observation, p: BehaviourParams,
         return _to(state, Behaviour.FOLLOW, t, why, out)
     end = state.give_way_until_s
     # done: at the end of the give-way piece, or standing on it (the tracker stops at a cusp
-    # a little off its arc length)
-    if end == -math.inf or (obs.s_m < end - 0.3 and standing_for(state, t) < p.reverse_after_s):
+    # a little off its arc length) since it was planned (standing before, while it waited
+    # for the traffic, is no sign that it is done)
+    stood = (t - max(state.still_since, state.give_way_t)
+             if state.still_since is not None else 0.0)
+    if end == -math.inf or (obs.s_m < end - 0.3 and stood < p.reverse_after_s):
         return state
     if obs.lane.in_other_lane:
         # not out of the other lane after all (tracking error at the end of a manoeuvre):
@@ -387,7 +403,8 @@ def after_plan(state: BehaviourState, obs: Observation, outcome: PlanOutcome,
         state = replace(state, manoeuvre_until_s=outcome.manoeuvre_until_s
                         if outcome.manoeuvre_until_s > 0 else -math.inf,
                         gate_s=math.inf, gate_since=None, edging=False, gave_way=False,
-                        give_way_until_s=outcome.give_way_until_s if gave_way else -math.inf)
+                        give_way_until_s=outcome.give_way_until_s if gave_way else -math.inf,
+                        give_way_t=t if gave_way else -math.inf)
         if gave_way and state.mode is Behaviour.MANOEUVRE:
             # (a manoeuvre already: the transition below would not be recorded)
             state = _to(state, Behaviour.FOLLOW, t, "giving way", out)
@@ -406,6 +423,11 @@ def after_plan(state: BehaviourState, obs: Observation, outcome: PlanOutcome,
             state = replace(state, thin_until_s=-math.inf)
             mode = Behaviour.YIELD if state.mode is Behaviour.YIELD else Behaviour.FOLLOW
             state = _to(state, mode, t, f"planned ({reason})", out)
+        return state, tuple(out)
+    if reason is ReplanReason.TRAFFIC:
+        # no (short) way round the traffic: keep yielding, and a wait at the lane-entry gate
+        # goes on (the gate's path is still free; ending the wait here sent the ego from
+        # WAIT_FOR_GAP to FOLLOW and straight back, every few seconds)
         return state, tuple(out)
     # A plan that failed ends a wait at the lane-entry gate (its path is blocked now): from
     # here on the ego waits without a plan, re-planning at the retry rate.

@@ -98,6 +98,49 @@ def points_in_swept_footprint(poses: FloatArray, points: FloatArray, length: flo
                                        length - rear + margin, 0.5 * width + margin) >= 0
 
 
+def box_distance(poses: FloatArray, points: FloatArray, length: float, width: float,
+                 rear: float) -> FloatArray:
+    """(poses, points) how far each point lies outside the footprint at each pose (m; <= 0
+    inside): max(lo - u, u - hi, |v| - hw) in the pose's frame. A point is inside the
+    footprint grown by ``margin`` exactly when this is <= ``margin`` (as in ``_inside``)."""
+    c = np.cos(poses[:, 2])[:, None]
+    s = np.sin(poses[:, 2])[:, None]
+    dx = points[None, :, 0] - poses[:, 0:1]
+    dy = points[None, :, 1] - poses[:, 1:2]
+    u = c * dx + s * dy
+    v = -s * dx + c * dy
+    return np.asarray(np.maximum(np.maximum(-rear - u, u - (length - rear)),
+                                 np.abs(v) - 0.5 * width))
+
+
+def approached(now: FloatArray, ahead: FloatArray, points: FloatArray, geom: VehicleGeometry,
+               margin: float, tolerance_m: float = 0.005) -> np.ndarray:
+    """Mask of the ``points`` that following ``ahead`` (poses from the ego onwards) may bring
+    the footprint within ``margin`` of *closer than it already is* at the pose ``now``.
+
+    A return that lies within the margin of the footprint where the ego already is, and that
+    no pose ahead comes closer to (by more than ``tolerance_m``), is the side of something the
+    ego passes at the distance it already keeps: with LiDAR range noise of a few centimetres
+    such returns scatter into any margin of a few centimetres (or into the car itself, which
+    no real return can be), scan after scan. They say nothing about the way ahead, and taken
+    for obstacles they stopped the ego beside what it was passing for good (a path followed at
+    0.066 m from a box, ``creep`` <-> ``safe_stop`` until the end). Every other point is kept:
+    farther than the margin now, or one the path goes into."""
+    keep = np.ones(len(points), dtype=bool)
+    if len(points) == 0:
+        return keep
+    g = geom
+    d_now = box_distance(np.asarray(now, dtype=float).reshape(1, 3), points, g.length,
+                         g.width, g.rear_overhang)[0]
+    near = np.flatnonzero(d_now <= margin)
+    if len(near) == 0 or len(ahead) == 0:
+        return keep
+    d_ahead = box_distance(np.asarray(ahead, dtype=float), points[near], g.length, g.width,
+                           g.rear_overhang).min(axis=0)
+    keep[near] = d_ahead < d_now[near] - tolerance_m
+    return keep
+
+
 def moving_returns(points: FloatArray, tracks: Sequence[Track], track_margin_m: float
                    ) -> np.ndarray:
     """Mask of the returns that belong to a moving track (within ``track_margin_m`` of its box)."""
@@ -110,11 +153,16 @@ def moving_returns(points: FloatArray, tracks: Sequence[Track], track_margin_m: 
 
 def assess(ahead: FloatArray, points: FloatArray, tracks: Sequence[Track],
            geom: VehicleGeometry, p: DangerParams, track_margin_m: float,
-           map_points: FloatArray | None = None) -> Danger:
+           map_points: FloatArray | None = None, now: int | None = None) -> Danger:
     """The :class:`Danger` of following the poses ``ahead`` among ``points`` and ``tracks``,
-    and across the known ``map_points``."""
+    and across the known ``map_points``. ``now``: the index in ``ahead`` of the path's pose
+    where the ego is; static returns that the path does not bring closer than they already
+    are there are not danger (:func:`approached`)."""
     moving = moving_returns(points, tracks, track_margin_m)
     static_pts = points[~moving]
+    if now is not None and len(static_pts) and len(ahead):
+        static_pts = static_pts[approached(ahead[now], ahead[now:], static_pts, geom,
+                                           p.block_margin_m)]
     g = geom
     crosses_map = map_points is not None and points_in_swept_footprint(
         ahead, map_points, g.length, g.width, g.rear_overhang, p.hard_margin_m)
@@ -181,4 +229,7 @@ def contact_ahead(pose: tuple[float, float, float], direction: int, distance_m: 
     d = direction * np.linspace(0.0, distance_m, n + 1)
     poses = np.column_stack([x + d * np.cos(yaw), y + d * np.sin(yaw), np.full(n + 1, yaw)])
     g = geom
+    # a return inside the car itself that the motion does not go into is range noise off
+    # something beside it (no real return lies inside the car): not a reason to brake
+    points = points[approached(poses[0], poses, points, g, 0.0)]
     return points_in_swept_footprint(poses, points, g.length, g.width, g.rear_overhang, 0.0)

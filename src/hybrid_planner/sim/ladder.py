@@ -3,15 +3,22 @@
 The planner keeps ``safety_margin_m`` (R_coll) around the footprint. Two situations need less:
 the ego already stands closer than R_coll to something (the start is invalid: plan out with
 ``fallback_margin_m``), or it has stood still for ``degraded_after_s`` before a gap that R_coll
-closes (a last resort with ``degraded_margin_m``). Every rung runs inside what is left of the
-same real-time budget. :meth:`MarginLadder.plan` returns the planner's answer, the margin that
-gave it and the total planning time."""
+closes (a last resort with ``degraded_margin_m``). A start still invalid at the fallback
+margin is retried once more with the returns that lie within that margin of the ego's own
+footprint left out (the ego stands there untouched: LiDAR range noise off what it stands
+beside scatters returns into any margin of a few centimetres, and no plan could ever start);
+every other return and every box keeps the fallback margin. Every rung runs inside what is
+left of the same real-time budget. :meth:`MarginLadder.plan` returns the planner's answer,
+the margin that gave it and the total planning time."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+
+import numpy as np
 
 from ..planning import PlannerParams, PlanningProblem, PlanResult, PlanStatus, plan_path
+from .danger import box_distance
 
 
 @dataclass(frozen=True)
@@ -86,4 +93,22 @@ class MarginLadder:
         if rung is None:
             return LadderResult(res, margin, total, False)
         res = plan_path(problem, prm.replace(safety_margin_m=rung, time_limit_s=left))
-        return LadderResult(res, rung, total + res.plan_time_s, True)
+        total += res.plan_time_s
+        left = prm.time_limit_s - total
+        if res.status == PlanStatus.INVALID_START and rung == p.fallback_margin_m \
+                and problem.points is not None and len(problem.points) \
+                and left > p.min_budget_s:
+            # Still too close at the fallback margin: to returns within it of where the ego
+            # stands (it is there, untouched: range noise off what it stands beside scatters
+            # them into any margin of a few cm). Out of there with them left out; every other
+            # return, and every box, keeps the fallback margin (module docstring).
+            pts = np.asarray(problem.points, dtype=float)
+            st, g = problem.start, problem.vehicle
+            d = box_distance(np.array([[st.x, st.y, st.yaw]]), pts, g.length, g.width,
+                             g.rear_overhang)[0]
+            keep = d > rung
+            if not keep.all():
+                res = plan_path(replace(problem, points=pts[keep]),
+                                prm.replace(safety_margin_m=rung, time_limit_s=left))
+                total += res.plan_time_s
+        return LadderResult(res, rung, total, True)

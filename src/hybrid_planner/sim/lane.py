@@ -144,12 +144,12 @@ def lane_view(poses: FloatArray, s_values: FloatArray, ego_pose: tuple[float, fl
     # the ego at each exposed pose: when it gets there
     ex_s = np.concatenate([[ego_s], s_values[first:last]]) if in_other else s_values[first:last]
     t_at = np.maximum(ex_s - ego_s, 0.0) / v_e
-    conflict = _meets(exposed, t_at, geom, tracks, ever_moved, p)
+    conflict, standing = _meets(exposed, t_at, geom, tracks, ever_moved, p)
     visible = _visible(exposed, reference, half_lane_m, exit_ahead / v_e, origin, range_m,
                        resolution_rad, returns, p)
     return LaneView(leaves_lane=True, in_other_lane=in_other, entry_ahead_m=entry_ahead,
                     exit_ahead_m=exit_ahead, conflict=conflict, visible=visible,
-                    traffic_ahead=ahead)
+                    traffic_ahead=ahead, conflict_standing=standing)
 
 
 def _traffic_ahead(reference: TrackPath, ego_s: float, half_lane_m: float,
@@ -165,12 +165,15 @@ def _traffic_ahead(reference: TrackPath, ego_s: float, half_lane_m: float,
 
 
 def _meets(exposed: FloatArray, t_at: FloatArray, geom: VehicleGeometry,
-           tracks: Sequence[Track], ever_moved: Collection[int], p: LaneParams) -> bool:
+           tracks: Sequence[Track], ever_moved: Collection[int], p: LaneParams
+           ) -> tuple[bool, bool]:
     """Whether a vehicle track, predicted at constant velocity, comes within ``clearance_m``
-    of the ego at one of its ``exposed`` poses at the times ``t_at`` (+- ``slack_s``)."""
+    of the ego at one of its ``exposed`` poses at the times ``t_at`` (+- ``slack_s``), and
+    whether every vehicle that does stands (once moved, not moving now)."""
     vehicles = [tr for tr in tracks if tr.is_moving or tr.id in ever_moved]
     if not vehicles or len(exposed) == 0:
-        return False
+        return False, False
+    meets, standing = False, True
     shift = 0.5 * geom.length - geom.rear_overhang
     centre = exposed[:, :2] + shift * np.stack([np.cos(exposed[:, 2]),
                                                 np.sin(exposed[:, 2])], axis=1)
@@ -194,8 +197,8 @@ def _meets(exposed: FloatArray, t_at: FloatArray, geom: VehicleGeometry,
             rel = rel - frac[..., None] * seg
         dist = np.hypot(rel[..., 0], rel[..., 1])
         if float(dist.min()) < ego_r + tr_r + p.clearance_m:
-            return True
-    return False
+            meets, standing = True, standing and not tr.is_moving
+    return meets, meets and standing
 
 
 def _visible(exposed: FloatArray, reference: TrackPath, half_lane_m: float, exposure_s: float,
@@ -226,11 +229,24 @@ def _visible(exposed: FloatArray, reference: TrackPath, half_lane_m: float, expo
 
 def give_way_goals(reference: TrackPath, ego_s: float, static_points: FloatArray,
                    half_lane_m: float, geom: VehicleGeometry, lookahead_m: float,
-                   p: LaneParams, count: int = 3) -> list[tuple[Pose, float]]:
+                   p: LaneParams, count: int = 3, in_lane: bool = False
+                   ) -> list[tuple[Pose, float]]:
     """Poses in the own lane (on the reference, with their arc lengths) the ego may give way
     to: behind the nearest obstacle in the own lane that is beside or ahead of the ego, or, if
     the ego's rear axle is already past that obstacle, ahead of it first. ``static_points``:
-    the returns of objects that never moved (not the traffic's)."""
+    the returns of objects that never moved (not the traffic's). ``in_lane``: the ego is
+    still in its own lane (waiting at the lane-entry gate, its nose near the other lane, for
+    a vehicle that stands there): the goals are one and two ``give_way_step_m`` behind it,
+    straight on the reference (a goal within the planner's goal tolerance of where it
+    stands would be no move at all)."""
+    if in_lane:
+        out = []
+        for k in range(1, count):
+            s = ego_s - k * p.give_way_step_m
+            if s >= 0.0:
+                x, y = reference.point_at(s)
+                out.append((Pose(x, y, reference.yaw_at(s)), s))
+        return out
     if len(static_points):
         s_pts, dist = reference.project_points(static_points, ego_s - geom.length,
                                                ego_s + lookahead_m)

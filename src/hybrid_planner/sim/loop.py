@@ -60,6 +60,7 @@ from .behaviour import (
 )
 from .danger import (
     DangerParams,
+    approached,
     assess,
     contact_ahead,
     first_contact_s,
@@ -526,6 +527,21 @@ class ClosedLoop:
         sel = (f.s_values >= f.s - 0.5) & (f.s_values <= f.s + self.p.danger.lookahead_m)
         return f.poses[sel], f.s_values[sel]
 
+    def now_index(self, s_vals: FloatArray) -> int | None:
+        """Index (in ``ahead()``'s arc lengths) of the path's pose nearest the ego."""
+        if len(s_vals) == 0:
+            return None
+        return int(np.argmin(np.abs(s_vals - self.follow.s)))
+
+    def passed_close(self, pts: FloatArray, margin: float) -> FloatArray:
+        """``pts`` without the returns within ``margin`` of the footprint where the ego is
+        that the path ahead does not bring closer (sim/danger.py ``approached``)."""
+        poses, s_vals = self.ahead()
+        i = self.now_index(s_vals)
+        if i is None or len(pts) == 0:
+            return pts
+        return pts[approached(poses[i], poses[i:], pts, self.ego_geom, margin)]
+
     def facing_away(self) -> bool:
         """Whether the ego faces more than 90 deg away from the forward path it follows (the
         dead-end start: facing a wall, the path behind it). Such a path is not driven
@@ -541,7 +557,8 @@ class ClosedLoop:
         along the path (sim/danger.py)."""
         poses, s_vals = self.ahead()
         front = s_vals >= self.follow.s
-        pts = np.concatenate([self.static_pts, self.near_map()], axis=0)
+        pts = self.passed_close(np.concatenate([self.static_pts, self.near_map()], axis=0),
+                                0.0)
         contact = first_contact_s(poses[front], s_vals[front], pts, self.ego_geom, 0.0)
         free = min(contact - self.follow.s, self.sensor_reach_m)
         return stopping_speed(free, self.p.danger)
@@ -552,7 +569,8 @@ class ClosedLoop:
         p, f, ego = self.p, self.follow, self.ego
         ahead, _ = self.ahead()
         danger = assess(ahead, self.pts, self.tracks, self.ego_geom, p.danger,
-                        self.velocity_params.track_margin_m, self.near_map())
+                        self.velocity_params.track_margin_m, self.near_map(),
+                        now=self.now_index(self.ahead()[1]))
         settle = p.behaviour.track_settle_s
         settled = not any(
             tr.age_s < settle and math.hypot(tr.box.center[0] - ego.x, tr.box.center[1] - ego.y)
@@ -596,7 +614,7 @@ class ClosedLoop:
             known = m[in_way]
         give_way_s = 0.0
         if reason is ReplanReason.GIVE_WAY:
-            planned, give_way_s = self.give_way()
+            planned, give_way_s = self.give_way(in_lane=not obs.lane.in_other_lane)
         else:
             planned = _replan(self.scenario, p.prediction, ego, self.tracks, pts,
                               self.reference, self.semi, self.goal, self.run_planner, reason,
@@ -623,9 +641,11 @@ class ClosedLoop:
         self.state, changes = after_plan(self.state, obs, outcome, p.behaviour)
         self.transitions.extend(changes)
 
-    def give_way(self) -> tuple[FloatArray | None, float]:
+    def give_way(self, in_lane: bool = False) -> tuple[FloatArray | None, float]:
         """A plan (reverse allowed) back into the own lane, out of the way of the traffic
-        that meets the ego in the other lane (sim/lane.py), and where on it that is done."""
+        that meets the ego in the other lane (sim/lane.py), and where on it that is done.
+        ``in_lane``: the ego is still in its own lane, before the other lane, and the vehicle
+        it waits for stands too: back along the lane (``give_way_goals``)."""
         p, ego = self.p, self.ego
         assert self.half_lane is not None
         vehicles = [tr for tr in self.tracks if tr.is_moving or tr.id in self.ever_moved]
@@ -633,7 +653,8 @@ class ClosedLoop:
         for tr in vehicles:  # a standing vehicle's returns are not the obstacle passed
             own = own[~tr.box.contains(own, tol=self.velocity_params.track_margin_m)]
         goals = give_way_goals(self.reference, self.reference.project(ego.x, ego.y).s, own,
-                               self.half_lane, self.ego_geom, p.danger.lookahead_m, p.lane)
+                               self.half_lane, self.ego_geom, p.danger.lookahead_m, p.lane,
+                               in_lane=in_lane)
         obstacles = [_swept_box(tr.box.corners(), tr.velocity,
                                 p.lane.give_way_horizon_s) if tr.is_moving
                      else tr.box.corners() for tr in self.tracks]
@@ -668,7 +689,9 @@ class ClosedLoop:
                      self.sensor_speed_limit())
         if self.facing_away():
             v_pref = 0.0  # never forwards along a path the ego faces away from
-        obstacle_pts = self.pts
+        # (returns beside the car that the path keeps its distance to are range noise, as
+        # for the danger check: the velocity planner's corridor would hold the ego for them)
+        obstacle_pts = self.passed_close(self.pts, p.danger.hard_margin_m)
         if self.semi:
             # where the known map crosses the path, the velocity planner stops for it as for
             # an object (its lateral range d_y keeps the lane's own boundaries out)
@@ -678,7 +701,7 @@ class ClosedLoop:
             crossing = m[swept_mask(ahead, m, g.length, g.width, g.rear_overhang,
                                     p.danger.hard_margin_m)]
             if len(crossing):
-                obstacle_pts = np.concatenate([self.pts, crossing], axis=0)
+                obstacle_pts = np.concatenate([obstacle_pts, crossing], axis=0)
         cmd = self.control_tracker.command(ego, self.dt, obstacle_pts, movers,
                                            preferred_speed_mps=v_pref)
         standing = abs(ego.speed) < p.end.stop_speed_mps
