@@ -135,6 +135,9 @@ def test_held_before_an_object_replans_as_stuck() -> None:
     assert action.replan is None
     _, action, _ = behave(state, obs(t=1.0 + P.stuck_replan_s), P)
     assert action.replan is ReplanReason.STUCK
+    # with reverse allowed: the way out of a stop close against what it faces (regression,
+    # unstructured-s777013-0041: every forward-only stuck plan failed for 26 s)
+    assert action.reverse
     moving = after_control(state, 2.0, standing=False, held_by_object=False)
     assert moving.held_since is None and moving.still_since is None
 

@@ -144,3 +144,28 @@ def test_ladder_plans_out_of_a_start_within_the_fallback_margin_of_noisy_returns
     # and it never goes closer to the left-out ones than the start is (shapely, true wall)
     true_wall = Polygon([(2.5, 10.816), (4.5, 10.816), (4.5, 12), (2.5, 12)])
     assert min(Polygon(G.corners(*q)).distance(true_wall) for q in path) > 0.0
+
+
+def test_ladder_backs_out_of_a_stop_three_centimetres_from_the_bounds() -> None:
+    """Regression (unstructured-s777013-0041): the last guard stopped the car with a corner
+    0.03 m from the bounds; the bounds keep 0.05 m at every rung, so every plan from there
+    was INVALID_START for the rest of the drive. The start rung keeps the tight 0.02 m towards
+    the (exactly known) bounds and, reverse allowed, backs out."""
+    warm_up()
+    # facing the top bound, the front bumper 0.03 m from it; the goal below
+    start = Pose(10.0, 20.0 - 0.03 - (G.length - G.rear_overhang), np.pi / 2)
+    prob = PlanningProblem(start=start, goal=Pose(10.0, 5.0, -np.pi / 2), bounds=(0, 0, 20, 20))
+    base = PlannerParams().replace(time_limit_s=0.8)
+    fallback = LadderParams().fallback_margin_m
+    old = plan_path(prob, base.replace(safety_margin_m=fallback, reverse=True))
+    assert old.status is PlanStatus.INVALID_START
+    out = MarginLadder(base, LadderParams()).plan(prob, reverse=True)
+    assert out.result.found and out.thin
+    path = np.asarray(out.result.path)
+    assert np.any(np.asarray(out.result.directions) < 0)  # it backs out first
+    world = Polygon([(0, 0), (20, 0), (20, 20), (0, 20)])
+    # every pose inside the bounds, at least the tight margin from them (shapely)
+    tight = LadderParams().tight_start_margin_m
+    for q in path:
+        fp = Polygon(G.corners(*q))
+        assert world.contains(fp) and world.exterior.distance(fp) >= tight - 1e-3

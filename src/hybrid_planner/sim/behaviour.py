@@ -318,8 +318,11 @@ def behave(state: BehaviourState, obs: Observation, p: BehaviourParams
     # A goal heading the path did not give, or a path the ego faces away from: a manoeuvre
     # with reverse at once (a forward-only search would only prove, at full cost, that the
     # car cannot turn round forwards; with reverse the search still prefers forward driving).
+    # Stuck (standing stuck_replan_s on a path that something holds): reverse too, the way
+    # out of a stop close against what it faces (a bound the last guard stopped it at).
     reverse = ((state.no_path and standing_for(state, t) >= p.reverse_after_s)
-               or reason in (ReplanReason.GIVE_WAY, ReplanReason.GOAL, ReplanReason.HEADING))
+               or reason in (ReplanReason.GIVE_WAY, ReplanReason.GOAL, ReplanReason.HEADING,
+                             ReplanReason.STUCK))
     return state, Action(replan=reason, reverse=reverse), tuple(out)
 
 

@@ -6,8 +6,9 @@ the ego already stands closer than R_coll to something (the start is invalid: pl
 closes (a last resort with ``degraded_margin_m``). A start still invalid at the fallback
 margin is retried once more with the returns that lie within that margin of the ego's own
 footprint left out (the ego stands there untouched: LiDAR range noise off what it stands
-beside scatters returns into any margin of a few centimetres, and no plan could ever start);
-every other return and every box keeps the fallback margin. Every rung runs inside what is
+beside scatters returns into any margin of a few centimetres, and no plan could ever start)
+and ``tight_start_margin_m`` towards the bounds and road boundaries (known exactly); every
+other return and every box keeps the fallback margin. Every rung runs inside what is
 left of the same real-time budget. :meth:`MarginLadder.plan` returns the planner's answer,
 the margin that gave it and the total planning time."""
 
@@ -40,6 +41,8 @@ class LadderParams:
     optional_expansions: int = 1500
     reverse_expansions: int = 2000
     min_budget_s: float = 0.05
+    tight_start_margin_m: float = 0.02  # towards the bounds and road boundaries (exact, known)
+    # for a start still invalid at the fallback margin
 
     def __post_init__(self) -> None:
         if not 0 < self.fallback_margin_m <= self.degraded_margin_m:
@@ -48,6 +51,9 @@ class LadderParams:
             raise ValueError("degraded_after_s/min_budget_s: must be >= 0")
         if self.optional_expansions < 1 or self.reverse_expansions < 1:
             raise ValueError("optional_expansions/reverse_expansions: must be >= 1")
+        if not 0 < self.tight_start_margin_m <= self.fallback_margin_m:
+            raise ValueError("tight_start_margin_m: need 0 < tight_start_margin_m <= "
+                             "fallback_margin_m")
 
 
 @dataclass(frozen=True)
@@ -96,19 +102,21 @@ class MarginLadder:
         total += res.plan_time_s
         left = prm.time_limit_s - total
         if res.status == PlanStatus.INVALID_START and rung == p.fallback_margin_m \
-                and problem.points is not None and len(problem.points) \
                 and left > p.min_budget_s:
-            # Still too close at the fallback margin: to returns within it of where the ego
-            # stands (it is there, untouched: range noise off what it stands beside scatters
-            # them into any margin of a few cm). Out of there with them left out; every other
-            # return, and every box, keeps the fallback margin (module docstring).
-            pts = np.asarray(problem.points, dtype=float)
-            st, g = problem.start, problem.vehicle
-            d = box_distance(np.array([[st.x, st.y, st.yaw]]), pts, g.length, g.width,
-                             g.rear_overhang)[0]
-            keep = d > rung
-            if not keep.all():
-                res = plan_path(replace(problem, points=pts[keep]),
-                                prm.replace(safety_margin_m=rung, time_limit_s=left))
-                total += res.plan_time_s
+            # Still too close at the fallback margin, where the ego stands untouched: to
+            # returns within it (range noise off what it stands beside scatters them into any
+            # margin of a few cm), or to the bounds / a road boundary (known exactly). Out of
+            # there with those returns left out and the tight margin towards the map; every
+            # other return, and every box, keeps the fallback margin (module docstring).
+            pts = None if problem.points is None else np.asarray(problem.points, dtype=float)
+            if pts is not None and len(pts):
+                st, g = problem.start, problem.vehicle
+                d = box_distance(np.array([[st.x, st.y, st.yaw]]), pts, g.length, g.width,
+                                 g.rear_overhang)[0]
+                pts = pts[d > rung]
+            res = plan_path(replace(problem, points=pts),
+                            prm.replace(safety_margin_m=rung, time_limit_s=left,
+                                        boundary_margin_m=min(prm.boundary_margin_m,
+                                                              p.tight_start_margin_m)))
+            total += res.plan_time_s
         return LadderResult(res, rung, total, True)
