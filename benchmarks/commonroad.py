@@ -119,6 +119,7 @@ def closed_loop(files: list[Path], out_dir: Path, sensor_range_m: float | None =
             row["solution_valid"] = verdict.valid
             if not verdict.valid:
                 row["solution_reason"] = verdict.reason[:200]
+                row["failed_checks"] = [name.split(" (")[0] for name in verdict.failed]
             rows.append(row)
             sys.stderr.write(f"{f.name} pp{pid}: {row['outcome']} valid={verdict.valid}\n")
     done = [r for r in rows if "outcome" in r]

@@ -368,3 +368,51 @@ def test_a_circle_keeps_its_radius() -> None:
     geom = _shapely(Circle(2.0, np.array([10.0, 0.0])))
     assert geom.area == pytest.approx(math.pi * 4.0, rel=1e-3)
     assert geom.contains(Point(11.99, 0.0)) and not geom.contains(Point(12.01, 0.0))
+
+
+def test_an_invalid_solution_says_which_checks_failed(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """test_reading_planning_problem has no lanelets: valid_solution raises building the road
+    boundary; the other checks are run one by one and pass."""
+    pytest.importorskip("commonroad_dc")
+    from hybrid_planner.convert.commonroad_solution import CHECKS, check_solution, write_solution
+    from hybrid_planner.sim.loop import simulate
+
+    f = CR / "test_reading_planning_problem.xml"
+    imp = convert_commonroad(f)
+    r = simulate(imp.scenario, seed=0)
+    assert r.outcome == "reached_goal"
+    ego = next(a for a in r.agents if a.id == "ego")
+    write_solution(f, imp.planning_problem_id, ego.states, tmp_path / "s.xml")
+    v = check_solution(f, tmp_path / "s.xml")
+    assert not v.valid and "IndexError" in v.reason
+    assert dict(v.checks) == {CHECKS[0]: True, CHECKS[1]: True, CHECKS[2]: True,
+                              CHECKS[3]: None, CHECKS[4]: True}
+    assert v.failed == (CHECKS[3],)
+    assert main(["check-solution", str(f), str(tmp_path / "s.xml")]) == 1
+    out = capsys.readouterr().out
+    assert "could not run: stays on the lanelets" in out and "passed: goal reached" in out
+
+
+@pytest.mark.slow
+def test_a_loading_bay_drive_meets_the_goal_but_leaves_the_lanelets(tmp_path: Path) -> None:
+    """The loading bay's goal regions lie 20 m off its lanelets (a road beside the bays):
+    a drive that meets the goal (standing, within 0.005 rad) is feasible and collision-free,
+    and valid_solution refuses it only for leaving the lanelets."""
+    pytest.importorskip("commonroad_dc")
+    from hybrid_planner.convert.commonroad import _shapely, drivable_area
+    from hybrid_planner.convert.commonroad_solution import CHECKS, check_solution, write_solution
+    from hybrid_planner.sim.loop import simulate
+
+    cr, problems = read_commonroad(BAY)
+    goal = problems.planning_problem_dict[102].goal.state_list[0]
+    assert _shapely(goal.position).distance(drivable_area(cr.lanelet_network)) > 15.0
+    imp = convert_commonroad(BAY, 102)
+    r = simulate(imp.scenario, seed=0)
+    assert r.outcome == "reached_goal" and r.collision is None
+    ego = next(a for a in r.agents if a.id == "ego")
+    assert ego.states[-1, 4] == 0.0
+    w = write_solution(BAY, 102, ego.states, tmp_path / "s.xml")
+    v = check_solution(BAY, tmp_path / "s.xml")
+    assert not v.valid and w.states >= 2
+    assert v.failed == (CHECKS[3],)

@@ -27,4 +27,7 @@ def run(args: argparse.Namespace) -> int:
         sys.stdout.write(f"{args.solution}: valid ({scope})\n")
         return 0
     sys.stdout.write(f"{args.solution}: invalid ({scope}): {v.reason}\n")
+    for name, ok in v.checks:
+        sys.stdout.write(f"  {'passed' if ok else 'FAILED' if ok is False else 'could not run'}"
+                         f": {name}\n")
     return 1

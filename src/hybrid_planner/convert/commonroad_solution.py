@@ -196,6 +196,21 @@ class Verdict:
     checked: tuple[int, ...]
     problems_in_file: int
     reason: str = ""
+    #: when invalid, each of valid_solution's checks run on its own, in CHECKS' order:
+    #: True passed, False failed, None could not run (the checker raised)
+    checks: tuple[tuple[str, bool | None], ...] = ()
+
+    @property
+    def failed(self) -> tuple[str, ...]:
+        """The checks that failed or could not run."""
+        return tuple(name for name, ok in self.checks if ok is not True)
+
+
+#: valid_solution's checks by what they mean (commonroad_dc's function in brackets)
+CHECKS = ("goal reached (goal_reached)", "starts at the initial state "
+          "(starts_at_correct_state)", "no collision with the obstacles (obstacle_collision)",
+          "stays on the lanelets (boundary_collision)", "feasible for the vehicle model "
+          "(solution_feasible)")
 
 
 def check_solution(scenario_file: str | Path, solution_file: str | Path) -> Verdict:
@@ -240,7 +255,10 @@ def check_solution(scenario_file: str | Path, solution_file: str | Path) -> Verd
         raise InputError(f"{ssrc}: CommonRoad's solution checker crashed on this scenario "
                          f"({why})")
     answer = json.loads(proc.stdout.strip().splitlines()[-1])
-    return Verdict(bool(answer["valid"]), tuple(ids), len(table), str(answer["reason"]))
+    checks = tuple((name, None if ok is None else bool(ok))
+                   for name, ok in zip(CHECKS, answer.get("checks", []), strict=False))
+    return Verdict(bool(answer["valid"]), tuple(ids), len(table), str(answer["reason"]),
+                   checks)
 
 
 def _valid_solution(scenario_file: str, solution_file: str) -> dict[str, Any]:
@@ -261,7 +279,30 @@ def _valid_solution(scenario_file: str, solution_file: str) -> dict[str, Any]:
     except Exception as exc:  # the checker raises its verdict as exceptions
         ok = False
         reason = f"{type(exc).__name__}: {' '.join(str(exc).split())[:300]}"
-    return {"valid": bool(ok), "reason": reason}
+    return {"valid": bool(ok), "reason": reason,
+            "checks": [] if ok else _each_check(cr, subset, solution)}
+
+
+def _each_check(cr: Any, subset: Any, solution: Any) -> list[bool | None]:
+    """valid_solution's checks one by one (it stops at the first that raises): True passed,
+    False failed, None raised something other than its verdict."""
+    from commonroad_dc.feasibility import solution_checker as sc
+
+    calls = (lambda: sc.goal_reached(cr, subset, solution),
+             lambda: sc.starts_at_correct_state(solution, subset),
+             lambda: not sc.obstacle_collision(cr, subset, solution),
+             lambda: not sc.boundary_collision(cr, subset, solution),
+             lambda: all(r[0] for r in sc.solution_feasible(solution, cr.dt, subset).values()))
+    out: list[bool | None] = []
+    for call in calls:
+        try:
+            with _quiet():
+                out.append(bool(call()))
+        except sc.SolutionCheckerException:
+            out.append(False)  # the verdict, raised
+        except Exception:
+            out.append(None)
+    return out
 
 
 def solution_vehicle() -> dict[str, Any]:
