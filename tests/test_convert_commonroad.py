@@ -96,6 +96,20 @@ def test_loading_bay_has_twelve_problems_each_converted() -> None:
         assert clear >= 0.5
         if pid in (100, 101, 109):  # roomy at the centroid
             assert at_centroid
+        # No lanelet leads to the bays: the reference is planned on the walls (the straight
+        # segment start -> goal ran through the dock building), forward up to where the
+        # plan turns to reverse into the bay; the car along it keeps the planning margin.
+        path = np.asarray(s.ego.path)
+        assert "planned on the static obstacles" in " ".join(r.notes)
+        assert np.allclose(path[0], [s.ego.pose.x, s.ego.pose.y])
+        seg = np.diff(path, axis=0)
+        yaw = np.arctan2(seg[:, 1], seg[:, 0])
+        assert np.all(np.cos(np.diff(yaw)) > 0.9)  # never folds back (no cusp inside)
+        walls = [Polygon(q) for q in s.obstacle_polygons]
+        for (x, y), a in zip(path[:-1], yaw, strict=True):
+            car = Polygon(s.ego.vehicle.corners(x, y, a))
+            assert min(car.distance(w) for w in walls) >= 0.3 - 0.05
+        assert s.duration_s > 1.5 * 35.0 / s.ego.desired_speed  # the manoeuvre has time
 
 
 def test_window_crops_a_big_map() -> None:

@@ -92,6 +92,13 @@ class CommonRoadParams:
     time interval (at least ``min_duration_s``). The reference path joins the start pose to
     the route over ``max(join_min_m, join_time_s x start speed)`` and the route to the goal
     pose over the last ``join_goal_m`` (cubic Hermite curves), waypoints every 0.25 m.
+    Without a route to the goal (a loading bay: no lanelet leads to it) and with static
+    obstacles, ``plan_reference`` plans the reference with our Hybrid A* on the static
+    obstacles (margin ``reference_margin_m``, at most ``reference_expansions``): its forward
+    part up to the first change of direction (the loop plans the manoeuvre into the goal at
+    the path's end), and the duration from the plan's forward and reverse lengths (at the
+    desired and the reverse speed) with slack, plus ``cusp_extra_s`` per change of
+    direction.
     """
 
     margin_m: float = 15.0
@@ -107,6 +114,10 @@ class CommonRoadParams:
     goal_depth_m: float = 2.0
     duration_slack: float = 1.5
     duration_extra_s: float = 10.0
+    plan_reference: bool = True
+    reference_margin_m: float = 0.3
+    reference_expansions: int = 400_000
+    cusp_extra_s: float = 10.0
     road: Literal["auto", "lanelets", "none"] = "auto"
     ego_vehicle: VehicleGeometry = COMMONROAD_EGO
     dt_s: float = 0.05
@@ -673,6 +684,7 @@ def convert_commonroad(path: str | Path, planning_problem_id: int | None = None,
                 route = _polyline_cut(full, s_begin, s1)
         if route is None:
             notes.append("reference path: the goal is not on the route; the straight segment")
+    straight = route is None
     if route is not None and len(route) >= 2:
         if drivable is not None:
             off, n, worst = _off_road(route, drivable, ev)
@@ -962,8 +974,54 @@ def convert_commonroad(path: str | Path, planning_problem_id: int | None = None,
         planner=tuple(sorted(dict(p.planner).items())),
         sensor=replace(SensorSpec(), range_m=p.sensor_range_m),
     )
+    if straight and p.plan_reference and statics:
+        scenario = _planned_reference(scenario, p, notes)
     checked = scenario_from_dict(scenario.to_dict(), source)
     return CommonRoadImport(checked, pid, tuple(notes))
+
+
+def _planned_reference(scenario: Scenario, p: CommonRoadParams, notes: list[str]) -> Scenario:
+    """The scenario with its reference planned on the static obstacles (see
+    :class:`CommonRoadParams` ``plan_reference``); unchanged, with a note, when no plan is
+    found."""
+    from ..control.velocity import VelocityParams
+    from ..planning.api import plan
+
+    res = plan(scenario, reverse=True, safety_margin_m=p.reference_margin_m,
+               time_limit_s=60.0, max_expansions=p.reference_expansions)
+    if not res.found or len(res.path) < 2:
+        notes.append(f"reference path: no plan on the static obstacles ({res.status.value}); "
+                     "the straight segment")
+        return scenario
+    path = np.asarray(res.path, dtype=float)
+    dirs = np.asarray(res.directions, dtype=float)
+    steps = np.hypot(*np.diff(path[:, :2], axis=0).T)
+    backwards = float(steps[dirs[1:] < 0].sum())
+    cusps = int(np.count_nonzero(dirs[1:] != dirs[:-1]))
+    # directions[i]: the motion into pose i; the first pose reached the other way follows
+    # the cusp
+    first = next((i for i in range(2, len(dirs)) if dirs[i] != dirs[i - 1]), len(dirs))
+    ahead = _dedupe(path[:first, :2])
+    if len(ahead) < 2 or dirs[min(1, len(dirs) - 1)] < 0:
+        notes.append("reference path: the plan on the static obstacles starts backwards; "
+                     "the straight segment")
+        return scenario
+    e = scenario.ego
+    duration = round(min(p.duration_slack * ((float(res.length_m) - backwards)
+                                             / e.desired_speed + backwards
+                                             / VelocityParams().max_reverse_speed_mps)
+                         + p.duration_extra_s + p.cusp_extra_s * cusps, p.max_duration_s), 1)
+    notes[:] = [n for n in notes if not n.startswith(("reference path: the goal is not on",
+                                                      "duration: "))]
+    notes.append(f"reference path: no route to the goal; planned on the static obstacles "
+                 f"({res.length_m:.1f} m, {cusps} change(s) of direction, margin "
+                 f"{p.reference_margin_m:g} m): its first {len(ahead)} points, up to the first "
+                 "change of direction")
+    notes.append(f"duration: {duration:g} s ({res.length_m - backwards:.0f} m ahead at "
+                 f"{e.desired_speed:.1f} m/s and {backwards:.0f} m backwards at "
+                 f"{VelocityParams().max_reverse_speed_mps:g} m/s, x {p.duration_slack:g}, + "
+                 f"{p.duration_extra_s:g} s + {p.cusp_extra_s:g} s per change of direction)")
+    return replace(scenario, ego=replace(e, path=readonly(ahead)), duration_s=duration)
 
 
 def _goal_regions(goal_states: list[Any], t0: int, dt: float) -> tuple[GoalRegion, ...]:
