@@ -15,11 +15,15 @@ summary. A collision is counted in ``collisions`` and split by ``collision_fault
 (``hybrid_planner.sim.fault``): ``rear_ended_by_replayed`` (a recorded car that does not react
 drove into the ego from behind) or ``ego_collisions`` (every other). ``max_steer_rate_rad_s``:
 the fastest change of the written steering angle between two solution states (KS allows 0.4).
+An invalid solution's row names the checks that failed (``failed_checks``: each of
+valid_solution's checks run on its own); the summary counts the reached drives refused by
+each combination (``reached_but_refused_by``).
 """
 
 from __future__ import annotations
 
 import argparse
+import collections
 import importlib.util
 import json
 import statistics
@@ -140,6 +144,10 @@ def closed_loop(files: list[Path], out_dir: Path, sensor_range_m: float | None =
         "goal_region_problems": len(region),
         "goal_region_reached": sum(r["outcome"] == "reached_goal" for r in region),
         "reached_and_valid": sum(r["solution_valid"] for r in reached),
+        # the reached drives refused, by the checks that failed (or could not run)
+        "reached_but_refused_by": dict(sorted(collections.Counter(
+            " + ".join(r.get("failed_checks", ["?"])) for r in reached
+            if not r["solution_valid"]).items())),
         "valid_solutions": sum(r["solution_valid"] for r in done),
         "max_steer_rate_rad_s": max((r["max_steer_rate_rad_s"] for r in reached), default=0.0),
     }
