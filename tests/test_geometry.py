@@ -138,3 +138,49 @@ def test_wrap_angle_range(a: float) -> None:
     assert -math.pi <= w < math.pi
     assert math.cos(w) == pytest.approx(math.cos(a), abs=1e-9)
     assert math.sin(w) == pytest.approx(math.sin(a), abs=1e-9)
+
+
+def _same_bits(a: object, b: object) -> bool:
+    """Equal bit for bit (the sign of zero too); a NaN equals a NaN of any sign or payload."""
+    x, y = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    if x.shape != y.shape or not np.array_equal(np.isnan(x), np.isnan(y)):
+        return False
+    x, y = np.where(np.isnan(x), 0.0, x), np.where(np.isnan(y), 0.0, y)
+    return x.tobytes() == y.tobytes()
+
+
+_SPECIAL = [0.0, -0.0, math.pi, -math.pi, 2 * math.pi, -2 * math.pi, 3 * math.pi, 1e-300,
+            -1e-300, 1e12, -1e12, math.nextafter(math.pi, 0.0),
+            math.nextafter(-math.pi, 0.0), 0.5 * math.pi, -0.5 * math.pi]
+
+
+def test_wrap_angle_of_a_float_has_the_array_paths_bits() -> None:
+    # A Python float takes the scalar path, a numpy float64 (not a float's type) the array one.
+    rng = np.random.default_rng(3)
+    values = _SPECIAL + rng.uniform(-50.0, 50.0, 2000).tolist() + (
+        np.round(rng.uniform(-20.0, 20.0, 200)) * math.pi).tolist()
+    for a in values:
+        assert _same_bits(wrap_angle(a), wrap_angle(np.float64(a))), a
+        assert type(wrap_angle(a)) is float
+    assert _same_bits(wrap_angle(np.array(values)),
+                      [wrap_angle(a) for a in values])
+    # (not finite: NaN either way; the array path warns, the float path does not)
+    assert all(math.isnan(wrap_angle(a)) for a in (math.inf, -math.inf, math.nan))
+
+
+def test_corners_of_floats_have_the_array_paths_bits() -> None:
+    rng = np.random.default_rng(4)
+    for _ in range(500):
+        x, y = rng.uniform(-100.0, 100.0, 2).tolist()
+        yaw = float(rng.choice([rng.uniform(-7.0, 7.0), 0.0, -0.0, math.pi, -math.pi / 2]))
+        length, width = rng.uniform(0.1, 6.0, 2).tolist()
+        over, margin = float(rng.uniform(0.0, 1.0)), float(rng.choice([0.0, 0.05]))
+        fast = rectangle_corners(x, y, length, width, yaw)
+        assert fast.shape == (4, 2)
+        assert _same_bits(fast, rectangle_corners(np.float64(x), y, length, width, yaw))
+        fast = footprint_corners(x, y, yaw, length, width, over, margin)
+        assert _same_bits(fast, footprint_corners(np.float64(x), y, yaw, length, width, over,
+                                                  margin))
+    # a known answer: a 4 x 2 box at (1, 2) turned by 90 deg, rear-right corner first
+    np.testing.assert_allclose(rectangle_corners(1.0, 2.0, 4.0, 2.0, math.pi / 2),
+                               [[2.0, 0.0], [2.0, 4.0], [0.0, 4.0], [0.0, 0.0]], atol=1e-12)

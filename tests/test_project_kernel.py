@@ -218,3 +218,41 @@ def test_first_contact_known_answers() -> None:
     assert path.first_contact([[0.5, 0.2]], 1.0, 1.0, 6.0)[0] == math.inf
     # and one beyond its end neither
     assert path.first_contact([[1.9, 0.0]], 0.5, 0.0, 1.0)[0] == math.inf
+
+
+def _locate_reference(path: TrackPath, s: float) -> tuple[int, float]:
+    s = min(max(s, 0.0), path.length)
+    i = int(np.searchsorted(path.s, s, side="right")) - 1
+    i = min(max(i, 0), len(path._seg_len) - 1)
+    return i, (s - float(path.s[i])) / float(path._seg_len[i])
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_scalar_lookups_equal_the_array_originals(seed: int) -> None:
+    """point_at, yaw_at, curvature_at and curvature_between read Python lists: the same
+    floats as the numpy originals (searchsorted, the boolean mask) at vertices, between them,
+    before the start and past the end."""
+    from hybrid_planner.geometry import wrap_angle
+
+    rng = np.random.default_rng(200 + seed)
+    path = _random_path(rng, poses=bool(seed % 2))
+    queries = np.concatenate([path.s, rng.uniform(-1.0, path.length + 1.0, 100),
+                              [-0.0, 0.0, path.length, math.inf, -math.inf]])
+    for s in queries.tolist():
+        i, t = _locate_reference(path, s)
+        assert path._locate(s) == (i, t)
+        p = path.points[i] + t * float(path._seg_len[i]) * path._seg_dir[i]
+        assert path.point_at(s) == (float(p[0]), float(p[1]))
+        y0, y1 = float(path._seg_yaw0[i]), float(path._seg_yaw1[i])
+        assert path.yaw_at(s) == float(wrap_angle(np.float64(y0 + t * (y1 - y0))))
+        k = float(path._seg_curv[i]) if float(path._seg_curv[i]) != 0.0 else float(
+            path.curvature[i] if t < 0.5 else path.curvature[i + 1])
+        assert path.curvature_at(s) == k
+    for _ in range(50):
+        s0, s1 = rng.choice(queries[np.isfinite(queries)], 2).tolist()
+        ss, kk = path.curvature_between(s0, s1)
+        lo, hi = min(s0, s1), max(s0, s1)
+        mask = (path.s >= lo) & (path.s <= hi)
+        assert ss.tolist() == [lo, *path.s[mask].tolist(), hi]
+        assert kk.tolist() == [abs(path.curvature_at(lo)), *np.abs(path.curvature[mask]).tolist(),
+                               abs(path.curvature_at(hi))]

@@ -149,3 +149,18 @@ def test_a_reversing_car_brakes_at_max_decel_and_speeds_up_at_max_accel() -> Non
     while state.speed < 0.0:
         state = step(state, 10.0, 0.0, 0.05, g, limits)
     assert x0 - state.x == pytest.approx(1.0 / (2 * limits.max_decel_mps2), abs=1e-9)
+
+
+def test_scalar_clip_has_numpys_bits() -> None:
+    import itertools
+
+    from hybrid_planner.vehicle import _clip
+
+    special = [-0.0, 0.0, -1.0, 1.0, 0.5, math.nan, math.inf, -math.inf]
+    rng = np.random.default_rng(5)
+    triples = list(itertools.product(special, repeat=3)) + [
+        tuple(v) for v in rng.uniform(-3.0, 3.0, (500, 3)).tolist()]
+    for x, lo, hi in triples:  # lo > hi and NaN bounds included
+        ours, theirs = _clip(x, lo, hi), float(np.clip(x, lo, hi))
+        assert type(ours) is float
+        assert np.float64(ours).tobytes() == np.float64(theirs).tobytes(), (x, lo, hi)

@@ -26,6 +26,11 @@ TWO_PI = 2.0 * math.pi
 
 def wrap_angle(angle: ArrayLike) -> Any:
     """Wrap an angle (or an array of angles) to [-pi, pi)."""
+    if type(angle) is float:
+        # The same three operations in Python floats: ``%`` is numpy's remainder (fmod, then
+        # the divisor's sign), so the bits are those of the array path, ~10x sooner
+        # (tests/test_geometry.py compares them).
+        return (angle + math.pi) % TWO_PI - math.pi
     a = np.asarray(angle, dtype=float)
     wrapped = (a + math.pi) % TWO_PI - math.pi
     if wrapped.ndim == 0:
@@ -82,6 +87,8 @@ def rectangle_corners(
 
     Scalars give a (4, 2) array; arrays of N centres give (N, 4, 2).
     """
+    if type(cx) is float and type(cy) is float and type(yaw) is float:
+        return _rectangle_corners_scalar(cx, cy, length, width, yaw)
     cx_a, cy_a, yaw_a = np.broadcast_arrays(
         np.asarray(cx, float), np.asarray(cy, float), np.asarray(yaw, float)
     )
@@ -91,6 +98,20 @@ def rectangle_corners(
     x = cx_a[..., None] + c * local[:, 0] - s * local[:, 1]
     y = cy_a[..., None] + s * local[:, 0] + c * local[:, 1]
     return np.stack([x, y], axis=-1)
+
+
+def _rectangle_corners_scalar(cx: float, cy: float, length: float, width: float, yaw: float
+                              ) -> FloatArray:
+    """rectangle_corners for one rectangle in Python floats: the array path's operations in
+    its order (numpy's cos and sin of a float are the C library's, as math's), the same bits
+    (tests/test_geometry.py), without a dozen small-array operations."""
+    hl, hw = 0.5 * length, 0.5 * width
+    c, s = math.cos(yaw), math.sin(yaw)
+    out = np.empty((4, 2))
+    for k, (lx, ly) in enumerate(((-hl, -hw), (hl, -hw), (hl, hw), (-hl, hw))):
+        out[k, 0] = cx + c * lx - s * ly
+        out[k, 1] = cy + s * lx + c * ly
+    return out
 
 
 def footprint_corners(
@@ -107,6 +128,10 @@ def footprint_corners(
     The footprint is the ``length`` x ``width`` rectangle whose rear edge lies ``rear_overhang``
     behind the rear axle, grown by ``margin`` on every side. Scalars give (4, 2), arrays (N, 4, 2).
     """
+    if type(x) is float and type(y) is float and type(yaw) is float:
+        shift = 0.5 * length - rear_overhang
+        return _rectangle_corners_scalar(x + shift * math.cos(yaw), y + shift * math.sin(yaw),
+                                         length + 2 * margin, width + 2 * margin, yaw)
     x_a, y_a, yaw_a = np.broadcast_arrays(
         np.asarray(x, float), np.asarray(y, float), np.asarray(yaw, float)
     )

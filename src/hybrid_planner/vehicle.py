@@ -124,6 +124,13 @@ def arc_pose(
     return (nx, ny, wrap_angle(new_yaw))
 
 
+def _clip(x: float, lo: float, hi: float) -> float:
+    """``float(np.clip(x, lo, hi))`` for Python floats, the same bits (NaN, -0.0 and all;
+    tests/test_vehicle.py), without numpy's overhead for a scalar (~15 us)."""
+    m = x if (x >= lo or x != x) else lo
+    return float(m if (m <= hi or m != m) else hi)
+
+
 def step(
     state: VehicleState,
     accel: float,
@@ -145,25 +152,23 @@ def step(
     if dt <= 0:
         raise ValueError("dt must be > 0")
     max_steer = limits.max_steer
-    target = float(np.clip(steer_command, -max_steer, max_steer))
+    target = _clip(float(steer_command), -max_steer, max_steer)
     if limits.max_steer_rate_deg_s is not None:
         max_delta = math.radians(limits.max_steer_rate_deg_s) * dt
-        target = state.steer + float(np.clip(target - state.steer, -max_delta, max_delta))
+        target = state.steer + _clip(target - state.steer, -max_delta, max_delta)
     applied = target
     if noise is not None and rng is not None and noise.steering_noise_deg > 0:
-        applied = float(
-            np.clip(applied + rng.normal(0.0, math.radians(noise.steering_noise_deg)),
-                    -max_steer, max_steer)
-        )
+        noise_rad = float(rng.normal(0.0, math.radians(noise.steering_noise_deg)))
+        applied = _clip(applied + noise_rad, -max_steer, max_steer)
 
     v0 = state.speed
     # Braking is bounded by max_decel and speeding up by max_accel in either direction of
     # travel: backwards (moving, or starting from rest with a < 0) the signs swap, so that a
     # reversing car brakes at 4 m/s^2, not 2, and does not speed up backwards at 4.
     if v0 < 0.0 or (v0 == 0.0 and accel < 0.0):
-        a = float(np.clip(accel, -limits.max_accel_mps2, limits.max_decel_mps2))
+        a = _clip(float(accel), -limits.max_accel_mps2, limits.max_decel_mps2)
     else:
-        a = float(np.clip(accel, -limits.max_decel_mps2, limits.max_accel_mps2))
+        a = _clip(float(accel), -limits.max_decel_mps2, limits.max_accel_mps2)
     v_min, v_max = -limits.max_reverse_speed_mps, limits.max_speed_mps
     v1 = v0 + a * dt
     # The speed does not pass through zero within one step (a brake stops, it does not reverse).
@@ -174,12 +179,12 @@ def step(
     else:
         # A start faster than the limit (a converted recording) brakes down to it at most at
         # max_decel, instead of jumping to it.
-        v1 = float(np.clip(v1, min(v_min, v0), max(v_max, v0 - limits.max_decel_mps2 * dt)
-                           if v0 > v_max else v_max))
+        v1 = _clip(v1, min(v_min, v0), max(v_max, v0 - limits.max_decel_mps2 * dt)
+                   if v0 > v_max else v_max)
         distance = 0.5 * (v0 + v1) * dt
     if noise is not None and rng is not None and noise.speed_noise_mps > 0 and v1 != 0.0:
         nominal = v1
-        v1 = float(np.clip(v1 + rng.normal(0.0, noise.speed_noise_mps), v_min, v_max))
+        v1 = _clip(v1 + float(rng.normal(0.0, noise.speed_noise_mps)), v_min, v_max)
         # Noise never turns the motion round: it keeps the sign of the noiseless speed (so
         # a car starting backwards from rest does start backwards).
         v1 = max(v1, 0.0) if nominal > 0 else min(v1, 0.0)

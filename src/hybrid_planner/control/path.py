@@ -16,8 +16,10 @@ Only forward paths are represented: a pose whose heading points against its poly
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -53,6 +55,19 @@ class PathProjection:
     segment: int
 
 
+class _Lists(NamedTuple):
+    """A TrackPath's arrays as Python lists (the same floats)."""
+
+    s: list[float]
+    seg_len: list[float]
+    yaw0: list[float]
+    yaw1: list[float]
+    seg_curv: list[float]
+    curv: list[float]
+    xy: list[list[float]]
+    seg_dir: list[list[float]]
+
+
 class TrackPath:
     """A forward path for tracking, built from poses ``(N, 3)`` [x, y, yaw] or points ``(N, 2)``.
 
@@ -67,6 +82,7 @@ class TrackPath:
     __slots__ = (
         "_from_points",
         "_front_cache",
+        "_lists",
         "_seg_curv",
         "_seg_dir",
         "_seg_len",
@@ -143,6 +159,11 @@ class TrackPath:
         self._seg_curv = readonly(seg_curv)
         self._from_points = data.shape[1] == 2
         self._front_cache: dict[float, tuple[TrackPath, FloatArray]] = {}
+        # The same values as Python lists, for the scalar look-ups of every step (indexing
+        # a list is ~10x cheaper than a numpy array and gives the same floats).
+        self._lists = _Lists(s.tolist(), seg_len.tolist(), yaw0.tolist(), yaw1.tolist(),
+                             seg_curv.tolist(), curv.tolist(), xy.tolist(),
+                             self._seg_dir.tolist())
 
     def __len__(self) -> int:
         return len(self.points)
@@ -154,25 +175,30 @@ class TrackPath:
     def _locate(self, s: float) -> tuple[int, float]:
         """Segment index and fraction t in [0, 1] for arc length ``s`` (clamped to the path)."""
         s = min(max(s, 0.0), self.length)
-        i = int(np.searchsorted(self.s, s, side="right")) - 1
-        i = min(max(i, 0), len(self._seg_len) - 1)
-        return i, (s - float(self.s[i])) / float(self._seg_len[i])
+        lists = self._lists
+        # bisect_right on the sorted list is numpy's searchsorted(side="right")
+        i = bisect.bisect_right(lists.s, s) - 1
+        i = min(max(i, 0), len(lists.seg_len) - 1)
+        return i, (s - lists.s[i]) / lists.seg_len[i]
 
     def _yaw_at(self, i: int, t: float) -> float:
-        y0, y1 = float(self._seg_yaw0[i]), float(self._seg_yaw1[i])
+        y0, y1 = self._lists.yaw0[i], self._lists.yaw1[i]
         return float(wrap_angle(y0 + t * (y1 - y0)))
 
     def _curvature_at(self, i: int, t: float) -> float:
-        if float(self._seg_curv[i]) != 0.0:
-            return float(self._seg_curv[i])
+        lists = self._lists
+        if lists.seg_curv[i] != 0.0:
+            return lists.seg_curv[i]
         # Points input: report the vertex curvature of the nearer vertex, so a corner shows.
-        return float(self.curvature[i] if t < 0.5 else self.curvature[i + 1])
+        return lists.curv[i] if t < 0.5 else lists.curv[i + 1]
 
     def point_at(self, s: float) -> tuple[float, float]:
         """Position (m) at arc length ``s`` (m), clamped to [0, length]."""
         i, t = self._locate(s)
-        p = self.points[i] + t * float(self._seg_len[i]) * self._seg_dir[i]
-        return float(p[0]), float(p[1])
+        lists = self._lists
+        step = t * lists.seg_len[i]
+        (px, py), (dx, dy) = lists.xy[i], lists.seg_dir[i]
+        return px + step * dx, py + step * dy
 
     def yaw_at(self, s: float) -> float:
         """Path heading (rad) at arc length ``s`` (m), clamped to [0, length]."""
@@ -185,10 +211,15 @@ class TrackPath:
     def curvature_between(self, s0: float, s1: float) -> tuple[FloatArray, FloatArray]:
         """Arc lengths and |curvature| of the vertices with s in [s0, s1], plus both ends."""
         lo, hi = min(s0, s1), max(s0, s1)
-        mask = (self.s >= lo) & (self.s <= hi)
-        ss = np.concatenate([[lo], self.s[mask], [hi]])
+        if lo == lo and hi == hi:
+            # s increases strictly: the vertices in [lo, hi] are one slice
+            inside: slice | np.ndarray = slice(bisect.bisect_left(self._lists.s, lo),
+                                               bisect.bisect_right(self._lists.s, hi))
+        else:
+            inside = (self.s >= lo) & (self.s <= hi)
+        ss = np.concatenate([[lo], self.s[inside], [hi]])
         kk = np.concatenate(
-            [[abs(self.curvature_at(lo))], np.abs(self.curvature[mask]),
+            [[abs(self.curvature_at(lo))], np.abs(self.curvature[inside]),
              [abs(self.curvature_at(hi))]]
         )
         return ss, kk
@@ -285,14 +316,14 @@ class TrackPath:
         i, tk, fx, fy, dist = project_window(
             self.points, self.s, self._seg_dir, self._seg_len, self.length, float(x),
             float(y), lo_s, hi_s, -math.inf if hint is None else lo_s, branch_slack_m, extend)
-        d = self._seg_dir[i]
-        frac = min(max(tk / float(self._seg_len[i]), 0.0), 1.0)
+        lists = self._lists
+        frac = min(max(tk / lists.seg_len[i], 0.0), 1.0)
         yaw = self._yaw_at(i, frac)
-        ux, uy = float(d[0]), float(d[1])
+        ux, uy = lists.seg_dir[i]
         px, py = x - fx, y - fy
         lateral = ux * py - uy * px
         return PathProjection(
-            s=float(self.s[i]) + tk,
+            s=lists.s[i] + tk,
             x=fx,
             y=fy,
             yaw=yaw,
