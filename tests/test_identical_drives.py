@@ -1,8 +1,9 @@
 """A sample of benchmarks/identical_results.py as a test: a closed-loop drive with the
 compiled per-step kernels equals the same drive with their numpy originals patched in (the
 footprint tests of the danger check, the vehicle contacts of the ground truth, the path
-projection, its many-point projection and first contact), field by field, state by state,
-frame by frame."""
+projection, its many-point projection and first contact, the LiDAR's ray cast, the
+traffic's detour corridors and ORCA half-planes), field by field, state by state, frame by
+frame."""
 
 from __future__ import annotations
 
@@ -16,14 +17,19 @@ import pytest
 import hybrid_planner as hp
 from hybrid_planner.control import path as control_path
 from hybrid_planner.planning import PlannerParams
+from hybrid_planner.sensing import lidar
 from hybrid_planner.sim import danger, world
 from hybrid_planner.sim.loop import SimParams, TimingParams
+from hybrid_planner.traffic import TrafficModel
+from hybrid_planner.traffic import _kernels as traffic_kernels
 
+from .test_lidar import cast_rays_reference
 from .test_project_kernel import (
     first_contact_reference,
     project_points_reference,
     window_reference,
 )
+from .test_traffic import _corridor_reference, agent_halfplanes_reference
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -57,6 +63,15 @@ def _contacts(fp: np.ndarray, verts: np.ndarray, starts: np.ndarray
     return world.vehicle_contacts_reference(fp, others)
 
 
+def _cast(ox: float, oy: float, start: float, step: float, n: int, seg: np.ndarray,
+          r_max: float) -> np.ndarray:
+    return cast_rays_reference(np.array([ox, oy]), start, step, n, seg, r_max)
+
+
+def _halfplanes(self: TrafficModel, *args: Any) -> Any:
+    return agent_halfplanes_reference(self.params, *args)
+
+
 def _numpy_kernels(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(danger._kernels, "inside_any_pose", _any_pose)
     monkeypatch.setattr(danger._kernels, "first_pose_holding", _first_pose)
@@ -64,6 +79,9 @@ def _numpy_kernels(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(control_path, "project_window", window_reference)
     monkeypatch.setattr(control_path, "project_points_window", project_points_reference)
     monkeypatch.setattr(control_path, "first_contact_window", first_contact_reference)
+    monkeypatch.setattr(lidar, "cast_rays_kernel", _cast)
+    monkeypatch.setattr(traffic_kernels, "corridor_distances", _corridor_reference)
+    monkeypatch.setattr(TrafficModel, "_agent_halfplanes", _halfplanes)
 
 
 def _fingerprint(scenario: hp.Scenario) -> tuple[dict[str, Any], list[np.ndarray]]:

@@ -136,3 +136,101 @@ def test_params_from_scenario_spec_and_validation() -> None:
     for bad in ({"range_m": 0}, {"fov_deg": 400}, {"resolution_deg": -1}, {"dropout": 1.0}):
         with pytest.raises(ValueError):
             LidarParams(**bad)  # type: ignore[arg-type]
+
+
+def cast_rays_reference(origin: np.ndarray, start_angle: float, step: float, n_bins: int,
+                        segments: np.ndarray, max_range: float) -> np.ndarray:
+    """The numpy original of ``lidar.cast_rays`` (the compiled kernel must give its bits)."""
+    ox, oy = float(np.asarray(origin)[0]), float(np.asarray(origin)[1])
+    out = np.full(n_bins, math.inf)
+    seg = np.asarray(segments, dtype=float).reshape(-1, 2, 2)
+    if seg.shape[0] == 0 or n_bins == 0:
+        return out
+    ax = seg[:, 0, 0] - ox
+    ay = seg[:, 0, 1] - oy
+    bx = seg[:, 1, 0] - ox
+    by = seg[:, 1, 1] - oy
+    ex = bx - ax
+    ey = by - ay
+    # Distance from the sensor to each segment: keep only those that can be hit in range.
+    ee = ex * ex + ey * ey
+    u0 = np.clip(-(ax * ex + ay * ey) / np.where(ee > 0, ee, 1.0), 0.0, 1.0)
+    near = np.hypot(ax + u0 * ex, ay + u0 * ey) <= max_range
+    if not near.any():
+        return out
+    ax, ay, bx, by, ex, ey = ax[near], ay[near], bx[near], by[near], ex[near], ey[near]
+    # Angular window of each segment, as bin coordinates: a segment that does not pass
+    # through the sensor subtends less than pi, so the shorter arc a -> b is the window.
+    alpha_a = np.arctan2(ay, ax)
+    delta = (np.arctan2(by, bx) - alpha_a + math.pi) % (2 * math.pi) - math.pi
+    lo = (alpha_a + np.minimum(delta, 0.0) - start_angle) % (2 * math.pi)
+    width = np.abs(delta)
+    first = np.ceil(lo / step - 0.5).astype(np.int64) - 1
+    last = np.floor((lo + width) / step - 0.5).astype(np.int64) + 1
+    # The same window one turn earlier catches a window that wraps past 2 pi.
+    first2 = np.ceil((lo - 2 * math.pi) / step - 0.5).astype(np.int64) - 1
+    last2 = np.floor((lo + width - 2 * math.pi) / step - 0.5).astype(np.int64) + 1
+    lo_i = np.concatenate([np.maximum(first, 0), np.maximum(first2, 0)])
+    hi_i = np.concatenate([np.minimum(last, n_bins - 1), np.minimum(last2, n_bins - 1)])
+    counts = np.maximum(hi_i - lo_i + 1, 0)
+    total = int(counts.sum())
+    if total == 0:
+        return out
+    m = ax.shape[0]
+    seg_idx = np.repeat(np.concatenate([np.arange(m), np.arange(m)]), counts)
+    # Bin index of every pair: lo of its window plus its rank inside the window.
+    offsets = np.cumsum(counts) - counts
+    bins = np.repeat(lo_i - offsets, counts) + np.arange(total)
+    ang = start_angle + (bins + 0.5) * step
+    dx = np.cos(ang)
+    dy = np.sin(ang)
+    pax, pay, pex, pey = ax[seg_idx], ay[seg_idx], ex[seg_idx], ey[seg_idx]
+    denom = pex * dy - pey * dx
+    ok = np.abs(denom) > 1e-12
+    inv = 1.0 / np.where(ok, denom, 1.0)
+    t = (pex * pay - pey * pax) * inv
+    u = (dx * pay - dy * pax) * inv
+    ok &= (t >= 0.0) & (u >= -1e-12) & (u <= 1.0 + 1e-12) & (t <= max_range)
+    np.minimum.at(out, bins[ok], t[ok])
+    return out
+
+
+def _random_world(rng: np.random.Generator) -> np.ndarray:
+    """Boxes, long walls, segments through or ending at the sensor (at the origin), on the
+    sensor's bin boundaries and beyond the range, and degenerate (zero-length) segments."""
+    parts = [polygon_edges(box(*rng.uniform(-12.0, 12.0, 2), *rng.uniform(0.2, 5.0, 2),
+                               float(rng.uniform(-4.0, 4.0))))
+             for _ in range(int(rng.integers(0, 8)))]
+    extra = rng.uniform(-15.0, 15.0, (int(rng.integers(0, 10)), 2, 2))
+    if len(extra):
+        extra[0, 0] = 0.0  # an end on the sensor
+    if len(extra) > 1:
+        extra[1, 1] = extra[1, 0]  # zero length
+    if len(extra) > 2:
+        extra[2] = [[-5.0, 0.0], [5.0, 0.0]]  # through the sensor, along a bin boundary
+    if len(extra) > 3:
+        ang = np.radians(np.round(rng.uniform(-180.0, 180.0, 2)))  # ends on bin boundaries
+        extra[3] = np.column_stack([np.cos(ang), np.sin(ang)]) * rng.uniform(1.0, 9.0)
+    parts.append(extra.reshape(-1, 2, 2))
+    return np.concatenate(parts, axis=0)
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_compiled_cast_equals_the_numpy_original(seed: int) -> None:
+    from hybrid_planner.sensing.lidar import cast_rays
+
+    rng = np.random.default_rng(40 + seed)
+    for _ in range(25):
+        seg = _random_world(rng)
+        fov = float(rng.choice([360.0, 270.0, 90.0, 1.0]))
+        n = max(1, round(fov / float(rng.choice([1.0, 0.25, 3.0]))))
+        step = math.radians(fov / n)
+        start = float(rng.choice([rng.uniform(-7.0, 7.0), -math.pi, 0.0]))
+        origin = np.array([0.0, 0.0]) if rng.random() < 0.5 else rng.uniform(-1.0, 1.0, 2)
+        r_max = float(rng.choice([10.0, 3.0, 100.0]))
+        fast = cast_rays(origin, start, step, n, seg, r_max)
+        slow = cast_rays_reference(origin, start, step, n, seg, r_max)
+        assert fast.tobytes() == slow.tobytes()
+        assert np.isfinite(fast).any() or not np.isfinite(slow).any()
+    empty = cast_rays((0.0, 0.0), 0.0, 0.1, 5, np.zeros((0, 2, 2)), 10.0)
+    assert empty.tolist() == [math.inf] * 5

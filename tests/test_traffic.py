@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -230,3 +231,139 @@ def test_params_validate() -> None:
         TrafficParams(time_horizon_s=-1.0)
     with pytest.raises(ValueError):
         TrafficModel([_agent("a", (0, 0), (1, 0)), _agent("a", (5, 5), (6, 5))])
+
+
+def _corridor_reference(start: np.ndarray, tip: np.ndarray, segs: np.ndarray,
+                        skip: np.ndarray) -> np.ndarray:
+    """The numpy original of the corridor check's distances (agents._corridor_clear)."""
+    from hybrid_planner.traffic.agents import _segment_distances
+
+    dist = _segment_distances(start[:, None, None, :], tip[:, :, None, :],
+                              segs[None, None, :, 0], segs[None, None, :, 1])
+    dist = np.where(skip[:, None, :], np.inf, dist)
+    return np.asarray(dist.min(axis=2, initial=np.inf))
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_compiled_corridor_distances_equal_the_numpy_original(seed: int) -> None:
+    from hybrid_planner.traffic._kernels import corridor_distances
+
+    rng = np.random.default_rng(70 + seed)
+    for _ in range(20):
+        m, k, n = int(rng.integers(1, 4)), int(rng.integers(1, 19)), int(rng.integers(0, 30))
+        start = rng.uniform(-5.0, 5.0, (m, 2))
+        tip = start[:, None, :] + rng.uniform(-7.0, 7.0, (m, k, 2))
+        segs = rng.uniform(-8.0, 8.0, (n, 2, 2))
+        if n > 3:
+            segs[0, 1] = segs[0, 0]  # zero length
+            segs[1] = [start[0], tip[0, 0]]  # on the corridor itself
+            segs[2] = [tip[0, 0], tip[0, 0] + 1.0]  # touching its tip
+            segs[3] = np.round(segs[3])  # integer ends: exact crossings and parallels
+        if rng.random() < 0.3:
+            tip[0, 0] = start[0]  # a corridor of zero length
+        skip = rng.random((m, n)) < 0.3
+        fast = corridor_distances(start, tip, segs, skip)
+        slow = _corridor_reference(start, tip, segs, skip)
+        assert fast.tobytes() == slow.tobytes()
+
+
+def test_segment_distance_known_answers() -> None:
+    from hybrid_planner.traffic._kernels import segment_distance
+
+    assert segment_distance(0, 0, 2, 2, 0, 2, 2, 0) == 0.0  # crossing
+    assert segment_distance(0, 0, 1, 0, 0, 1, 1, 1) == 1.0  # parallel, 1 m apart
+    assert segment_distance(0, 0, 1, 0, 4, 4, 4, 4) == 5.0  # to a point, 3-4-5
+    assert segment_distance(0, 0, 2, 0, 1, 0.5, 1, 3) == 0.5  # a T short of the bar
+
+
+def agent_halfplanes_reference(params: TrafficParams, ref: np.ndarray, yaw: np.ndarray,
+                               speed: np.ndarray, steer: np.ndarray, wheelbase: np.ndarray,
+                               d_c: np.ndarray, grow: np.ndarray, bodies: Any, n_agents: int,
+                               passive: Any, dt: float) -> Any:
+    """The numpy original of TrafficModel._agent_halfplanes (``self.params`` as ``params``)."""
+    from hybrid_planner.traffic import borca
+    from hybrid_planner.traffic.orca import orca_lines
+
+    p = params
+    n_bodies = len(ref)
+    if n_bodies < 2:
+        return np.zeros((0, 2)), np.zeros(0), np.zeros(0, np.int64)
+    m = p.discs_per_vehicle
+    offs = np.stack([b.disc_offsets for b in bodies])  # (B, m)
+    rad = np.array([b.disc_radius for b in bodies]) + grow  # (B,)
+    c, s = np.cos(yaw), np.sin(yaw)
+    disc_pos = ref[:, None, :] + offs[..., None] * np.stack([c, s], axis=1)[:, None, :]
+    zeros = np.zeros_like(offs)
+    disc_vel = borca.point_velocities(
+        np.repeat(yaw, m), np.repeat(speed, m), np.repeat(steer, m), np.repeat(wheelbase, m),
+        np.repeat(d_c, m), offs.reshape(-1), zeros.reshape(-1)).reshape(n_bodies, m, 2)
+    resp_body = np.array(
+        [p.vehicle_responsibility] * n_agents
+        + [o.responsibility if o.responsibility is not None else p.ego_responsibility
+           for o in passive]
+    )
+    # Ordered pairs (i cooperating, j any other body) within the neighbour distance.
+    gap = np.hypot(ref[:n_agents, None, 0] - ref[None, :, 0],
+                   ref[:n_agents, None, 1] - ref[None, :, 1])
+    near = gap <= p.neighbor_distance_m
+    near[np.arange(n_agents), np.arange(n_agents)] = False
+    ii, jj = np.nonzero(near)
+    if len(ii) == 0:
+        return np.zeros((0, 2)), np.zeros(0), np.zeros(0, np.int64)
+    # Every disc k of i against every disc l of j.
+    grid_k, grid_l = np.meshgrid(np.arange(m), np.arange(m), indexing="ij")
+    ki, li = grid_k.reshape(-1), grid_l.reshape(-1)
+    pi = np.repeat(ii, m * m)
+    pj = np.repeat(jj, m * m)
+    pk = np.tile(ki, len(ii))
+    pl = np.tile(li, len(ii))
+    own_v = disc_vel[pi, pk]
+    points, dirs = orca_lines(
+        disc_pos[pj, pl] - disc_pos[pi, pk],
+        own_v - disc_vel[pj, pl],
+        rad[pi] + rad[pj],
+        own_v,
+        resp_body[pj],
+        p.time_horizon_s,
+        dt,
+    )
+    # Line (P, D), permitted side left: n . V >= n . P with n = (-D_y, D_x).
+    n_v = np.stack([-dirs[:, 1], dirs[:, 0]], axis=1)
+    b = np.einsum("ij,ij->i", n_v, points)
+    if p.rigid_disc_velocities:
+        n_u = borca.transform_normals(n_v, yaw[pi], offs[pi, pk], np.zeros(len(pi)), d_c[pi])
+    else:
+        n_u = n_v
+    return n_u, b, pi.astype(np.int64)
+
+
+
+
+@pytest.mark.parametrize("rigid", [False, True])
+def test_compiled_agent_halfplanes_equal_the_numpy_original(rigid: bool,
+                                                             monkeypatch: pytest.MonkeyPatch
+                                                             ) -> None:
+    """Every decision of crowded rollouts (a circle swap of 5, jittered, with an ego driving
+    through; discs overlapping, standing and turning vehicles): the compiled half-planes
+    are the numpy original's bit for bit, with and without the rigid-disc option."""
+    from hybrid_planner.traffic.scenes import circle_swap
+
+    compiled = TrafficModel._agent_halfplanes
+    calls = [0]
+
+    def spy(self: TrafficModel, *args: Any) -> Any:
+        fast = compiled(self, *args)
+        slow = agent_halfplanes_reference(self.params, *args)
+        for a, b in zip(fast, slow, strict=True):
+            assert np.asarray(a).dtype == np.asarray(b).dtype
+            assert np.asarray(a).tobytes() == np.asarray(b).tobytes()
+        calls[0] += 1
+        return fast
+
+    monkeypatch.setattr(TrafficModel, "_agent_halfplanes", spy)
+    params = TrafficParams(rigid_disc_velocities=rigid)
+    for seed in range(2):
+        agents = circle_swap(5, radius_m=5.0, rng=np.random.default_rng(seed))
+        ego = EgoObservation(VehicleState(3.0, 10.2, 0.05, 1.2, 0.2), GEOM)
+        rollout(TrafficModel(agents, params=params), 60, DT, ego=ego)
+    assert calls[0] == 120

@@ -91,3 +91,40 @@ def test_vehicle_clearance_matches_shapely(x: float, y: float, yaw: float, ox: f
         assert c.with_ is not None and c.with_ != "bounds"
         assert c.clearance_m == 0.0
     assert np.isfinite(c.clearance_m)
+
+
+WINDING = """
+version: 1
+environment: semistructured
+bounds: [0, 0, 30, 30]
+ego: {pose: {x: 2, y: 2, yaw_deg: 0}, path: [[2, 2], [25, 2]]}
+static_obstacles:
+  - {type: box, x: 12, y: 14, length: 2, width: 1.2, yaw_deg: 10}
+  - {type: polygon, points: [[3, 3], [27, 3], [27, 27], [3, 27]]}
+  - {type: box, x: 15, y: 15, length: 0.4, width: 0.4, yaw_deg: 0}
+road: {lane_width: 2.0, boundaries: [[[0, 1], [29, 1], [29, 29], [1, 29], [1, 5]]]}
+"""
+
+
+@pytest.mark.parametrize("scene", [SCENE, WINDING], ids=["straight_road", "winding_road"])
+def test_the_clearance_cap_changes_neither_contact_nor_kept_clearance(scene: str) -> None:
+    """With a cap, the label and min(cap, clearance) equal the full check's, for poses near,
+    touching, inside (a footprint wholly inside an obstacle, an obstacle wholly inside the
+    footprint) and far from the static world, beside a winding road whose box holds
+    everything; and the cap does skip the exact query where it may."""
+    world = World(loads_scenario(scene))
+    rng = np.random.default_rng(9)
+    skipped = 0
+    for _ in range(400):
+        x, y = rng.uniform(-1.0, 31.0, 2)
+        fp = GEOM.corners(float(x), float(y), float(rng.uniform(-math.pi, math.pi)))
+        full = world.contact(fp, [])
+        for cap in (0.0, 0.05, 0.3, 1.0, full.clearance_m, math.inf):
+            capped = world.contact(fp, [], clearance_cap_m=cap)
+            assert capped.with_ == full.with_
+            assert min(cap, capped.clearance_m) == min(cap, full.clearance_m)
+            skipped += capped.clearance_m != full.clearance_m
+    assert skipped > 0
+    if scene is WINDING:  # over the small box, inside the big polygon: a contact
+        inside = world.contact(GEOM.corners(14.0, 15.0, 0.0), [], clearance_cap_m=0.0)
+        assert inside.with_ == "static:1"

@@ -22,6 +22,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..geometry import FloatArray, Pose, readonly, segments_of
+from ._kernels import cast_rays_kernel
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..scenario.model import SensorSpec
@@ -156,57 +157,11 @@ def cast_rays(
     t = cross(e, a) / D, u = cross(d, a) / D; a hit needs t >= 0 and 0 <= u <= 1.
     """
     ox, oy = float(np.asarray(origin)[0]), float(np.asarray(origin)[1])
-    out = np.full(n_bins, math.inf)
-    seg = np.asarray(segments, dtype=float).reshape(-1, 2, 2)
-    if seg.shape[0] == 0 or n_bins == 0:
-        return out
-    ax = seg[:, 0, 0] - ox
-    ay = seg[:, 0, 1] - oy
-    bx = seg[:, 1, 0] - ox
-    by = seg[:, 1, 1] - oy
-    ex = bx - ax
-    ey = by - ay
-    # Distance from the sensor to each segment: keep only those that can be hit in range.
-    ee = ex * ex + ey * ey
-    u0 = np.clip(-(ax * ex + ay * ey) / np.where(ee > 0, ee, 1.0), 0.0, 1.0)
-    near = np.hypot(ax + u0 * ex, ay + u0 * ey) <= max_range
-    if not near.any():
-        return out
-    ax, ay, bx, by, ex, ey = ax[near], ay[near], bx[near], by[near], ex[near], ey[near]
-    # Angular window of each segment, as bin coordinates: a segment that does not pass
-    # through the sensor subtends less than pi, so the shorter arc a -> b is the window.
-    alpha_a = np.arctan2(ay, ax)
-    delta = (np.arctan2(by, bx) - alpha_a + math.pi) % (2 * math.pi) - math.pi
-    lo = (alpha_a + np.minimum(delta, 0.0) - start_angle) % (2 * math.pi)
-    width = np.abs(delta)
-    first = np.ceil(lo / step - 0.5).astype(np.int64) - 1
-    last = np.floor((lo + width) / step - 0.5).astype(np.int64) + 1
-    # The same window one turn earlier catches a window that wraps past 2 pi.
-    first2 = np.ceil((lo - 2 * math.pi) / step - 0.5).astype(np.int64) - 1
-    last2 = np.floor((lo + width - 2 * math.pi) / step - 0.5).astype(np.int64) + 1
-    lo_i = np.concatenate([np.maximum(first, 0), np.maximum(first2, 0)])
-    hi_i = np.concatenate([np.minimum(last, n_bins - 1), np.minimum(last2, n_bins - 1)])
-    counts = np.maximum(hi_i - lo_i + 1, 0)
-    total = int(counts.sum())
-    if total == 0:
-        return out
-    m = ax.shape[0]
-    seg_idx = np.repeat(np.concatenate([np.arange(m), np.arange(m)]), counts)
-    # Bin index of every pair: lo of its window plus its rank inside the window.
-    offsets = np.cumsum(counts) - counts
-    bins = np.repeat(lo_i - offsets, counts) + np.arange(total)
-    ang = start_angle + (bins + 0.5) * step
-    dx = np.cos(ang)
-    dy = np.sin(ang)
-    pax, pay, pex, pey = ax[seg_idx], ay[seg_idx], ex[seg_idx], ey[seg_idx]
-    denom = pex * dy - pey * dx
-    ok = np.abs(denom) > 1e-12
-    inv = 1.0 / np.where(ok, denom, 1.0)
-    t = (pex * pay - pey * pax) * inv
-    u = (dx * pay - dy * pax) * inv
-    ok &= (t >= 0.0) & (u >= -1e-12) & (u <= 1.0 + 1e-12) & (t <= max_range)
-    np.minimum.at(out, bins[ok], t[ok])
-    return out
+    # Compiled (sensing/_kernels.py; tests/test_lidar.py holds the numpy original and checks
+    # that both give the same bits). A writable C-ordered copy: one compiled variant.
+    seg = np.array(segments, dtype=float, copy=True).reshape(-1, 2, 2)
+    return cast_rays_kernel(ox, oy, float(start_angle), float(step), int(n_bins), seg,
+                            float(max_range))
 
 
 def scan(

@@ -83,10 +83,23 @@ def first_pose_holding(poses: np.ndarray, c: np.ndarray, s: np.ndarray, points: 
 
 def warm_up() -> None:
     """Load the kernels of the loop's step (numba's disk cache; compiled on the very first
-    run): these, and the path projection's (control/_project_kernel.py)."""
+    run): these, the path projection's (control/_project_kernel.py), the LiDAR's
+    (sensing/_kernels.py) and the traffic's (traffic/_kernels.py), with the argument types
+    the loop passes."""
     from ..control.path import TrackPath
+    from ..sensing.lidar import cast_rays
+    from ..traffic._kernels import agent_halfplanes, corridor_distances
 
-    TrackPath(np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]])).project(0.5, 0.5, hint=0.0)
+    path = TrackPath(np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]))
+    path.project(0.5, 0.5, hint=0.0)
+    path.project_points(np.zeros((1, 2)))
+    path.first_contact(np.zeros((1, 2)), 1.0, 0.0, 1.0)
+    cast_rays((0.0, 0.0), 0.0, 0.1, 4, np.array([[[1.0, -1.0], [1.0, 1.0]]]), 10.0)
+    corridor_distances(np.zeros((1, 2)), np.ones((1, 1, 2)), np.zeros((1, 2, 2)),
+                       np.zeros((1, 1), dtype=np.bool_))
+    two = np.ones(2)
+    agent_halfplanes(np.eye(2), two, two, two, two, two, np.ones((2, 1)), two, two, 1, 12.0,
+                     3.0, 0.05)
     poses = np.zeros((1, 3))
     one = np.ones(1)
     pts = np.zeros((1, 2))
@@ -94,6 +107,7 @@ def warm_up() -> None:
     first_pose_holding(poses, one, one, pts, -1.0, 1.0, 1.0)
     box = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
     footprint_contacts(box, box + 2.0, np.array([0, 4], dtype=np.int64))
+    any_box_within(box, np.zeros((1, 4)), 0.0)
 
 
 # --- footprint against footprints (World.contact's vehicles) --------------------------------
@@ -202,3 +216,24 @@ def footprint_contacts(fp: np.ndarray, verts: np.ndarray, starts: np.ndarray
             dist[m] = 0.0 if touched else min(d_corner, d_end)
             m += 1
     return hit, dist
+
+
+@_jit
+def any_box_within(fp: np.ndarray, boxes: np.ndarray, reach: float) -> bool:
+    """Whether any box (K, 4) [xmin, ymin, xmax, ymax] comes within ``reach`` (m, plus
+    1e-6 m against rounding) of the bounding box of the points ``fp`` (N, 2). A geometry
+    inside a box that does not lies farther than ``reach`` from the points' hull."""
+    x0, y0 = np.inf, np.inf
+    x1, y1 = -np.inf, -np.inf
+    for i in range(fp.shape[0]):
+        x0 = min(x0, fp[i, 0])
+        x1 = max(x1, fp[i, 0])
+        y0 = min(y0, fp[i, 1])
+        y1 = max(y1, fp[i, 1])
+    r = reach + 1e-6
+    for k in range(boxes.shape[0]):
+        dx = max(boxes[k, 0] - x1, x0 - boxes[k, 2], 0.0)
+        dy = max(boxes[k, 1] - y1, y0 - boxes[k, 3], 0.0)
+        if not (dx > r or dy > r or dx * dx + dy * dy > r * r):
+            return True
+    return False

@@ -844,12 +844,14 @@ class ClosedLoop:
         end, t, ego = self.p.end, self.t, self.ego
         others = self.footprints()
         ego_fp = self.ego_geom.corners(ego.x, ego.y, ego.yaw)
-        contact = self.world.contact(ego_fp, others)
+        # (only the minimum clearance is kept, and only the traffic's contacts: the static
+        # world is queried exactly where it could change them, World.contact's cap)
+        contact = self.world.contact(ego_fp, others, clearance_cap_m=self.min_clear)
         self.min_clear = min(self.min_clear, contact.clearance_m)
         for i, (label, fp) in enumerate(others):
             neighbours = [o for j, o in enumerate(others) if j != i]
             neighbours.append(("ego", ego_fp))
-            c = self.world.contact(fp, neighbours)
+            c = self.world.contact(fp, neighbours, clearance_cap_m=0.0)
             if c.with_ is not None and c.with_ != "ego":
                 pair = (label, c.with_)
                 if pair not in self.touched_pairs:

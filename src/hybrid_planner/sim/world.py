@@ -56,6 +56,14 @@ class World:
         self._static_labels = ([f"static:{i}" for i in range(len(self.static_polygons))]
                                + ["road"] * len(scenario.road_boundaries))
         self._static_tree = shapely.STRtree(geoms) if geoms else None
+        # Bounding boxes of the static world for a first cut (``clearance_cap_m``): one per
+        # obstacle polygon, one per road boundary segment (a winding road's whole box would
+        # hold everything).
+        boxes = [np.concatenate([np.min(np.asarray(p, float), axis=0),
+                                 np.max(np.asarray(p, float), axis=0)])
+                 for p in self.static_polygons]
+        boxes += [np.concatenate([seg.min(axis=0), seg.max(axis=0)]) for seg in self.road_segments]
+        self._static_boxes = np.array(boxes, dtype=float).reshape(-1, 4)
 
     def segments(self, footprints: Sequence[FloatArray]) -> FloatArray:
         """All segments of the world with the given vehicle footprints (the sensor's view)."""
@@ -64,11 +72,19 @@ class World:
         dyn = np.concatenate([polygon_edges(f) for f in footprints], axis=0)
         return np.concatenate([self.static_segments, dyn], axis=0)
 
-    def contact(self, footprint: FloatArray, others: Sequence[tuple[str, FloatArray]]) -> Contact:
+    def contact(self, footprint: FloatArray, others: Sequence[tuple[str, FloatArray]],
+                clearance_cap_m: float = math.inf) -> Contact:
         """Check one footprint (4, 2) against the bounds, the static world and ``others``
         (label, footprint) vehicles. Returns the first contact label (``static:i``, ``road``,
         ``vehicle:ID``, ``bounds``) or None, and the clearance to obstacles, vehicles and road
-        boundaries (0 on contact)."""
+        boundaries (0 on contact).
+
+        ``clearance_cap_m``: for a caller that keeps only min(cap, clearance) (the run's
+        minimum clearance so far; 0 when only the contact counts). When every static
+        geometry's bounding box lies farther than the cap from the footprint's, the exact
+        (GEOS) query is skipped: the static world can neither touch the footprint nor come
+        nearer than the cap, so the label and min(cap, clearance) are those of the full check
+        (the clearance returned may then exceed the true one)."""
         x0, y0, x1, y1 = self.bounds
         out_of_bounds = bool(
             footprint[:, 0].min() < x0 or footprint[:, 0].max() > x1
@@ -76,7 +92,9 @@ class World:
         )
         hit_label: str | None = None
         clearance = math.inf
-        if self._static_tree is not None:
+        if self._static_tree is not None and _kernels.any_box_within(
+                np.array(footprint, dtype=float, order="C"), self._static_boxes,
+                clearance_cap_m):
             import shapely
 
             # Nearest static geometry (distance 0: touching, crossing or containing either way);

@@ -36,8 +36,8 @@ import numpy as np
 
 from ..geometry import FloatArray, readonly
 from ..vehicle import VehicleGeometry, VehicleLimits, VehicleState, step
-from . import borca
-from .orca import halfplane_lines, orca_lines, solve_velocities
+from . import _kernels, borca
+from .orca import halfplane_lines, solve_velocities
 from .yielding import YieldParams, choose_preferred
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -341,7 +341,9 @@ def _no_orbit(preferred: FloatArray, raw: FloatArray, ref: FloatArray, ends: Flo
 
 def _segment_distances(a0: FloatArray, a1: FloatArray, b0: FloatArray, b1: FloatArray
                        ) -> FloatArray:
-    """Distances between segments a0-a1 and b0-b1 (broadcast), 0 where they cross."""
+    """Distances between segments a0-a1 and b0-b1 (broadcast), 0 where they cross. (The
+    corridor check uses its compiled form, ``_kernels.corridor_distances``; this stays as
+    its reference.)"""
     ea, eb = a1 - a0, b1 - b0
 
     def pd(pt: FloatArray, s0: FloatArray, e: FloatArray) -> FloatArray:
@@ -681,16 +683,18 @@ class TrafficModel:
         half = self._half_length[agents][:, None, None]
         segs = self.segments
         tip = start + (p.detour_lookahead_m + half) * unit
-        dist = _segment_distances(start[:, :, None, :], tip[:, :, None, :],
-                                  segs[None, None, :, 0], segs[None, None, :, 1])
-        clear = dist.min(axis=2, initial=np.inf) >= need[:, None]
+        # Compiled (traffic/_kernels.py): the minimum over the segments of
+        # _segment_distances(start, tip, segment), the same bits (tests/test_traffic.py).
+        start2 = np.array(start[:, 0, :], dtype=float, order="C")
+        dist_min = _kernels.corridor_distances(
+            start2, np.array(tip, dtype=float, order="C"), np.array(segs, dtype=float),
+            np.zeros((len(start2), len(segs)), dtype=np.bool_))
+        clear = dist_min >= need[:, None]
         if standing is not None:
             # Standing vehicles only within a shorter corridor: most of them wait and will
             # leave, a long detour round them would carry the vehicle far off its path.
             segs, owner, centre = standing
             tip = start + (p.yielding.standing_lookahead_m + half) * unit
-            dist = _segment_distances(start[:, :, None, :], tip[:, :, None, :],
-                                      segs[None, None, :, 0], segs[None, None, :, 1])
             # Not for the vehicle itself, nor for a body that stands at the vehicle's path's
             # end: driving round it leads nowhere; ORCA stops the vehicle in front of it
             # until it leaves.
@@ -699,8 +703,10 @@ class TrafficModel:
                               ends[:, None, 1] - centre[None, :, 1]) \
                 <= p.yielding.goal_occupied_m
             skip = (owner[None, :] == np.asarray(agents)[:, None]) | at_end
-            dist = np.where(skip[:, None, :], np.inf, dist)
-            clear &= dist.min(axis=2, initial=np.inf) >= need[:, None]
+            dist_min = _kernels.corridor_distances(
+                start2, np.array(tip, dtype=float, order="C"), np.array(segs, dtype=float),
+                np.array(skip, dtype=np.bool_, order="C"))
+            clear &= dist_min >= need[:, None]
         return np.asarray(clear)
 
     def _static_halfplanes(
@@ -799,58 +805,37 @@ class TrafficModel:
         passive: Sequence[EgoObservation],
         dt: float,
     ) -> tuple[FloatArray, FloatArray, np.ndarray]:
-        """ORCA half-planes on u from every disc pair of every nearby pair of bodies."""
+        """ORCA half-planes on u from every disc pair of every nearby pair of bodies.
+
+        Compiled (traffic/_kernels.py ``agent_halfplanes``: positions and velocities of the
+        discs, the pairs within ``neighbor_distance_m``, ``orca.orca_lines`` of each); the
+        numpy original is in tests/test_traffic.py, which checks that both give the same bits.
+        """
         p = self.params
         n_bodies = len(ref)
         if n_bodies < 2:
             return np.zeros((0, 2)), np.zeros(0), np.zeros(0, np.int64)
-        m = p.discs_per_vehicle
         offs = np.stack([b.disc_offsets for b in bodies])  # (B, m)
         rad = np.array([b.disc_radius for b in bodies]) + grow  # (B,)
-        c, s = np.cos(yaw), np.sin(yaw)
-        disc_pos = ref[:, None, :] + offs[..., None] * np.stack([c, s], axis=1)[:, None, :]
-        zeros = np.zeros_like(offs)
-        disc_vel = borca.point_velocities(
-            np.repeat(yaw, m), np.repeat(speed, m), np.repeat(steer, m), np.repeat(wheelbase, m),
-            np.repeat(d_c, m), offs.reshape(-1), zeros.reshape(-1)).reshape(n_bodies, m, 2)
         resp_body = np.array(
             [p.vehicle_responsibility] * n_agents
             + [o.responsibility if o.responsibility is not None else p.ego_responsibility
                for o in passive]
         )
-        # Ordered pairs (i cooperating, j any other body) within the neighbour distance.
-        gap = np.hypot(ref[:n_agents, None, 0] - ref[None, :, 0],
-                       ref[:n_agents, None, 1] - ref[None, :, 1])
-        near = gap <= p.neighbor_distance_m
-        near[np.arange(n_agents), np.arange(n_agents)] = False
-        ii, jj = np.nonzero(near)
-        if len(ii) == 0:
-            return np.zeros((0, 2)), np.zeros(0), np.zeros(0, np.int64)
-        # Every disc k of i against every disc l of j.
-        grid_k, grid_l = np.meshgrid(np.arange(m), np.arange(m), indexing="ij")
-        ki, li = grid_k.reshape(-1), grid_l.reshape(-1)
-        pi = np.repeat(ii, m * m)
-        pj = np.repeat(jj, m * m)
-        pk = np.tile(ki, len(ii))
-        pl = np.tile(li, len(ii))
-        own_v = disc_vel[pi, pk]
-        points, dirs = orca_lines(
-            disc_pos[pj, pl] - disc_pos[pi, pk],
-            own_v - disc_vel[pj, pl],
-            rad[pi] + rad[pj],
-            own_v,
-            resp_body[pj],
-            p.time_horizon_s,
-            dt,
-        )
-        # Line (P, D), permitted side left: n . V >= n . P with n = (-D_y, D_x).
-        n_v = np.stack([-dirs[:, 1], dirs[:, 0]], axis=1)
-        b = np.einsum("ij,ij->i", n_v, points)
+
+        def c_array(a: FloatArray) -> FloatArray:
+            return np.array(a, dtype=float, order="C")
+
+        n_v, b, owner, disc = _kernels.agent_halfplanes(
+            c_array(ref), c_array(yaw), c_array(speed), c_array(np.tan(steer)), c_array(wheelbase),
+            c_array(d_c), c_array(offs), c_array(rad), c_array(resp_body), int(n_agents),
+            float(p.neighbor_distance_m), float(p.time_horizon_s), float(dt))
         if p.rigid_disc_velocities:
-            n_u = borca.transform_normals(n_v, yaw[pi], offs[pi, pk], np.zeros(len(pi)), d_c[pi])
+            n_u = borca.transform_normals(n_v, yaw[owner], offs[owner, disc],
+                                          np.zeros(len(owner)), d_c[owner])
         else:
             n_u = n_v
-        return n_u, b, pi.astype(np.int64)
+        return n_u, b, owner
 
 
 def model_from_scenario(scenario: Scenario, params: TrafficParams | None = None) -> TrafficModel:

@@ -1,0 +1,196 @@
+"""Compiled inner loop (numba, cached on disk) of the traffic's detour check.
+
+``TrafficModel._corridor_clear`` asks, for every moving vehicle and up to 19 headings, how
+close the corridor ahead comes to every static segment (and to the edges of standing
+bodies). In numpy that is ``agents._segment_distances`` on (vehicles x headings x segments)
+arrays, some 40 array operations a call; here one loop with the same arithmetic term by term
+(the two-term dot products as ``0.0 + a0 b0 + a1 b1``, numpy's einsum order; no fused
+multiply-add: numba compiles without fast-math; cos, sin and hypot from the C library, as
+numpy's; tangents from numpy, whose tan is its own; the minima by numpy's rule), so the
+answers are the same bit for bit (tests/test_traffic.py). The same for the ORCA half-planes
+between the bodies' discs (``agent_halfplanes``).
+Plain Python when numba is missing.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from hybrid_planner.planning._compile import _jit
+
+
+@_jit
+def _np_min(a: float, b: float) -> float:
+    """numpy's minimum of two floats: NaN propagates; of equal ones the second."""
+    if a != a:
+        return a
+    return a if a < b else b
+
+
+@_jit
+def _clip01(t: float) -> float:
+    """np.clip(t, 0.0, 1.0) of a float."""
+    m = t if (t > 0.0 or t != t) else 0.0
+    return m if (m < 1.0 or m != m) else 1.0
+
+
+@_jit
+def _point_to_segment(px: float, py: float, sx: float, sy: float, ex: float, ey: float
+                      ) -> float:
+    """agents._closest_on_segments then the distance to it (the ``pd`` of
+    ``_segment_distances``)."""
+    ee = 0.0 + ex * ex + ey * ey
+    if not ee > 0:
+        ee = 1.0
+    t = _clip01((0.0 + (px - sx) * ex + (py - sy) * ey) / ee)
+    qx = sx + t * ex
+    qy = sy + t * ey
+    return math.hypot(qx - px, qy - py)
+
+
+@_jit
+def segment_distance(a0x: float, a0y: float, a1x: float, a1y: float, b0x: float, b0y: float,
+                     b1x: float, b1y: float) -> float:
+    """agents._segment_distances of one pair of segments: 0 where they cross."""
+    eax, eay = a1x - a0x, a1y - a0y
+    ebx, eby = b1x - b0x, b1y - b0y
+    d = _np_min(_np_min(_point_to_segment(a0x, a0y, b0x, b0y, ebx, eby),
+                        _point_to_segment(a1x, a1y, b0x, b0y, ebx, eby)),
+                _np_min(_point_to_segment(b0x, b0y, a0x, a0y, eax, eay),
+                        _point_to_segment(b1x, b1y, a0x, a0y, eax, eay)))
+    d1 = eax * (b0y - a0y) - eay * (b0x - a0x)
+    d2 = eax * (b1y - a0y) - eay * (b1x - a0x)
+    d3 = ebx * (a0y - b0y) - eby * (a0x - b0x)
+    d4 = ebx * (a1y - b0y) - eby * (a1x - b0x)
+    if d1 * d2 < 0 and d3 * d4 < 0:
+        return 0.0
+    return d
+
+
+@_jit
+def corridor_distances(start: np.ndarray, tip: np.ndarray, segs: np.ndarray,
+                       skip: np.ndarray) -> np.ndarray:
+    """(M, K): the smallest distance from the segment start[m] -> tip[m, k] to the segments
+    ``segs`` (S, 2, 2) that ``skip`` (M, S) does not leave out; inf when none is left."""
+    n_m, n_k = tip.shape[0], tip.shape[1]
+    out = np.full((n_m, n_k), np.inf)
+    for m in range(n_m):
+        ax, ay = start[m, 0], start[m, 1]
+        for k in range(n_k):
+            bx, by = tip[m, k, 0], tip[m, k, 1]
+            best = np.inf
+            for j in range(segs.shape[0]):
+                if skip[m, j]:
+                    continue
+                d = segment_distance(ax, ay, bx, by, segs[j, 0, 0], segs[j, 0, 1],
+                                     segs[j, 1, 0], segs[j, 1, 1])
+                best = _np_min(best, d)
+            out[m, k] = best
+    return out
+
+
+_EPS = 1e-9  # orca._EPS
+
+
+@_jit
+def agent_halfplanes(ref: np.ndarray, yaw: np.ndarray, speed: np.ndarray, tan_steer: np.ndarray,
+                     wheelbase: np.ndarray, d_c: np.ndarray, offs: np.ndarray, rad: np.ndarray,
+                     resp_body: np.ndarray, n_agents: int, neighbor_distance: float,
+                     time_horizon: float, dt: float
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``TrafficModel._agent_halfplanes`` without the rigid-disc option: the ORCA half-plane
+    of every disc k of every cooperating body i against every disc l of every other body j
+    whose reference point lies within ``neighbor_distance`` (pairs in the order (i, j, k, l)),
+    each as ``orca.orca_lines`` builds it. Returns the normals n_v (P, 2) and offsets b (P,)
+    of ``n_v . V >= b``, the owner i (P,) and the disc k (P,) of each. ``tan_steer``:
+    numpy's tangent of the steering angles (its tan is not the C library's: 0.6 % of the
+    values differ by an ulp, so it is taken from numpy, as the original does)."""
+    n_b, m = offs.shape[0], offs.shape[1]
+    pos = np.empty((n_b, m, 2))
+    vel = np.empty((n_b, m, 2))
+    for i in range(n_b):
+        c, s = math.cos(yaw[i]), math.sin(yaw[i])
+        omega = speed[i] * tan_steer[i] / wheelbase[i]
+        for k in range(m):
+            a = offs[i, k]
+            pos[i, k, 0] = ref[i, 0] + a * c
+            pos[i, k, 1] = ref[i, 1] + a * s
+            # borca.point_velocities at the body offset (a, 0)
+            fa = d_c[i] + a
+            vel[i, k, 0] = speed[i] * c + omega * (-fa * s - 0.0 * c)
+            vel[i, k, 1] = speed[i] * s + omega * (fa * c - 0.0 * s)
+    n_pairs = 0
+    near = np.zeros((n_agents, n_b), dtype=np.bool_)
+    for i in range(n_agents):
+        for j in range(n_b):
+            if i != j and math.hypot(ref[i, 0] - ref[j, 0],
+                                     ref[i, 1] - ref[j, 1]) <= neighbor_distance:
+                near[i, j] = True
+                n_pairs += 1
+    total = n_pairs * m * m
+    normals = np.empty((total, 2))
+    offsets = np.empty(total)
+    owner = np.empty(total, dtype=np.int64)
+    disc = np.empty(total, dtype=np.int64)
+    inv_tau = 1.0 / time_horizon
+    inv_dt = 1.0 / dt
+    q = 0
+    for i in range(n_agents):
+        for j in range(n_b):
+            if not near[i, j]:
+                continue
+            r = rad[i] + rad[j]
+            resp = resp_body[j]
+            for k in range(m):
+                ownx, owny = vel[i, k, 0], vel[i, k, 1]
+                for l_ in range(m):
+                    px = pos[j, l_, 0] - pos[i, k, 0]
+                    py = pos[j, l_, 1] - pos[i, k, 1]
+                    vx = ownx - vel[j, l_, 0]
+                    vy = owny - vel[j, l_, 1]
+                    # orca.orca_lines, one pair
+                    dist_sq = px * px + py * py
+                    r_sq = r * r
+                    colliding = dist_sq <= r_sq
+                    inv_t = inv_dt if colliding else inv_tau
+                    wx = vx - inv_t * px
+                    wy = vy - inv_t * py
+                    w_len_sq = wx * wx + wy * wy
+                    dot1 = wx * px + wy * py
+                    on_cutoff = colliding or (dot1 < 0.0 and dot1 * dot1 > r_sq * w_len_sq)
+                    if on_cutoff:
+                        w_len = math.sqrt(w_len_sq)
+                        if w_len > _EPS:
+                            ux_w = wx / w_len
+                            uy_w = wy / w_len
+                        else:
+                            ux_w = 1.0
+                            uy_w = 0.0
+                        dir_x, dir_y = uy_w, -ux_w
+                        cut_mag = r * inv_t - w_len
+                        ux, uy = cut_mag * ux_w, cut_mag * uy_w
+                    else:
+                        diff = dist_sq - r_sq
+                        leg = math.sqrt(diff if (diff > 0.0 or diff != diff) else 0.0)
+                        safe_d2 = dist_sq if dist_sq > _EPS else 1.0
+                        if (px * wy - py * wx) > 0.0:
+                            dir_x = (px * leg - py * r) / safe_d2
+                            dir_y = (px * r + py * leg) / safe_d2
+                        else:
+                            dir_x = -(px * leg + py * r) / safe_d2
+                            dir_y = -(-px * r + py * leg) / safe_d2
+                        dot2 = vx * dir_x + vy * dir_y
+                        ux = dot2 * dir_x - vx
+                        uy = dot2 * dir_y - vy
+                    pt_x = ownx + resp * ux
+                    pt_y = owny + resp * uy
+                    nx, ny = -dir_y, dir_x
+                    normals[q, 0] = nx
+                    normals[q, 1] = ny
+                    offsets[q] = 0.0 + nx * pt_x + ny * pt_y  # einsum's order
+                    owner[q] = i
+                    disc[q] = k
+                    q += 1
+    return normals, offsets, owner, disc
