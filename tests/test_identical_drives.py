@@ -2,8 +2,8 @@
 compiled per-step kernels equals the same drive with their numpy originals patched in (the
 footprint tests of the danger check, the vehicle contacts of the ground truth, the path
 projection, its many-point projection and first contact, the LiDAR's ray cast, the
-traffic's detour corridors and ORCA half-planes), field by field, state by state, frame by
-frame."""
+traffic's detour corridors and ORCA half-planes, the road filter of the returns), field by
+field, state by state, frame by frame."""
 
 from __future__ import annotations
 
@@ -68,6 +68,12 @@ def _cast(ox: float, oy: float, start: float, step: float, n: int, seg: np.ndarr
     return cast_rays_reference(np.array([ox, oy]), start, step, n, seg, r_max)
 
 
+def _road_filter(points: np.ndarray, segs: np.ndarray, reach: float) -> np.ndarray:
+    from hybrid_planner.geometry import points_min_distance
+
+    return np.asarray(points_min_distance(points, segs) <= reach)
+
+
 def _halfplanes(self: TrafficModel, *args: Any) -> Any:
     return agent_halfplanes_reference(self.params, *args)
 
@@ -82,6 +88,7 @@ def _numpy_kernels(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(lidar, "cast_rays_kernel", _cast)
     monkeypatch.setattr(traffic_kernels, "corridor_distances", _corridor_reference)
     monkeypatch.setattr(TrafficModel, "_agent_halfplanes", _halfplanes)
+    monkeypatch.setattr(world._kernels, "within_of_segments", _road_filter)
 
 
 def _fingerprint(scenario: hp.Scenario) -> tuple[dict[str, Any], list[np.ndarray]]:

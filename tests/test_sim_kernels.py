@@ -83,3 +83,29 @@ def test_vehicle_contacts_equal_the_numpy_reference() -> None:
         np.testing.assert_array_equal(dist2, dist)
         touching += bool(hit.any())
     assert 1000 < touching < 2900  # both answers well tested
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_road_filter_keeps_the_points_points_min_distance_keeps(seed: int) -> None:
+    """The semistructured road filter (points within road_filter_m of a road boundary) is
+    compiled: the same mask as geometry.points_min_distance(...) <= r, also for points at the
+    threshold distance exactly, on the segments' ends and lines, and zero-length segments."""
+    from hybrid_planner.geometry import points_min_distance
+    from hybrid_planner.sim._kernels import within_of_segments
+
+    rng = np.random.default_rng(300 + seed)
+    for _ in range(30):
+        segs = rng.uniform(-10.0, 10.0, (int(rng.integers(1, 12)), 2, 2))
+        segs[0] = [[-5.0, 0.0], [5.0, 0.0]]  # a horizontal boundary
+        if len(segs) > 1:
+            segs[1, 1] = segs[1, 0]  # a point
+        pts = rng.uniform(-12.0, 12.0, (int(rng.integers(0, 300)), 2))
+        r = float(rng.choice([0.3, 0.25, 1.0]))
+        if len(pts) > 4:
+            pts[:4] = [[0.0, r], [0.0, -r], [-5.0 - r, 0.0], [5.0, 0.0]]  # at r exactly, ends
+        expect = points_min_distance(pts, segs) <= r
+        assert within_of_segments(pts, segs, r).tolist() == expect.tolist()
+    # known answers: 0.3 m off the horizontal boundary counts at r = 0.3, 0.31 m does not
+    segs = np.array([[[-5.0, 0.0], [5.0, 0.0]]])
+    assert within_of_segments(np.array([[1.0, 0.3], [1.0, 0.31], [5.2, 0.0]]), segs,
+                              0.3).tolist() == [True, False, True]

@@ -11,6 +11,8 @@ bit (tests/test_sim_kernels.py). Plain Python when numba is missing (same result
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from hybrid_planner.planning._compile import _jit
@@ -108,6 +110,7 @@ def warm_up() -> None:
     box = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
     footprint_contacts(box, box + 2.0, np.array([0, 4], dtype=np.int64))
     any_box_within(box, np.zeros((1, 4)), 0.0)
+    within_of_segments(pts, np.zeros((1, 2, 2)), 0.1)
 
 
 # --- footprint against footprints (World.contact's vehicles) --------------------------------
@@ -237,3 +240,34 @@ def any_box_within(fp: np.ndarray, boxes: np.ndarray, reach: float) -> bool:
         if not (dx > r or dy > r or dx * dx + dy * dy > r * r):
             return True
     return False
+
+
+@_jit
+def within_of_segments(points: np.ndarray, segs: np.ndarray, reach: float) -> np.ndarray:
+    """Per point (K, 2): whether it lies within ``reach`` of one of ``segs`` (M, 2, 2), as
+    ``geometry.points_min_distance(points, segs) <= reach`` decides it: the foot point by
+    point_segment_distance's arithmetic (einsum order, clip to [0, 1]), the distance as
+    numpy's norm (the square root of the sum of squares, not hypot), so the same points."""
+    n, m = points.shape[0], segs.shape[0]
+    out = np.zeros(n, dtype=np.bool_)
+    for q in range(n):
+        px, py = points[q, 0], points[q, 1]
+        best = np.inf
+        for j in range(m):
+            ax, ay = segs[j, 0, 0], segs[j, 0, 1]
+            ex, ey = segs[j, 1, 0] - ax, segs[j, 1, 1] - ay
+            ee = 0.0 + ex * ex + ey * ey
+            if not ee > 0:
+                ee = 1.0
+            t = (0.0 + (px - ax) * ex + (py - ay) * ey) / ee
+            t = t if (t > 0.0 or t != t) else 0.0
+            t = t if (t < 1.0 or t != t) else 1.0
+            dx = px - (ax + t * ex)
+            dy = py - (ay + t * ey)
+            d = math.sqrt(dx * dx + dy * dy)
+            if d < best or d != d:
+                best = d
+                if d != d:
+                    break
+        out[q] = best <= reach
+    return out

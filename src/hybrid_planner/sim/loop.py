@@ -25,7 +25,6 @@ from ..geometry import (
     FloatArray,
     Pose,
     convex_polygons_intersect,
-    points_min_distance,
     wrap_angle,
 )
 from ..perception import DetectionParams, Track, Tracker, TrackerParams, detect
@@ -40,6 +39,7 @@ from ..traffic import (
     model_from_scenario,
 )
 from ..vehicle import VehicleLimits, VehicleState, step
+from . import _kernels
 from ._kernels import warm_up as warm_up_loop
 from .behaviour import (
     Behaviour,
@@ -483,8 +483,11 @@ class ClosedLoop:
         sc = scan(Pose(ego.x, ego.y, ego.yaw), segs, self.lidar, self.rng_sensor)
         pts = sc.points
         if self.semi and len(pts) and len(self.world.road_segments):
-            near_road = (points_min_distance(pts, self.world.road_segments)
-                         <= p.perception.road_filter_m)
+            # (compiled: the points that points_min_distance(...) <= r keeps, the same bits)
+            near_road = _kernels.within_of_segments(
+                np.array(pts, dtype=float, order="C"),
+                np.array(self.world.road_segments, dtype=float, order="C"),
+                float(p.perception.road_filter_m))
             pts = pts[~near_road]
         self.pts, self.scan_origin = pts, sc.origin
 
