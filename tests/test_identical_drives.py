@@ -2,8 +2,8 @@
 compiled per-step kernels equals the same drive with their numpy originals patched in (the
 footprint tests of the danger check, the vehicle contacts of the ground truth, the path
 projection, its many-point projection and first contact, the LiDAR's ray cast, the
-traffic's detour corridors and ORCA half-planes, the road filter of the returns), field by
-field, state by state, frame by frame."""
+traffic's detour corridors, ORCA half-planes and preferred velocities, the road filter of
+the returns), field by field, state by state, frame by frame."""
 
 from __future__ import annotations
 
@@ -22,6 +22,7 @@ from hybrid_planner.sim import danger, world
 from hybrid_planner.sim.loop import SimParams, TimingParams
 from hybrid_planner.traffic import TrafficModel
 from hybrid_planner.traffic import _kernels as traffic_kernels
+from hybrid_planner.traffic import agents as traffic_agents
 
 from .test_lidar import cast_rays_reference
 from .test_project_kernel import (
@@ -29,7 +30,11 @@ from .test_project_kernel import (
     project_points_reference,
     window_reference,
 )
-from .test_traffic import _corridor_reference, agent_halfplanes_reference
+from .test_traffic import (
+    _corridor_reference,
+    agent_halfplanes_reference,
+    preferred_many_reference,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -89,6 +94,7 @@ def _numpy_kernels(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(traffic_kernels, "corridor_distances", _corridor_reference)
     monkeypatch.setattr(TrafficModel, "_agent_halfplanes", _halfplanes)
     monkeypatch.setattr(world._kernels, "within_of_segments", _road_filter)
+    monkeypatch.setattr(traffic_agents, "_preferred_many", preferred_many_reference)
 
 
 def _fingerprint(scenario: hp.Scenario) -> tuple[dict[str, Any], list[np.ndarray]]:

@@ -367,3 +367,66 @@ def test_compiled_agent_halfplanes_equal_the_numpy_original(rigid: bool,
         ego = EgoObservation(VehicleState(3.0, 10.2, 0.05, 1.2, 0.2), GEOM)
         rollout(TrafficModel(agents, params=params), 60, DT, ego=ego)
     assert calls[0] == 120
+
+
+def preferred_many_reference(starts: np.ndarray, vectors: np.ndarray, lengths: np.ndarray,
+                             cumulative: np.ndarray, total: np.ndarray, ends: np.ndarray,
+                             point: np.ndarray, speed: np.ndarray, desired: np.ndarray,
+                             params: TrafficParams) -> np.ndarray:
+    """The numpy original of agents._preferred_many."""
+    rel = point[:, None, :] - starts  # (A, S, 2)
+    ll = np.where(lengths > 0, lengths**2, 1.0)
+    t = np.clip(np.einsum("asj,asj->as", rel, vectors) / ll, 0.0, 1.0)
+    foot = starts + t[..., None] * vectors
+    dist = np.hypot(point[:, None, 0] - foot[..., 0], point[:, None, 1] - foot[..., 1])
+    rows = np.arange(len(point))
+    i = np.argmin(dist, axis=1)
+    s_here = cumulative[rows, i] + t[rows, i] * lengths[rows, i]
+    remaining = total - s_here
+    to_end = np.hypot(ends[:, 0] - point[:, 0], ends[:, 1] - point[:, 1])
+    stand = (to_end <= params.goal_tolerance_m) | (
+        (remaining <= params.goal_tolerance_m) & (to_end <= params.past_end_radius_m))
+    s_t = np.minimum(s_here + np.maximum(params.lookahead_m, params.lookahead_time_s * speed),
+                     total)
+    j = np.maximum(np.sum(cumulative <= s_t[:, None], axis=1) - 1, 0)
+    seg_len = np.where(lengths[rows, j] > 0, lengths[rows, j], 1.0)
+    frac = np.clip((s_t - cumulative[rows, j]) / seg_len, 0.0, 1.0)
+    target = starts[rows, j] + frac[:, None] * vectors[rows, j]
+    direction = target - point
+    norm = np.hypot(direction[:, 0], direction[:, 1])
+    stand |= norm < 1e-9
+    speed_pref = np.minimum(desired, np.sqrt(2.0 * params.stop_decel_mps2
+                                             * np.maximum(remaining, to_end)))
+    scale = np.where(stand, 0.0, speed_pref / np.where(norm > 1e-9, norm, 1.0))
+    return np.asarray(direction * scale[:, None])
+
+
+def test_compiled_preferred_velocities_equal_the_numpy_original(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """Every decision of crowded rollouts (circle swaps of 5 with an ego: vehicles reaching
+    and passing their paths' ends, standing, pushed aside) and of paths of different lengths
+    (padded): the compiled preferred velocities are the numpy original's bit for bit."""
+    from hybrid_planner.traffic import agents as agents_mod
+    from hybrid_planner.traffic.scenes import circle_swap
+
+    compiled = agents_mod._preferred_many
+    calls = [0]
+
+    def spy(*args: Any) -> Any:
+        fast = compiled(*args)
+        slow = preferred_many_reference(*args)
+        assert fast.dtype == slow.dtype and fast.tobytes() == slow.tobytes()
+        calls[0] += 1
+        return fast
+
+    monkeypatch.setattr(agents_mod, "_preferred_many", spy)
+    for seed in range(2):
+        agents = circle_swap(5, radius_m=4.0, rng=np.random.default_rng(seed))
+        ego = EgoObservation(VehicleState(3.0, 10.2, 0.05, 1.2, 0.2), GEOM)
+        rollout(TrafficModel(agents, params=TrafficParams()), 150, DT, ego=ego)
+    long = TrafficAgent("long", VehicleState(0.0, 0.0, 0.0, 1.0), GEOM,
+                        np.array([[1.0, 0.0], [3.0, 0.0], [3.0, 0.0], [5.0, 2.0], [5.0, 4.0]]),
+                        1.5)
+    short = _agent("short", (0.0, 6.0), (4.0, 6.0))
+    rollout(TrafficModel([long, short]), 120, DT)
+    assert calls[0] == 420

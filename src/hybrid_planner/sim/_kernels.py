@@ -90,7 +90,7 @@ def warm_up() -> None:
     the loop passes."""
     from ..control.path import TrackPath
     from ..sensing.lidar import cast_rays
-    from ..traffic._kernels import agent_halfplanes, corridor_distances
+    from ..traffic._kernels import agent_halfplanes, corridor_distances, preferred_many
 
     path = TrackPath(np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]))
     path.project(0.5, 0.5, hint=0.0)
@@ -102,6 +102,9 @@ def warm_up() -> None:
     two = np.ones(2)
     agent_halfplanes(np.eye(2), two, two, two, two, two, np.ones((2, 1)), two, two, 1, 12.0,
                      3.0, 0.05)
+    preferred_many(np.zeros((1, 1, 2)), np.ones((1, 1, 2)), np.ones((1, 1)), np.zeros((1, 1)),
+                   np.ones(1), np.ones((1, 2)), np.zeros((1, 2)), np.ones(1), np.ones(1), 0.1,
+                   0.5, 2.0, 1.0, 1.0)
     poses = np.zeros((1, 3))
     one = np.ones(1)
     pts = np.zeros((1, 2))

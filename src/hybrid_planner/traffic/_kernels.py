@@ -194,3 +194,61 @@ def agent_halfplanes(ref: np.ndarray, yaw: np.ndarray, speed: np.ndarray, tan_st
                     disc[q] = k
                     q += 1
     return normals, offsets, owner, disc
+
+
+@_jit
+def _np_max2(a: float, b: float) -> float:
+    """numpy's maximum of two floats: NaN propagates; of equal ones the second."""
+    if a != a:
+        return a
+    return a if a > b else b
+
+
+@_jit
+def preferred_many(starts: np.ndarray, vectors: np.ndarray, lengths: np.ndarray,
+                   cumulative: np.ndarray, total: np.ndarray, ends: np.ndarray,
+                   point: np.ndarray, speed: np.ndarray, desired: np.ndarray,
+                   goal_tolerance: float, past_end_radius: float, lookahead: float,
+                   lookahead_time: float, stop_decel: float) -> np.ndarray:
+    """``agents._preferred_many`` (A vehicles, paths padded to S segments): the velocity
+    (A, 2) towards the look-ahead point on each path, slowed to stop at its end."""
+    n_a, n_s = starts.shape[0], starts.shape[1]
+    out = np.empty((n_a, 2))
+    for a in range(n_a):
+        px, py = point[a, 0], point[a, 1]
+        # nearest foot point on the path (the first of equal ones, numpy's argmin)
+        best = -1
+        best_d = np.inf
+        best_t = 0.0
+        for k in range(n_s):
+            ln = lengths[a, k]
+            ll = ln * ln if ln > 0 else 1.0
+            vx, vy = vectors[a, k, 0], vectors[a, k, 1]
+            sx, sy = starts[a, k, 0], starts[a, k, 1]
+            t = _clip01((0.0 + (px - sx) * vx + (py - sy) * vy) / ll)
+            d = math.hypot(px - (sx + t * vx), py - (sy + t * vy))
+            if best < 0 or (best_d == best_d and (d < best_d or d != d)):
+                best, best_d, best_t = k, d, t
+        s_here = cumulative[a, best] + best_t * lengths[a, best]
+        remaining = total[a] - s_here
+        to_end = math.hypot(ends[a, 0] - px, ends[a, 1] - py)
+        stand = to_end <= goal_tolerance or (
+            remaining <= goal_tolerance and to_end <= past_end_radius)
+        s_t = _np_min(s_here + _np_max2(lookahead, lookahead_time * speed[a]), total[a])
+        count = 0
+        for k in range(n_s):
+            if cumulative[a, k] <= s_t:
+                count += 1
+        j = max(count - 1, 0)
+        seg_len = lengths[a, j] if lengths[a, j] > 0 else 1.0
+        frac = _clip01((s_t - cumulative[a, j]) / seg_len)
+        dx = starts[a, j, 0] + frac * vectors[a, j, 0] - px
+        dy = starts[a, j, 1] + frac * vectors[a, j, 1] - py
+        norm = math.hypot(dx, dy)
+        stand = stand or norm < 1e-9
+        speed_pref = _np_min(desired[a], math.sqrt(2.0 * stop_decel
+                                                   * _np_max2(remaining, to_end)))
+        scale = 0.0 if stand else speed_pref / (norm if norm > 1e-9 else 1.0)
+        out[a, 0] = dx * scale
+        out[a, 1] = dy * scale
+    return out

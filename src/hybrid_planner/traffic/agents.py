@@ -271,32 +271,18 @@ def _preferred_many(
     params: TrafficParams,
 ) -> FloatArray:
     """``preferred_velocity`` for A vehicles whose paths are padded to S segments (padding
-    repeats the last segment; its cumulative length is ``inf``)."""
-    rel = point[:, None, :] - starts  # (A, S, 2)
-    ll = np.where(lengths > 0, lengths**2, 1.0)
-    t = np.clip(np.einsum("asj,asj->as", rel, vectors) / ll, 0.0, 1.0)
-    foot = starts + t[..., None] * vectors
-    dist = np.hypot(point[:, None, 0] - foot[..., 0], point[:, None, 1] - foot[..., 1])
-    rows = np.arange(len(point))
-    i = np.argmin(dist, axis=1)
-    s_here = cumulative[rows, i] + t[rows, i] * lengths[rows, i]
-    remaining = total - s_here
-    to_end = np.hypot(ends[:, 0] - point[:, 0], ends[:, 1] - point[:, 1])
-    stand = (to_end <= params.goal_tolerance_m) | (
-        (remaining <= params.goal_tolerance_m) & (to_end <= params.past_end_radius_m))
-    s_t = np.minimum(s_here + np.maximum(params.lookahead_m, params.lookahead_time_s * speed),
-                     total)
-    j = np.maximum(np.sum(cumulative <= s_t[:, None], axis=1) - 1, 0)
-    seg_len = np.where(lengths[rows, j] > 0, lengths[rows, j], 1.0)
-    frac = np.clip((s_t - cumulative[rows, j]) / seg_len, 0.0, 1.0)
-    target = starts[rows, j] + frac[:, None] * vectors[rows, j]
-    direction = target - point
-    norm = np.hypot(direction[:, 0], direction[:, 1])
-    stand |= norm < 1e-9
-    speed_pref = np.minimum(desired, np.sqrt(2.0 * params.stop_decel_mps2
-                                             * np.maximum(remaining, to_end)))
-    scale = np.where(stand, 0.0, speed_pref / np.where(norm > 1e-9, norm, 1.0))
-    return np.asarray(direction * scale[:, None])
+    repeats the last segment; its cumulative length is ``inf``). Compiled
+    (traffic/_kernels.py); the numpy original is in tests/test_traffic.py, which checks that
+    both give the same bits."""
+    def c_array(a: FloatArray) -> FloatArray:
+        return np.array(a, dtype=float, order="C")
+
+    return np.asarray(_kernels.preferred_many(
+        c_array(starts), c_array(vectors), c_array(lengths), c_array(cumulative),
+        c_array(total), c_array(ends), c_array(point), c_array(speed), c_array(desired),
+        float(params.goal_tolerance_m), float(params.past_end_radius_m),
+        float(params.lookahead_m), float(params.lookahead_time_s),
+        float(params.stop_decel_mps2)))
 
 
 def _turn_forward(preferred: FloatArray, yaw: FloatArray, max_turn: float) -> FloatArray:
