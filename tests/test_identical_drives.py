@@ -17,7 +17,7 @@ import pytest
 import hybrid_planner as hp
 from hybrid_planner.control import path as control_path
 from hybrid_planner.planning import PlannerParams
-from hybrid_planner.sensing import lidar
+from hybrid_planner.sensing import _kernels as lidar_kernels
 from hybrid_planner.sim import danger, world
 from hybrid_planner.sim.loop import SimParams, TimingParams
 from hybrid_planner.traffic import TrafficModel
@@ -90,7 +90,7 @@ def _numpy_kernels(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(control_path, "project_window", window_reference)
     monkeypatch.setattr(control_path, "project_points_window", project_points_reference)
     monkeypatch.setattr(control_path, "first_contact_window", first_contact_reference)
-    monkeypatch.setattr(lidar, "cast_rays_kernel", _cast)
+    monkeypatch.setattr(lidar_kernels, "cast_rays_kernel", _cast)
     monkeypatch.setattr(traffic_kernels, "corridor_distances", _corridor_reference)
     monkeypatch.setattr(TrafficModel, "_agent_halfplanes", _halfplanes)
     monkeypatch.setattr(world._kernels, "within_of_segments", _road_filter)

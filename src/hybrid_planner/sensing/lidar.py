@@ -22,7 +22,6 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..geometry import FloatArray, Pose, readonly, segments_of
-from ._kernels import cast_rays_kernel
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..scenario.model import SensorSpec
@@ -156,11 +155,14 @@ def cast_rays(
     thousands. With the segment a + u e and the ray t d: D = cross(e, d),
     t = cross(e, a) / D, u = cross(d, a) / D; a hit needs t >= 0 and 0 <= u <= 1.
     """
-    ox, oy = float(np.asarray(origin)[0]), float(np.asarray(origin)[1])
     # Compiled (sensing/_kernels.py; tests/test_lidar.py holds the numpy original and checks
-    # that both give the same bits). A writable C-ordered copy: one compiled variant.
+    # that both give the same bits), imported here: reading a scenario (scenario.model uses
+    # LidarParams) must not load numba. A writable C-ordered copy: one compiled variant.
+    from . import _kernels
+
+    ox, oy = float(np.asarray(origin)[0]), float(np.asarray(origin)[1])
     seg = np.array(segments, dtype=float, copy=True).reshape(-1, 2, 2)
-    return cast_rays_kernel(ox, oy, float(start_angle), float(step), int(n_bins), seg,
+    return _kernels.cast_rays_kernel(ox, oy, float(start_angle), float(step), int(n_bins), seg,
                             float(max_range))
 
 
