@@ -19,12 +19,17 @@ from typing import Any
 import numpy as np
 
 from ._compile import HAVE_NUMBA as HAVE_NUMBA  # re-exported
-from ._compile import _jit
-from ._field import F_NTX, F_NX, F_NY, I_DONE, TILE, compute_tile, field_value
+from ._compile import _jit, _jit_bare
+from ._field import F_NTX, F_NX, F_NY, I_DONE, TILE, compute_tile
 
 # numba's disk cache of this file's kernels holds the _field code they call (and its TILE)
 # but is invalidated only when this file changes: bump with every change of _field.py.
 # _field revision 2 (64-cell tiles)
+
+# What the bare pose checks return (``_jit_bare``: no reference counts, no allocation).
+HIT = 0  # the pose (or the motion to it) collides
+FREE = 1
+NEED_TILE = 2  # a distance tile is still to be computed: ``cache[CACHE_TILE]``, then retry
 
 # Indices into ``ccfg``.
 C_CLEAR = 0  # distance above which every circle is surely clear (m)
@@ -50,7 +55,7 @@ C_LB_OFFSET = 19  # circle radius + a cell diagonal: field distance minus this <
 C_SIZE = 20
 
 
-@_jit
+@_jit_bare
 def _segment_meets(cx: float, cy: float, c: float, s: float, hl: float, hw: float, ax: float,
                    ay: float, bx: float, by: float) -> bool:
     """Whether the segment a-b meets the rectangle (centre, axis (c, s), half extents):
@@ -92,7 +97,7 @@ def _segment_meets(cx: float, cy: float, c: float, s: float, hl: float, hw: floa
     return True
 
 
-@_jit
+@_jit_bare
 def rect_touches(cx: float, cy: float, c: float, s: float, hl: float, hw: float,
                  segments: np.ndarray, vertices: np.ndarray) -> bool:
     """Whether the rectangle with centre (cx, cy), axis (c, s) = (cos, sin) of its heading and
@@ -118,7 +123,7 @@ def rect_touches(cx: float, cy: float, c: float, s: float, hl: float, hw: float,
     return False
 
 
-@_jit
+@_jit_bare
 def rect_touches_bucketed(cx: float, cy: float, c: float, s: float, hl: float, hw: float,
                           segments: np.ndarray, vertices: np.ndarray, seg_start: np.ndarray,
                           seg_items: np.ndarray, vert_start: np.ndarray,
@@ -199,7 +204,7 @@ def rectangles_touch(
     return out
 
 
-@_jit
+@_jit_bare
 def exact_pose_free(x: float, y: float, yaw: float, ccfg: np.ndarray, obs_segments: np.ndarray,
                     obs_vertices: np.ndarray, bnd_segments: np.ndarray,
                     bnd_vertices: np.ndarray, seg_start: np.ndarray, seg_items: np.ndarray,
@@ -231,25 +236,31 @@ def exact_pose_free(x: float, y: float, yaw: float, ccfg: np.ndarray, obs_segmen
 
 
 CACHE_ROWS = 8  # chain caches: [0] clearances of the previous pose known, [1:3] them,
-# [3:5] their caps, [5] its circle distances known; from CACHE_ROWS the previous pose's
-# circle distances, then the current one's (new_chain_cache)
+# [3:5] their caps, [5] its circle distances known, [CACHE_TILE] the tile a check needs;
+# from CACHE_ROWS the previous pose's circle distances, then the current one's, then
+# interval_free's stack of intervals (new_chain_cache)
+CACHE_TILE = 6
+_STACK_ROWS = 40  # interval_free's halvings in flight (rows of 11 values)
+_STACK_COLS = 11
 
 
 @_jit
 def new_chain_cache(n_circles: int) -> np.ndarray:
-    return np.zeros(CACHE_ROWS + 2 * n_circles)
+    return np.zeros(CACHE_ROWS + 2 * n_circles + _STACK_ROWS * _STACK_COLS)
 
 
-@_jit
+@_jit_bare
 def pose_free(x: float, y: float, yaw: float, ccfg: np.ndarray, offsets: np.ndarray,
               hit_distance: np.ndarray, distance: Any, obs_segments: np.ndarray,
               obs_vertices: np.ndarray, bnd_segments: np.ndarray, bnd_vertices: np.ndarray,
               seg_start: np.ndarray, seg_items: np.ndarray, vert_start: np.ndarray,
-              vert_items: np.ndarray, cache: np.ndarray) -> bool:
-    """Circles first (O(1) each in the distance field ``distance``, the ``_field`` tuple,
-    whose tiles are computed on first use): surely hit, surely free, or unsure, and then the
-    exact check decides. The circles' distances go into ``cache``'s current row (for
-    ``interval_free``)."""
+              vert_items: np.ndarray, cache: np.ndarray) -> int:
+    """Circles first (O(1) each in the distance field ``distance``, the ``_field`` tuple):
+    surely hit, surely free, or unsure, and then the exact check decides: ``HIT`` or
+    ``FREE``. The circles' distances go into ``cache``'s current row (for ``interval_free``).
+    A circle in a tile not computed yet gives ``NEED_TILE`` (its index in
+    ``cache[CACHE_TILE]``): the caller computes it (``_field.compute_tile``) and asks again,
+    which repeats the same steps."""
     c = math.cos(yaw)
     s = math.sin(yaw)
     fx0 = ccfg[C_FX0]
@@ -267,34 +278,48 @@ def pose_free(x: float, y: float, yaw: float, ccfg: np.ndarray, offsets: np.ndar
         row = min(max(math.floor((y + s * offsets[i] - fy0) / res), 0), ny - 1)
         t = (row // TILE) * ntx + col // TILE
         if idata[done0 + t] == 0:
-            compute_tile(distance, t)
+            cache[CACHE_TILE] = t
+            return NEED_TILE
         d = tiles[t, row % TILE, col % TILE]
         cache[cur + i] = d
         if d < hit_distance[i]:
-            return False
+            return HIT
         if d <= clear:
             sure = False
     if sure:
-        return True
-    return exact_pose_free(x, y, yaw, ccfg, obs_segments, obs_vertices, bnd_segments,
-                           bnd_vertices, seg_start, seg_items, vert_start, vert_items)
+        return FREE
+    if exact_pose_free(x, y, yaw, ccfg, obs_segments, obs_vertices, bnd_segments,
+                       bnd_vertices, seg_start, seg_items, vert_start, vert_items):
+        return FREE
+    return HIT
 
 
-@_jit
+@_jit_bare
 def begin_chain(x: float, y: float, yaw: float, ccfg: np.ndarray, offsets: np.ndarray,
-                distance: Any, cache: np.ndarray) -> None:
-    """A chain of motions starts at the free pose (x, y, yaw): its circles' distances."""
+                distance: Any, cache: np.ndarray) -> bool:
+    """A chain of motions starts at the free pose (x, y, yaw): its circles' distances. False
+    when a tile is still to be computed (``cache[CACHE_TILE]``; then ask again)."""
     c = math.cos(yaw)
     s = math.sin(yaw)
+    tiles, fcfg, idata = distance[0], distance[1], distance[2]
+    nx, ny, ntx = int(fcfg[F_NX]), int(fcfg[F_NY]), int(fcfg[F_NTX])
+    done0 = idata[I_DONE]
     for i in range(offsets.shape[0]):
-        cache[CACHE_ROWS + i] = field_value(
-            distance, math.floor((y + s * offsets[i] - ccfg[C_FY0]) / ccfg[C_RES]),
-            math.floor((x + c * offsets[i] - ccfg[C_FX0]) / ccfg[C_RES]))
+        row = min(max(math.floor((y + s * offsets[i] - ccfg[C_FY0]) / ccfg[C_RES]), 0),
+                  ny - 1)
+        col = min(max(math.floor((x + c * offsets[i] - ccfg[C_FX0]) / ccfg[C_RES]), 0),
+                  nx - 1)
+        t = (row // TILE) * ntx + col // TILE
+        if idata[done0 + t] == 0:
+            cache[CACHE_TILE] = t
+            return False
+        cache[CACHE_ROWS + i] = tiles[t, row % TILE, col % TILE]
     cache[0] = 0.0
     cache[5] = 1.0
+    return True
 
 
-@_jit
+@_jit_bare
 def start_chain(cache: np.ndarray, n_circles: int) -> None:
     """The pose just checked by ``pose_free`` starts a chain of motions."""
     for i in range(n_circles):
@@ -303,29 +328,31 @@ def start_chain(cache: np.ndarray, n_circles: int) -> None:
     cache[5] = 1.0
 
 
-@_jit
+@_jit_bare
 def step_free(qx: float, qy: float, qyaw: float, px: float, py: float, pyaw: float,
               ccfg: np.ndarray, offsets: np.ndarray, hit_distance: np.ndarray,
               distance: Any, obs_segments: np.ndarray, obs_vertices: np.ndarray,
               bnd_segments: np.ndarray, bnd_vertices: np.ndarray, seg_start: np.ndarray,
               seg_items: np.ndarray, vert_start: np.ndarray, vert_items: np.ndarray,
-              cache: np.ndarray) -> bool:
+              cache: np.ndarray) -> int:
     """One step of a chain from the free pose q (the chain's last) to p: p free
     (``pose_free``) and the motion between them (``interval_free``); p becomes the chain's
-    last."""
-    if not pose_free(px, py, pyaw, ccfg, offsets, hit_distance, distance, obs_segments,
+    last. ``HIT``, ``FREE`` or ``NEED_TILE`` (nothing changed yet: compute it and ask
+    again)."""
+    code = pose_free(px, py, pyaw, ccfg, offsets, hit_distance, distance, obs_segments,
                      obs_vertices, bnd_segments, bnd_vertices, seg_start, seg_items,
-                     vert_start, vert_items, cache):
-        return False
+                     vert_start, vert_items, cache)
+    if code != FREE:
+        return code
     if not interval_free(qx, qy, qyaw, px, py, pyaw, ccfg, offsets, distance, obs_segments,
                          obs_vertices, bnd_segments, bnd_vertices, seg_start, seg_items,
                          vert_start, vert_items, cache):
-        return False
+        return HIT
     n = offsets.shape[0]
     for i in range(n):
         cache[CACHE_ROWS + i] = cache[CACHE_ROWS + n + i]
     cache[5] = 1.0
-    return True
+    return FREE
 
 
 @_jit
@@ -339,23 +366,33 @@ def motion_free(poses: np.ndarray, ccfg: np.ndarray, offsets: np.ndarray,
     if poses.shape[0] == 0:
         return True
     cache = new_chain_cache(offsets.shape[0])
-    if not pose_free(poses[0, 0], poses[0, 1], poses[0, 2], ccfg, offsets, hit_distance,
-                     distance, obs_segments, obs_vertices, bnd_segments, bnd_vertices,
-                     seg_start, seg_items, vert_start, vert_items, cache):
+    while True:
+        code = pose_free(poses[0, 0], poses[0, 1], poses[0, 2], ccfg, offsets, hit_distance,
+                         distance, obs_segments, obs_vertices, bnd_segments, bnd_vertices,
+                         seg_start, seg_items, vert_start, vert_items, cache)
+        if code != NEED_TILE:
+            break
+        compute_tile(distance, int(cache[CACHE_TILE]))
+    if code == HIT:
         return False
     start_chain(cache, offsets.shape[0])
     for i in range(1, poses.shape[0]):
-        if not step_free(poses[i - 1, 0], poses[i - 1, 1], poses[i - 1, 2], poses[i, 0],
-                         poses[i, 1], poses[i, 2], ccfg, offsets, hit_distance, distance,
-                         obs_segments, obs_vertices, bnd_segments, bnd_vertices, seg_start,
-                         seg_items, vert_start, vert_items, cache):
+        while True:
+            code = step_free(poses[i - 1, 0], poses[i - 1, 1], poses[i - 1, 2], poses[i, 0],
+                             poses[i, 1], poses[i, 2], ccfg, offsets, hit_distance, distance,
+                             obs_segments, obs_vertices, bnd_segments, bnd_vertices,
+                             seg_start, seg_items, vert_start, vert_items, cache)
+            if code != NEED_TILE:
+                break
+            compute_tile(distance, int(cache[CACHE_TILE]))
+        if code == HIT:
             return False
     return True
 
 
 # --- between two checked poses: the swept motion (conservative advancement) ---
 
-@_jit
+@_jit_bare
 def _point_segment(px: float, py: float, ax: float, ay: float, bx: float, by: float
                    ) -> float:
     dx = bx - ax
@@ -365,7 +402,7 @@ def _point_segment(px: float, py: float, ax: float, ay: float, bx: float, by: fl
     return math.hypot(px - ax - t * dx, py - ay - t * dy)
 
 
-@_jit
+@_jit_bare
 def _point_box(cx: float, cy: float, c: float, s: float, hl: float, hw: float, px: float,
                py: float) -> float:
     """Euclidean distance from a point to the rectangle (0 inside)."""
@@ -376,7 +413,7 @@ def _point_box(cx: float, cy: float, c: float, s: float, hl: float, hw: float, p
     return math.hypot(max(du, 0.0), max(dv, 0.0))
 
 
-@_jit
+@_jit_bare
 def _rect_segment(cx: float, cy: float, c: float, s: float, hl: float, hw: float, ax: float,
                   ay: float, bx: float, by: float) -> float:
     """Euclidean distance from the rectangle to the segment a-b (0 when they meet): the
@@ -391,7 +428,7 @@ def _rect_segment(cx: float, cy: float, c: float, s: float, hl: float, hw: float
     return d
 
 
-@_jit
+@_jit_bare
 def clearances(x: float, y: float, yaw: float, ccfg: np.ndarray, obs_segments: np.ndarray,
                obs_vertices: np.ndarray, bnd_segments: np.ndarray, bnd_vertices: np.ndarray,
                seg_start: np.ndarray, seg_items: np.ndarray, vert_start: np.ndarray,
@@ -459,7 +496,7 @@ def clearances(x: float, y: float, yaw: float, ccfg: np.ndarray, obs_segments: n
     return d_obs, d_bnd
 
 
-@_jit
+@_jit_bare
 def sweep_bound(ax: float, ay: float, ayaw: float, bx: float, by: float, byaw: float,
                 ccfg: np.ndarray) -> float:
     """Longest path (m) any point of the footprint travels between two poses along the arc
@@ -473,12 +510,12 @@ def sweep_bound(ax: float, ay: float, ayaw: float, bx: float, by: float, byaw: f
     return math.hypot(arc + turn * 0.5 * ccfg[C_WIDTH], turn * reach)
 
 
-@_jit
+@_jit_bare
 def _wrap_pi(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
-@_jit
+@_jit_bare
 def _circles_clear(arc: float, turn: float, need: float, ccfg: np.ndarray,
                    offsets: np.ndarray, cache: np.ndarray) -> bool:
     """Whether the circles prove the whole motion a -> b at least ``need`` clear of
@@ -494,7 +531,7 @@ def _circles_clear(arc: float, turn: float, need: float, ccfg: np.ndarray,
     return True
 
 
-@_jit
+@_jit_bare
 def interval_free(ax: float, ay: float, ayaw: float, bx: float, by: float, byaw: float,
                   ccfg: np.ndarray, offsets: np.ndarray, distance: Any,
                   obs_segments: np.ndarray, obs_vertices: np.ndarray, bnd_segments: np.ndarray,
@@ -544,36 +581,38 @@ def interval_free(ax: float, ay: float, ayaw: float, bx: float, by: float, byaw:
     cache[0], cache[1], cache[2], cache[3], cache[4] = 1.0, cb_o, cb_b, cap_o, cap_b
     if ca_o + cb_o - d >= 2.0 * (m_obs - tol) and ca_b + cb_b - d >= 2.0 * (m_bnd - tol):
         return True  # the common case: no halving needed
-    # An explicit stack of intervals: poses (a, b), clearances at both ends, sweep bound.
-    stack = np.empty((40, 11))
-    stack[0, 0], stack[0, 1], stack[0, 2] = ax, ay, ayaw
-    stack[0, 3], stack[0, 4], stack[0, 5] = bx, by, byaw
-    stack[0, 6], stack[0, 7], stack[0, 8], stack[0, 9], stack[0, 10] = ca_o, ca_b, cb_o, \
-        cb_b, d
+    # An explicit stack of intervals in ``cache`` (rows of _STACK_COLS): poses (a, b),
+    # clearances at both ends, sweep bound.
+    s0 = CACHE_ROWS + 2 * offsets.shape[0]
+    stack = cache  # row r starts at s0 + r * _STACK_COLS
+    stack[s0 + 0], stack[s0 + 1], stack[s0 + 2] = ax, ay, ayaw
+    stack[s0 + 3], stack[s0 + 4], stack[s0 + 5] = bx, by, byaw
+    stack[s0 + 6], stack[s0 + 7], stack[s0 + 8], stack[s0 + 9], stack[s0 + 10] = \
+        ca_o, ca_b, cb_o, cb_b, d
     top = 1
     while top > 0:
         top -= 1
-        e = stack[top]  # a view: read before its row is overwritten below
-        d = e[10]
-        if (e[6] + e[8] - d >= 2.0 * (m_obs - tol)
-                and e[7] + e[9] - d >= 2.0 * (m_bnd - tol)):
+        e = s0 + top * _STACK_COLS  # row top: read before it is overwritten below
+        d = stack[e + 10]
+        if (stack[e + 6] + stack[e + 8] - d >= 2.0 * (m_obs - tol)
+                and stack[e + 7] + stack[e + 9] - d >= 2.0 * (m_bnd - tol)):
             continue
-        if d <= big or top + 2 > stack.shape[0]:
+        if d <= big or top + 2 > _STACK_ROWS:
             if d <= big:
                 continue
             return False  # deeper than the stack allows: treat as blocked
         # The arc's midpoint: half the turn, the chord rotated back by a quarter of it.
-        turn = _wrap_pi(e[5] - e[2])
+        turn = _wrap_pi(stack[e + 5] - stack[e + 2])
         ratio = 0.5
         if abs(turn) > 1e-9:
             ratio = math.sin(0.25 * abs(turn)) / math.sin(0.5 * abs(turn))
         rc = math.cos(-0.25 * turn)
         rs = math.sin(-0.25 * turn)
-        dx = e[3] - e[0]
-        dy = e[4] - e[1]
-        mx = e[0] + ratio * (rc * dx - rs * dy)
-        my = e[1] + ratio * (rs * dx + rc * dy)
-        myaw = e[2] + 0.5 * turn
+        dx = stack[e + 3] - stack[e + 0]
+        dy = stack[e + 4] - stack[e + 1]
+        mx = stack[e + 0] + ratio * (rc * dx - rs * dy)
+        my = stack[e + 1] + ratio * (rs * dx + rc * dy)
+        myaw = stack[e + 2] + 0.5 * turn
         cm_o, cm_b = clearances(mx, my, myaw, ccfg, obs_segments, obs_vertices, bnd_segments,
                                 bnd_vertices, seg_start, seg_items, vert_start, vert_items,
                                 m_obs + 0.5 * d, m_bnd + 0.5 * d)
@@ -581,12 +620,13 @@ def interval_free(ax: float, ay: float, ayaw: float, bx: float, by: float, byaw:
             return False
         h = 0.5 * d
         # Row top + 1 (the second half) first: row top is e itself.
-        stack[top + 1, 0], stack[top + 1, 1], stack[top + 1, 2] = mx, my, myaw
-        stack[top + 1, 3], stack[top + 1, 4], stack[top + 1, 5] = e[3], e[4], e[5]
-        stack[top + 1, 6], stack[top + 1, 7], stack[top + 1, 8], stack[top + 1, 9] = \
-            cm_o, cm_b, e[8], e[9]
-        stack[top + 1, 10] = h
-        stack[top, 3], stack[top, 4], stack[top, 5] = mx, my, myaw
-        stack[top, 8], stack[top, 9], stack[top, 10] = cm_o, cm_b, h
+        f = e + _STACK_COLS
+        stack[f + 0], stack[f + 1], stack[f + 2] = mx, my, myaw
+        stack[f + 3], stack[f + 4], stack[f + 5] = stack[e + 3], stack[e + 4], stack[e + 5]
+        stack[f + 6], stack[f + 7], stack[f + 8], stack[f + 9] = \
+            cm_o, cm_b, stack[e + 8], stack[e + 9]
+        stack[f + 10] = h
+        stack[e + 3], stack[e + 4], stack[e + 5] = mx, my, myaw
+        stack[e + 8], stack[e + 9], stack[e + 10] = cm_o, cm_b, h
         top += 2
     return True

@@ -25,12 +25,22 @@ from typing import Any
 
 import numpy as np
 
-from ._field import holo_value
-from ._kernels import CACHE_ROWS, _jit, begin_chain, new_chain_cache, step_free
+from ._field import compute_tile, holo_value
+from ._kernels import (
+    CACHE_ROWS,
+    CACHE_TILE,
+    HIT,
+    NEED_TILE,
+    _jit,
+    begin_chain,
+    new_chain_cache,
+    step_free,
+)
 
 # numba's disk cache of this file's kernels holds the _field code they call (and its TILE)
 # but is invalidated only when this file changes: bump with every change of _field.py.
-# _field revision 2 (64-cell tiles)
+# _field revision 2 (64-cell tiles); the same for _kernels.py: _kernels revision 3 (bare
+# checks, NEED_TILE)
 
 _TWO_PI = 2.0 * math.pi
 _PI = math.pi
@@ -465,7 +475,8 @@ def curve_free(x: float, y: float, yaw: float, word: np.ndarray, n: int, radius:
     first collision."""
     qx, qy, qyaw = x, y, yaw  # the pose before the next sample
     cache = new_chain_cache(offsets.shape[0])
-    begin_chain(x, y, yaw, ccfg, offsets, distance, cache)
+    while not begin_chain(x, y, yaw, ccfg, offsets, distance, cache):
+        compute_tile(distance, int(cache[CACHE_TILE]))
     for seg in range(n):
         length = word[seg, 1]
         if abs(length) < 1e-12:
@@ -482,9 +493,15 @@ def curve_free(x: float, y: float, yaw: float, word: np.ndarray, n: int, radius:
                 pyaw = yaw + kappa * dist
                 px = x + (math.sin(pyaw) - math.sin(yaw)) / kappa
                 py = y - (math.cos(pyaw) - math.cos(yaw)) / kappa
-            if not step_free(qx, qy, qyaw, px, py, pyaw, ccfg, offsets, hit_distance, distance,
-                             obs_segments, obs_vertices, bnd_segments, bnd_vertices, seg_start,
-                             seg_items, vert_start, vert_items, cache):
+            while True:
+                code = step_free(qx, qy, qyaw, px, py, pyaw, ccfg, offsets, hit_distance,
+                                 distance, obs_segments, obs_vertices, bnd_segments,
+                                 bnd_vertices, seg_start, seg_items, vert_start, vert_items,
+                                 cache)
+                if code != NEED_TILE:
+                    break
+                compute_tile(distance, int(cache[CACHE_TILE]))
+            if code == HIT:
                 return False
             qx, qy, qyaw = px, py, pyaw
         # The next segment starts from this one's exact end.
@@ -704,7 +721,8 @@ def search_run(
         c = math.cos(yaw)
         s = math.sin(yaw)
         p_parent = links[node, 1]
-        begin_chain(x, y, yaw, ccfg, offsets, distance, parent_circles)
+        while not begin_chain(x, y, yaw, ccfg, offsets, distance, parent_circles):
+            compute_tile(distance, int(parent_circles[CACHE_TILE]))
         dir_parent = prim_dir[p_parent] if p_parent >= 0 else 0
         steer_parent = prim_steer[p_parent] if p_parent >= 0 else 0.0
         for i in range(n_prims):
@@ -735,10 +753,15 @@ def search_run(
                 pyaw = yaw + prim_samples[i, j, 2]
                 # The pose, and the motion to it (a corner can sweep past a vertex between
                 # two samples).
-                if not step_free(qx, qy, qyaw, px, py, pyaw, ccfg, offsets, hit_distance,
-                                 distance, obs_segments, obs_vertices, bnd_segments,
-                                 bnd_vertices, seg_start, seg_items, vert_start, vert_items,
-                                 cache):
+                while True:
+                    code = step_free(qx, qy, qyaw, px, py, pyaw, ccfg, offsets,
+                                     hit_distance, distance, obs_segments, obs_vertices,
+                                     bnd_segments, bnd_vertices, seg_start, seg_items,
+                                     vert_start, vert_items, cache)
+                    if code != NEED_TILE:
+                        break
+                    compute_tile(distance, int(cache[CACHE_TILE]))
+                if code == HIT:
                     ok = False
                     break
                 qx, qy, qyaw = px, py, pyaw

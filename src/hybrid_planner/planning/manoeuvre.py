@@ -31,6 +31,9 @@ from ._kernels import _jit
 from .collision import FootprintChecker
 from .curves import CurvePath
 
+# numba's disk cache of this file's kernels holds the _kernels code they call but checks only
+# this file: _kernels revision 3 (bare checks, NEED_TILE)
+
 _STEP_M = 0.02  # grid step along and across the pocket pose (m)
 _STEP_DEG = 1.0  # grid step in heading (deg)
 _REACH_M = 4.0  # the grid spans +- this along and across (m)

@@ -260,6 +260,7 @@ def warm_up() -> None:
                                params.footprint_circles, params.boundary_margin_m,
                                params.sweep_tolerance_m)
     escape_path(problem.goal.as_array(), checker, 2.0, 8, 2)  # the manoeuvre's kernel
-    from .search import _bent
+    from .search import _bent, _bent_jacobian
 
-    _bent(np.array([0.1, 0.1, 0.1, 0.1, 0.1, 1.0]), 4)  # the bent last motion's kernel
+    knots = np.array([0.1, 0.1, 0.1, 0.1, 0.1, 1.0])
+    _bent_jacobian(knots, 4, _bent(knots, 4)[-1])  # the bent last motion's kernels

@@ -290,6 +290,22 @@ def _bent(params: np.ndarray, n: int) -> np.ndarray:
     return out
 
 
+@_jit
+def _bent_jacobian(params: np.ndarray, n: int, end: np.ndarray) -> np.ndarray:
+    """Forward differences (3, len(params)) of the end pose of ``_bent(params, n)`` (whose
+    value is ``end``), each parameter moved by 1e-7: the Jacobian of the bend's Newton steps
+    in one compiled call (the same arithmetic as one ``_bent`` call per column)."""
+    m = len(params)
+    jac = np.empty((3, m))
+    for j in range(m):
+        moved = params.copy()
+        moved[j] += 1e-7
+        e = _bent(moved, n)[-1]
+        for i in range(3):
+            jac[i, j] = (e[i] - end[i]) / 1e-7
+    return jac
+
+
 def bend_onto(parent: Pose3, goal: Pose3, primitive: Primitive, kappa_max: float,
               step_m: float) -> FloatArray | None:
     """The paper's rule for a node inside the goal region whose analytic curve fails: its
@@ -312,11 +328,7 @@ def bend_onto(parent: Pose3, goal: Pose3, primitive: Primitive, kappa_max: float
         r = end - target
         if np.abs(r).max() < 1e-10:
             break
-        jac = np.empty((3, len(u)))
-        for j in range(len(u)):
-            uu = u.copy()
-            uu[j] += 1e-7
-            jac[:, j] = (_bent(uu, n)[-1] - end) / 1e-7
+        jac = _bent_jacobian(u, n, end)
         u = u - np.linalg.lstsq(jac, r, rcond=None)[0]
         if not (0.5 * abs(length0) <= u[-1] * np.sign(length0) <= 2.0 * abs(length0)):
             return None
@@ -331,15 +343,12 @@ def bend_onto(parent: Pose3, goal: Pose3, primitive: Primitive, kappa_max: float
         if np.abs(u[:-1]).max() <= kappa_max * (1.0 + 1e-6):
             break
         end = _bent(u, n)[-1]
-        jac = np.empty((3, len(u)))
-        for j in range(len(u)):
-            uu = u.copy()
-            uu[j] += 1e-7
-            jac[:, j] = (_bent(uu, n)[-1] - end) / 1e-7
+        jac = _bent_jacobian(u, n, end)
+        pinv = np.linalg.pinv(jac)  # once: the projections below reuse this Jacobian
         grad = np.zeros(len(u))
         kk = u[:-1] / kappa_max
         grad[:-1] = kk ** 7
-        null = np.eye(len(u)) - np.linalg.pinv(jac) @ jac
+        null = np.eye(len(u)) - pinv @ jac
         step = null @ grad
         norm = float(np.abs(step[:-1]).max())
         if norm < 1e-12:
@@ -349,7 +358,7 @@ def bend_onto(parent: Pose3, goal: Pose3, primitive: Primitive, kappa_max: float
             r = _bent(u, n)[-1] - target
             if np.abs(r).max() < 1e-10:
                 break
-            u = u - np.linalg.pinv(jac) @ r
+            u = u - pinv @ r
         if np.abs(_bent(u, n)[-1] - target).max() > 1e-8:
             return None
         if not (0.5 * abs(length0) <= u[-1] * np.sign(length0) <= 2.0 * abs(length0)):
