@@ -600,10 +600,47 @@ def _pop(hf: np.ndarray, hn: np.ndarray, size: int) -> int:
     return last
 
 
+# --- the closed set and the best g per cell: a hash table sized by the search ---
+# Open addressing with linear probing over three arrays of a power-of-two length: ``hkeys``
+# (the cell key, -1 where empty), ``hg`` (the best g met there) and ``hclosed`` (expanded).
+# The caller keeps the table at least twice as long as the node arrays: every entry belongs
+# to a node (the start's, or the successor that set its g), so the load stays <= 1/2. A flat
+# array over the bounds x heading bins (until this release) cost 93 MB at 400 m.
+
+@_jit
+def new_cell_table(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """An empty table of ``n`` slots (a power of two)."""
+    return np.full(n, -1, dtype=np.int64), np.full(n, np.inf), np.zeros(n, dtype=np.bool_)
+
+
+@_jit
+def _slot(hkeys: np.ndarray, key: int) -> int:
+    """The slot holding ``key``, or the empty slot where it would go."""
+    mask = hkeys.shape[0] - 1
+    i = (key * 2654435761) & mask
+    while True:
+        k = hkeys[i]
+        if k == key or k == -1:
+            return i
+        i = (i + 1) & mask
+
+
+@_jit
+def grown_cell_table(hkeys: np.ndarray, hg: np.ndarray, hclosed: np.ndarray, n: int
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The same entries in a table of ``n`` slots (a power of two)."""
+    keys, g, closed = new_cell_table(n)
+    for i in range(hkeys.shape[0]):
+        if hkeys[i] >= 0:
+            j = _slot(keys, hkeys[i])
+            keys[j], g[j], closed[j] = hkeys[i], hg[i], hclosed[i]
+    return keys, g, closed
+
+
 @_jit
 def search_init(st: np.ndarray, nodes: np.ndarray, links: np.ndarray, hf: np.ndarray,
-                hn: np.ndarray, best_g: np.ndarray, scfg: np.ndarray, icfg: np.ndarray,
-                hdist: np.ndarray) -> float:
+                hn: np.ndarray, hkeys: np.ndarray, hg: np.ndarray, scfg: np.ndarray,
+                icfg: np.ndarray, hdist: np.ndarray) -> float:
     """Puts the start node on the open list; returns its heuristic (inf: unreachable)."""
     x, y, yaw = scfg[S_SX], scfg[S_SY], scfg[S_SYAW]
     h = _heuristic(x, y, yaw, scfg, icfg[I_REVERSE] != 0, hdist)
@@ -617,14 +654,15 @@ def search_init(st: np.ndarray, nodes: np.ndarray, links: np.ndarray, hf: np.nda
     st[T_IN_GOAL] = 0
     k = _key(x, y, yaw, scfg, icfg)
     if k >= 0:
-        best_g[k] = 0.0
+        j = _slot(hkeys, k)
+        hkeys[j], hg[j] = k, 0.0
     return h
 
 
 @_jit
 def search_run(
     st: np.ndarray, nodes: np.ndarray, links: np.ndarray, hf: np.ndarray, hn: np.ndarray,
-    closed: np.ndarray, best_g: np.ndarray, closed_order: np.ndarray,
+    hkeys: np.ndarray, hg: np.ndarray, hclosed: np.ndarray, closed_order: np.ndarray,
     scfg: np.ndarray, icfg: np.ndarray, hdist: np.ndarray,
     prim_end: np.ndarray, prim_cost: np.ndarray, prim_dir: np.ndarray, prim_steer: np.ndarray,
     prim_samples: np.ndarray,
@@ -636,7 +674,8 @@ def search_run(
     """Runs the weighted Hybrid A* (eq. 5: pop the smallest f = g + w h) until one of the
     return codes of the module docstring. ``nodes`` (cap, 4) hold x, y, yaw, g; ``links``
     (cap, 2) the parent and primitive index; ``hf`` (cap, 2) / ``hn`` (cap,) the heap of
-    (f, h) and node; ``closed`` / ``best_g`` are indexed by the cell key."""
+    (f, h) and node; ``hkeys`` / ``hg`` / ``hclosed`` the cell table (``new_cell_table``,
+    at least twice as long as ``nodes``)."""
     weight = scfg[S_WEIGHT]
     reverse = icfg[I_REVERSE] != 0
     n_prims = prim_end.shape[0]
@@ -662,10 +701,12 @@ def search_run(
                 st[T_HEAP] = _pop(hf, hn, st[T_HEAP])
                 cand = hn[st[T_HEAP]]
                 k = _key(nodes[cand, 0], nodes[cand, 1], nodes[cand, 2], scfg, icfg)
-                if k >= 0 and closed[k]:
-                    continue
                 if k >= 0:
-                    closed[k] = True
+                    j = _slot(hkeys, k)
+                    if hkeys[j] == k and hclosed[j]:
+                        continue
+                    hkeys[j] = k  # present already (its node set its g)
+                    hclosed[j] = True
                 node = cand
                 found = True
                 break
@@ -730,14 +771,17 @@ def search_run(
             ny_ = y + s * prim_end[i, 0] + c * prim_end[i, 1]
             nyaw = yaw + prim_end[i, 2]
             nk = _key(nx_, ny_, nyaw, scfg, icfg)
-            if nk < 0 or closed[nk]:
+            if nk < 0:
+                continue
+            slot = _slot(hkeys, nk)
+            if hkeys[slot] == nk and hclosed[slot]:
                 continue
             g = g_parent + prim_cost[i]
             if dir_parent != 0 and prim_dir[i] != dir_parent:
                 g += scfg[S_DIR_CHANGE]
             if scfg[S_STEER_CHANGE] != 0.0:
                 g += scfg[S_STEER_CHANGE] * abs(prim_steer[i] - steer_parent) / scfg[S_MAX_STEER]
-            if g >= best_g[nk]:
+            if hkeys[slot] == nk and g >= hg[slot]:
                 continue
             ok = True
             qx, qy, qyaw = x, y, yaw
@@ -770,7 +814,7 @@ def search_run(
             hn_ = _heuristic(nx_, ny_, nyaw, scfg, reverse, hdist)
             if hn_ == math.inf:
                 continue
-            best_g[nk] = g
+            hkeys[slot], hg[slot] = nk, g
             m = st[T_NODES]
             nodes[m, 0], nodes[m, 1], nodes[m, 2], nodes[m, 3] = nx_, ny_, nyaw, g
             links[m, 0], links[m, 1] = node, i

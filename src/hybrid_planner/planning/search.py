@@ -117,11 +117,11 @@ def run_search(
     hf = np.empty((cap, 2))
     hn = np.empty(cap, dtype=np.int64)
     order = np.empty(cap, dtype=np.int64)
-    n_keys = ncol * nrow * bins
-    closed = np.zeros(n_keys, dtype=np.bool_)
-    best_g = np.full(n_keys, np.inf)
+    # The closed set and best g per cell (x, y, heading bin): a table twice as long as the
+    # node arrays, so its memory follows the search, not the bounds.
+    hkeys, hg, hclosed = K.new_cell_table(2 * cap)
     hdist = holonomic.kernel
-    K.search_init(st, nodes, links, hf, hn, best_g, scfg, icfg, hdist)
+    K.search_init(st, nodes, links, hf, hn, hkeys, hg, scfg, icfg, hdist)
 
     shot = np.zeros((5, 2))  # the kernel's last analytic word: (steer, signed length m) rows
 
@@ -163,8 +163,8 @@ def run_search(
         steps = _STEPS
         if region_node >= 0:
             steps = max(1, min(_STEPS, region_since + _REGION_GRACE - int(st[K.T_EXPANDED])))
-        code = K.search_run(st, nodes, links, hf, hn, closed, best_g, order, scfg, icfg, hdist,
-                            *table, *kargs, shot, steps)
+        code = K.search_run(st, nodes, links, hf, hn, hkeys, hg, hclosed, order, scfg, icfg,
+                            hdist, *table, *kargs, shot, steps)
         if code == K.WANT_SHOT:
             node = int(st[K.T_PENDING])
             pose = (float(nodes[node, 0]), float(nodes[node, 1]), float(nodes[node, 2]))
@@ -216,6 +216,7 @@ def run_search(
             hf = _grown(hf, cap)
             hn = _grown(hn, cap)
             order = _grown(order, cap)
+            hkeys, hg, hclosed = K.grown_cell_table(hkeys, hg, hclosed, 2 * cap)
         ended = code in (K.EXHAUSTED, K.CAPPED) or time.perf_counter() > deadline
         if region_node >= 0 and (ended or st[K.T_EXPANDED] >= region_since + _REGION_GRACE):
             final_node = region_node
