@@ -10,6 +10,7 @@ benchmark that backs it.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -248,10 +249,9 @@ class PlannerParams:
         return self.level_params(self.fallback_levels[level - 1])
 
     def search_levels(self) -> tuple[PlannerParams, ...]:
-        """The passes tried in turn: these settings, then (with ``fallback``) the finer ones."""
-        if not self.fallback:
-            return (self,)
-        return (self, *(self.level_params(lv) for lv in self.fallback_levels))
+        """The passes tried in turn: these settings, then (with ``fallback``) the finer ones
+        (kept per parameter set: building and validating them cost ~0.1 ms a plan)."""
+        return _search_levels(self)
 
     @classmethod
     def field_names(cls) -> set[str]:
@@ -286,6 +286,13 @@ class PlannerParams:
     def replace(self, **changes: Any) -> PlannerParams:
         """A copy with ``changes`` applied (validated like the constructor)."""
         return dataclasses.replace(self, **changes)
+
+
+@functools.lru_cache(maxsize=64)
+def _search_levels(params: PlannerParams) -> tuple[PlannerParams, ...]:
+    if not params.fallback:
+        return (params,)
+    return (params, *(params.level_params(lv) for lv in params.fallback_levels))
 
 
 def _typed(key: str, value: Any, default: Any) -> Any:

@@ -264,3 +264,7 @@ def warm_up() -> None:
 
     knots = np.array([0.1, 0.1, 0.1, 0.1, 0.1, 1.0])
     _bent_jacobian(knots, 4, _bent(knots, 4)[-1])  # the bent last motion's kernels
+    from .smoothing import _clamped_spline
+
+    _clamped_spline(np.array([0.0, 1.0, 2.0]), np.zeros((3, 2)), 1.0, 0.0, 1.0, 0.0,
+                    np.array([0.5, 2.0]))  # the smoother's spline

@@ -23,7 +23,6 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 from scipy import ndimage
-from scipy.interpolate import CubicSpline
 
 from ..geometry import FloatArray
 from ._kernels import _jit
@@ -371,6 +370,67 @@ def _blend_candidates(piece: FloatArray, index: NDArray[np.intp], keep: int, dir
     return None
 
 
+@_jit
+def _clamped_spline(u: np.ndarray, pts: np.ndarray, t0x: float, t0y: float, t1x: float,
+                    t1y: float, grid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Positions and first derivatives (M, 2) at the ascending ``grid`` (within [u[0], u[-1]])
+    of the C2 cubic spline through ``pts`` (N, 2) at the knots ``u`` (N,) with the end
+    slopes (t0x, t0y) and (t1x, t1y): the clamped spline of
+    ``scipy.interpolate.CubicSpline(u, pts, bc_type=((1, t0), (1, t1)))`` (the same
+    tridiagonal system for the knot slopes, solved by elimination, then the cubic Hermite
+    pieces; equal to scipy's to round-off, tests), compiled: scipy's call costs ~0.2 ms in
+    set-up alone and the smoother fits up to eight candidates per piece."""
+    n = u.shape[0]
+    dx = np.empty(n - 1)
+    slope = np.empty((n - 1, 2))
+    for i in range(n - 1):
+        dx[i] = u[i + 1] - u[i]
+        for k in range(2):
+            slope[i, k] = (pts[i + 1, k] - pts[i, k]) / dx[i]
+    # Rows 1..n-2: dx[i] s[i-1] + 2 (dx[i-1] + dx[i]) s[i] + dx[i-1] s[i+1] = b[i]; the first
+    # and last rows fix s to the end slopes. Strictly diagonally dominant: no pivoting.
+    diag = np.ones(n)
+    upper = np.zeros(n)
+    lower = np.zeros(n)
+    rhs = np.empty((n, 2))
+    rhs[0, 0], rhs[0, 1] = t0x, t0y
+    rhs[n - 1, 0], rhs[n - 1, 1] = t1x, t1y
+    for i in range(1, n - 1):
+        diag[i] = 2.0 * (dx[i - 1] + dx[i])
+        upper[i] = dx[i - 1]
+        lower[i] = dx[i]
+        for k in range(2):
+            rhs[i, k] = 3.0 * (dx[i] * slope[i - 1, k] + dx[i - 1] * slope[i, k])
+    for i in range(1, n):  # forward elimination
+        m = lower[i] / diag[i - 1]
+        diag[i] -= m * upper[i - 1]
+        for k in range(2):
+            rhs[i, k] -= m * rhs[i - 1, k]
+    s = np.empty((n, 2))
+    for k in range(2):
+        s[n - 1, k] = rhs[n - 1, k] / diag[n - 1]
+    for i in range(n - 2, -1, -1):
+        for k in range(2):
+            s[i, k] = (rhs[i, k] - upper[i] * s[i + 1, k]) / diag[i]
+    m_out = grid.shape[0]
+    pos = np.empty((m_out, 2))
+    vel = np.empty((m_out, 2))
+    j = 0
+    for q in range(m_out):
+        x = grid[q]
+        while j < n - 2 and x >= u[j + 1]:
+            j += 1
+        h = x - u[j]
+        for k in range(2):
+            t = (s[j, k] + s[j + 1, k] - 2.0 * slope[j, k]) / dx[j]
+            c0 = t / dx[j]
+            c1 = (slope[j, k] - s[j, k]) / dx[j] - t
+            c2 = s[j, k]
+            pos[q, k] = ((c0 * h + c1) * h + c2) * h + pts[j, k]
+            vel[q, k] = (3.0 * c0 * h + 2.0 * c1) * h + c2
+    return pos, vel
+
+
 def _spline_poses(pts: FloatArray, direction: float, head: FloatArray, tail: FloatArray,
                    spacing: float) -> FloatArray:
     """Poses (M, 3) every ``spacing`` (arc length, equal steps): the raw poses ``head`` (up to
@@ -392,11 +452,10 @@ def _spline_poses(pts: FloatArray, direction: float, head: FloatArray, tail: Flo
     t1 = [math.cos(float(last[2]) + flip), math.sin(float(last[2]) + flip)]
     # A C2 cubic spline over the chord length, its end slopes the raw headings (clamped): the
     # curvature runs continuously through the points, not only the heading.
-    spline = CubicSpline(u, pts, bc_type=((1, np.array(t0)), (1, np.array(t1))))
     n = max(2, math.ceil(4.0 * u[-1] / spacing))
     grid = np.linspace(0.0, u[-1], n + 1)[1:]
-    pos = spline(grid)
-    vel = spline(grid, 1)
+    pos, vel = _clamped_spline(u, np.ascontiguousarray(pts, dtype=float), t0[0], t0[1],
+                               t1[0], t1[1], grid)
     yaw = np.arctan2(vel[:, 1], vel[:, 0]) - flip
     curve = np.column_stack([pos, yaw])
     curve[-1] = last[:3]
