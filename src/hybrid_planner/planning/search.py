@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,12 +26,10 @@ from . import _search_kernel as K
 from ._kernels import _jit
 from .collision import FootprintChecker
 from .curves import CurvePath
-from .dubins import dubins_path
 from .heuristic import HolonomicHeuristic
 from .params import PlannerParams
 from .primitives import Primitive, primitives_for
 from .problem import FailureReason, PlanningProblem, PlanStatus
-from .reeds_shepp import reeds_shepp_path
 
 _TWO_PI = 2.0 * math.pi
 
@@ -74,8 +71,6 @@ def run_search(
     """
     prims = primitives_for(params, problem.vehicle.wheelbase)
     radius = params.min_turning_radius(problem.vehicle.wheelbase)
-    analytic: Callable[[Pose3, Pose3, float], CurvePath]
-    analytic = reeds_shepp_path if params.reverse else dubins_path
     goal: Pose3 = (problem.goal.x, problem.goal.y, problem.goal.yaw)
     start: Pose3 = (problem.start.x, problem.start.y, problem.start.yaw)
     cell = params.cell_size_m
@@ -130,14 +125,18 @@ def run_search(
                                for i in range(n_segments)), r)
 
     def try_analytic(pose: Pose3, r: float = radius) -> CurvePath | None:
-        if params.reverse:  # the compiled word and check
+        """The analytic curve of radius ``r`` to the goal, built and checked compiled (as the
+        kernel's own shots are), or None where it collides."""
+        if params.reverse:
             n = K.reeds_shepp_word(*pose, *goal, r, shot)
-            if n < 0 or not K.curve_free(*pose, shot, n, r, collision_step, *kargs):
-                return None
-            return kernel_curve(n, r)
-        curve = analytic(pose, goal, r)
-        poses, _ = curve.sample(pose, collision_step)
-        return curve if checker.motion_free(poses) else None
+        else:
+            word = K.dubins_word(*pose, *goal, r)
+            for i in range(3):
+                shot[i, 0], shot[i, 1] = word[i], word[3 + i]
+            n = 3
+        if n < 0 or not K.curve_free(*pose, shot, n, r, collision_step, *kargs):
+            return None
+        return kernel_curve(n, r)
 
     kappa_max = params.max_curvature(problem.vehicle.wheelbase)
 
