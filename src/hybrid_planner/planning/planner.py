@@ -264,7 +264,9 @@ def warm_up() -> None:
 
     knots = np.array([0.1, 0.1, 0.1, 0.1, 0.1, 1.0])
     _bent_jacobian(knots, 4, _bent(knots, 4)[-1])  # the bent last motion's kernels
-    from .smoothing import _clamped_spline
+    from .smoothing import _clamped_spline, _piece_consistent, _resample_piece
 
     _clamped_spline(np.array([0.0, 1.0, 2.0]), np.zeros((3, 2)), 1.0, 0.0, 1.0, 0.0,
-                    np.array([0.5, 2.0]))  # the smoother's spline
+                    np.array([0.5, 2.0]))  # the smoother's spline, respacing and check
+    line = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
+    _piece_consistent(_resample_piece(line, 0.25, 1.0), 1.0, line[0], line[1], 0.5, 0.25)

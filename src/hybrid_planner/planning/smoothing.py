@@ -27,7 +27,6 @@ from scipy import ndimage
 from ..geometry import FloatArray
 from ._kernels import _jit
 from .collision import FootprintChecker
-from .consistency import check_path, resample_path
 from .params import PlannerParams
 
 
@@ -362,8 +361,8 @@ def _blend_candidates(piece: FloatArray, index: NDArray[np.intp], keep: int, dir
     head, tail = piece[:a + 1], piece[b:]
     for pts in candidates:
         poses = _spline_poses(pts, direction, head, tail, spacing)
-        dirs = np.full(len(poses), direction)
-        if not check_path(poses, dirs, piece[0], piece[-1], kappa_max, spacing * 1.001).ok:
+        if not _piece_consistent(poses, direction, piece[0], piece[-1], kappa_max,
+                                 spacing * 1.001):
             continue
         if checker.all_free(poses):
             return poses
@@ -461,5 +460,114 @@ def _spline_poses(pts: FloatArray, direction: float, head: FloatArray, tail: Flo
     curve[-1] = last[:3]
     dense = np.vstack([head, curve, tail[1:]])
     dense[:, 2] = (dense[:, 2] + math.pi) % (2 * math.pi) - math.pi
-    poses, _ = resample_path(dense, np.full(len(dense), direction), spacing)
-    return poses
+    return np.asarray(_resample_piece(dense, spacing, direction))
+
+
+@_jit
+def _wrap_angle(a: float) -> float:
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@_jit
+def _arcs(path: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``consistency._arc_lengths``: chords, heading changes and arc lengths (M - 1,)."""
+    m = path.shape[0] - 1
+    chord = np.empty(m)
+    dtheta = np.empty(m)
+    arc = np.empty(m)
+    for i in range(m):
+        chord[i] = math.hypot(path[i + 1, 0] - path[i, 0], path[i + 1, 1] - path[i, 1])
+        dtheta[i] = _wrap_angle(path[i + 1, 2] - path[i, 2])
+        half = 0.5 * abs(dtheta[i])
+        ratio = half / math.sin(min(half, math.pi - 1e-9)) if half > 1e-9 else 1.0
+        arc[i] = chord[i] * ratio
+    return chord, dtheta, arc
+
+
+@_jit
+def _resample_piece(path: np.ndarray, step_m: float, sign: float) -> np.ndarray:
+    """``consistency.resample_path`` of a path of one driving direction ``sign``, compiled
+    (the smoother respaces every candidate; the same formulas, equal to round-off, tests):
+    equal arc lengths of at most ``step_m``, each new pose on the circle through its two
+    neighbours of the input, the ends kept."""
+    n = path.shape[0]
+    if n < 2:
+        return path.copy()
+    _, dtheta, seg = _arcs(path)
+    any_arc = False
+    for i in range(n - 1):
+        if seg[i] > 1e-12:
+            any_arc = True
+    if not any_arc:
+        return path[:1].copy()
+    cum = np.empty(n)
+    cum[0] = 0.0
+    for i in range(n - 1):
+        cum[i + 1] = cum[i] + seg[i]
+    total = cum[n - 1]
+    m = max(1, math.ceil(total / step_m - 1e-9))
+    out = np.empty((m + 1, 3))
+    out[0] = path[0]
+    out[m] = path[n - 1]
+    first = total / m
+    delta = (total - first) / (m - 1) if m > 1 else 0.0
+    j = 0
+    for q in range(m - 1):
+        s = q * delta + first
+        while j + 1 < n and cum[j + 1] <= s:
+            j += 1
+        jj = min(max(j, 0), n - 2)
+        if not seg[jj] > 1e-12:
+            jj = min(jj + 1, n - 2)
+        t = (s - cum[jj]) / max(seg[jj], 1e-12)
+        turn = t * dtheta[jj]
+        mid = path[jj, 2] + 0.5 * turn + (math.pi if sign < 0 else 0.0)
+        half = 0.5 * abs(turn)
+        if half > 1e-9:
+            length = 2.0 * math.sin(half) / max(abs(dtheta[jj]) / max(seg[jj], 1e-12), 1e-12)
+        else:
+            length = t * seg[jj]
+        out[q + 1, 0] = path[jj, 0] + length * math.cos(mid)
+        out[q + 1, 1] = path[jj, 1] + length * math.sin(mid)
+        out[q + 1, 2] = _wrap_angle(path[jj, 2] + turn)
+    return out
+
+
+@_jit
+def _piece_consistent(path: np.ndarray, sign: float, start: np.ndarray, goal: np.ndarray,
+                      kappa_max: float, step_m: float) -> bool:
+    """``consistency.check_path(path, sign, start, goal, kappa_max, step_m).ok`` for a path
+    of one driving direction, compiled (the smoother's filter of its candidates; the one
+    contract check, ``check_path``, still runs on the whole returned path; the same formulas,
+    equal verdicts on random paths, tests)."""
+    n = path.shape[0]
+    if n < 2:
+        return False
+    for k in range(2):
+        end = path[0] if k == 0 else path[n - 1]
+        want = start if k == 0 else goal
+        if (math.hypot(end[0] - want[0], end[1] - want[1]) > 1e-6
+                or abs(_wrap_angle(end[2] - want[2])) > 1e-6):
+            return False
+    chord, dtheta, arc = _arcs(path)
+    flip = math.pi if sign < 0 else 0.0
+    lo, hi = math.inf, 0.0
+    for i in range(n - 1):
+        if chord[i] <= 1e-9:
+            return False  # a repeated pose
+        if abs(dtheta[i]) / max(arc[i], 1e-12) > kappa_max * 1.01:
+            return False
+        motion = math.atan2(path[i + 1, 1] - path[i, 1], path[i + 1, 0] - path[i, 0])
+        mean = path[i, 2] + 0.5 * dtheta[i] + flip
+        if abs(_wrap_angle(motion - mean)) * (180.0 / math.pi) > 1.0:
+            return False
+        if arc[i] > step_m * (1.0 + 1e-6):
+            return False
+        if i < n - 2:
+            lo = min(lo, arc[i])
+            hi = max(hi, arc[i])
+    if n - 1 >= 2:
+        top = max(hi, 1e-12)
+        if (hi - lo) / top > 0.01 or max(0.0, arc[n - 2] - hi) / top > 0.01:
+            return False
+    return True
