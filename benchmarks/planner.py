@@ -4,12 +4,15 @@ the closed loop's plan times, and the compile / cache-load time of the numba ker
 one JSON object.
 
     python benchmarks/planner.py [--repeats 3] [--generated 20] [--plot] [--no-compile]
-                                 [--only all|layouts|worlds] [--worlds 20 50 100 200 400]
+                                 [--only all|layouts|worlds|cpu] [--worlds 20 50 100 200 400]
 
 Timings are wall clock (``time_s``, per step in ``steps_s``) and this thread's CPU time
 (``cpu_s``: what a plan costs on an idle core when the machine is shared; compare ratios
 within one run). ``world_scaling`` plans across square worlds with one 2 m box per
-100 m^2 (``scattered_world``). ``--plot`` writes
+100 m^2 (``scattered_world``). ``--only cpu``: only the thread CPU time of whole plans on
+the 20 m x 20 m layouts (and the PythonRobotics ratios), quick enough to run alternately with
+an older tree (``PYTHONPATH=/tmp/old/src python benchmarks/planner.py --only cpu``) so that
+both are measured under the same load. ``--plot`` writes
 docs/img/planner_weight_sweep.png (matplotlib is used here only).
 """
 
@@ -210,6 +213,32 @@ def _semistructured_completeness(count: int) -> dict[str, Any]:
     return out
 
 
+def _cpu_only(layouts: dict[str, Any], repeats: int) -> dict[str, Any]:
+    """Median thread CPU time (s) of whole plans (``plan_path``, smoothing included, the
+    distance-field cache cleared before each) on the 20 m x 20 m layouts (the generated ones
+    and peer b, c, d), their median, and PythonRobotics' published time over ours."""
+    names = [n for n in layouts if n.split("_")[0] in ("b", "c", "d") or "-s" in n]
+    rows: dict[str, Any] = {}
+    for name in names:
+        sc = layouts[name]
+        problem, params = problem_from_scenario(sc), params_for(sc)
+        cpu = []
+        for _ in range(repeats):
+            clear_field_cache()
+            c = time.thread_time()
+            result = plan_path(problem, params)
+            cpu.append(time.thread_time() - c)
+        rows[name] = {"cpu_s": statistics.median(cpu), "status": result.status.value,
+                      "expanded_nodes": result.expanded_nodes,
+                      "path_sha1": hashlib.sha1(np.ascontiguousarray(
+                          result.path).tobytes()).hexdigest() if result.found else None}
+    return {"per_layout": rows,
+            "median_cpu_s": statistics.median(r["cpu_s"] for r in rows.values()),
+            "python_robotics_over_ours_cpu": {
+                name: round(pr_time / rows[name]["cpu_s"], 2)
+                for name, (pr_time, _) in PYTHON_ROBOTICS.items() if name in rows}}
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--repeats", type=int, default=3)
@@ -219,8 +248,9 @@ def main() -> int:
                     help="skip the (~10 s) measurement of numba's compile time")
     ap.add_argument("--worlds", type=float, nargs="*", default=[20, 50, 100, 200, 400],
                     help="sides (m) of the scattered worlds of the scaling case")
-    ap.add_argument("--only", choices=("all", "layouts", "worlds"), default="all",
-                    help="layouts: the per-layout table and the PythonRobotics comparison")
+    ap.add_argument("--only", choices=("all", "layouts", "worlds", "cpu"), default="all",
+                    help="layouts: the per-layout table and the PythonRobotics comparison; "
+                         "cpu: whole-plan CPU time on the 20 m layouts only")
     args = ap.parse_args()
     kernels = {} if args.no_compile or args.only != "all" else _compile_times()
     t0 = time.perf_counter()
@@ -241,6 +271,10 @@ def main() -> int:
         for sc in generate_scenarios(env, args.generated // 2, seed=0):
             generated[sc.name] = sc
     layouts.update(generated)
+    if args.only == "cpu":
+        json.dump(_cpu_only(layouts, args.repeats), sys.stdout, indent=1)
+        sys.stdout.write("\n")
+        return 0
 
     per_layout: dict[str, Any] = {}
     for name, sc in layouts.items():

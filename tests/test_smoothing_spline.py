@@ -46,7 +46,7 @@ def _arc_path(rng: np.random.Generator, sign: float, noise: float) -> np.ndarray
     for step, k in zip(ds, kappa, strict=True):
         yaw = pose[2]
         if abs(k) < 1e-9:
-            pose = pose + [sign * step * np.cos(yaw), sign * step * np.sin(yaw), 0.0]
+            pose = pose + np.array([sign * step * np.cos(yaw), sign * step * np.sin(yaw), 0.0])
         else:
             new = yaw + sign * k * step
             pose = np.array([pose[0] + (np.sin(new) - np.sin(yaw)) / k,
