@@ -1,6 +1,11 @@
 """Perception benchmark: L-shape accuracy and time, LiDAR scan time, tracker velocity error.
 
 Run ``python benchmarks/perception.py [--cases N] [--seed S]``; prints one JSON object.
+``--baseline REV`` runs the per-scan cost and the parking-aisle scenes with the perception of
+git revision REV (its ``src`` exported to a temporary folder) and with this tree's, in two worker
+processes driven alternately in the same run (the machine is shared: only a comparison made at
+the same time means anything), timed by thread CPU time; it prints both side by side, their
+ratio, and how far the detections and tracks of the two differ.
 Goals (issue 3): heading error median <= 0.5 deg and p95 <= 1.5 deg at 0.02 m range noise
 with 1 deg bins, <= 0.3 ms per fit, every point inside its box; one 360-ray scan against 20
 boxes and 3 vehicles <= 1 ms; velocity error of a car at 1.5 m/s after 1 s of scans
@@ -15,8 +20,13 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import platform
+import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -391,23 +401,136 @@ def bench_ring(repeats: int, seed: int) -> dict[str, Any]:
     for rep in range(max(1, repeats // 30)):
         tracker = Tracker(TrackerParams())
         for i, s in enumerate(scans):
-            t0, c0 = time.perf_counter(), time.process_time()
+            t0, c0 = time.perf_counter(), time.thread_time()
             dets = detect(s.points, dparams, origin=s.origin)
-            c1 = time.process_time()
+            c1 = time.thread_time()
             tracker.update(dets, 0.1 * i)
             if rep or i:  # the very first call pays for imports (and numba's cache load)
                 times.append((time.perf_counter() - t0) * 1e3)
-                cpu.append((time.process_time() - c0) * 1e3)
+                cpu.append((time.thread_time() - c0) * 1e3)
                 detect_cpu.append((c1 - c0) * 1e3)
     n_dets = len(detect(scans[0].points, dparams, origin=scans[0].origin))
     return {
         "points": scans[0].n_points,
         "detections": n_dets,
         "per_scan_ms": _stats(times, 3),
-        # CPU time of this process: on a shared machine the wall time above includes
+        # CPU time of this thread: on a shared machine the wall time above includes
         # waiting for a core.
         "per_scan_cpu_ms": _stats(cpu, 3),
         "detect_cpu_ms": _stats(detect_cpu, 3),
+    }
+
+
+def scene_outputs(n_seeds: int, seed: int) -> list[list[list[float]]]:
+    """What perception reports on the parking-aisle scenes, scan by scan: each detection's
+    box (cx, cy, length, width, yaw) and each track's id, box, velocity and ``is_moving``;
+    for comparing two versions of the code."""
+    lidar = LidarParams(noise_std_m=0.02)
+    dparams = DetectionParams.for_sensor(lidar.resolution_deg, lidar.noise_std_m)
+    out: list[list[list[float]]] = []
+    for k in range(n_seeds):
+        rng = np.random.default_rng(seed * 1000 + k)
+        scene = _aisle_scene(rng)
+        tracker = Tracker(TrackerParams())
+        for i in range(_SCENE_SCANS):
+            t = i * _SCENE_DT
+            cars = [*scene["parked"], _mover_corners(scene["mover"], t)]
+            ego = Pose(scene["ego_start"][0] + _EGO_SPEED * t, scene["ego_start"][1], 0.0)
+            s = scan(ego, world_segments(footprints=cars), lidar, rng)
+            dets = detect(s.points, dparams, origin=s.origin)
+            tracks = tracker.update(dets, t)
+            row: list[float] = []
+            for d in dets:
+                row += [*d.box.center, d.box.length, d.box.width, d.box.yaw]
+            rows = [row]
+            for tr in tracks:
+                rows.append([float(tr.id), *tr.box.center, tr.box.length, tr.box.width,
+                             tr.box.yaw, *tr.velocity, float(tr.is_moving)])
+            out.append(rows)
+    return out
+
+
+def _worker() -> None:
+    """Serve requests (one JSON line each) from the parent of ``--baseline``."""
+    for line in sys.stdin:
+        req = json.loads(line)
+        if req["what"] == "ring":
+            res: Any = bench_ring(req["repeats"], req["seed"])
+        elif req["what"] == "scenes":
+            res = bench_scenes(req["scenes"], req["seed"])
+        else:
+            res = scene_outputs(req["scenes"], req["seed"])
+        sys.stdout.write(json.dumps(res) + "\n")
+        sys.stdout.flush()
+
+
+def _compare(rev: str, args: argparse.Namespace) -> dict[str, Any]:
+    """The per-scan cost and the scene benchmark of revision ``rev`` and of this tree,
+    alternately in two worker processes (module docstring)."""
+    root = Path(__file__).resolve().parent.parent
+    tmp = tempfile.TemporaryDirectory(prefix="perception-baseline-")
+    archive = subprocess.run(["git", "-C", str(root), "archive", rev, "src"], check=True,
+                             capture_output=True).stdout
+    subprocess.run(["tar", "-x", "-C", tmp.name], input=archive, check=True)
+    workers = {}
+    for name, src in (("baseline", Path(tmp.name) / "src"), ("current", root / "src")):
+        env = dict(os.environ, PYTHONPATH=str(src))
+        workers[name] = subprocess.Popen([sys.executable, __file__, "--worker"], env=env,
+                                         stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                         text=True)
+
+    def ask(name: str, req: dict[str, Any]) -> Any:
+        w = workers[name]
+        assert w.stdin is not None and w.stdout is not None
+        w.stdin.write(json.dumps(req) + "\n")
+        w.stdin.flush()
+        return json.loads(w.stdout.readline())
+
+    names = ("baseline", "current")
+    ring: dict[str, list[float]] = {n: [] for n in names}
+    det_cpu: dict[str, list[float]] = {n: [] for n in names}
+    for n in names:  # warm-up: imports and numba's cache
+        ask(n, {"what": "ring", "repeats": 30, "seed": args.seed})
+    rounds = max(1, args.repeats // 60)
+    for r in range(rounds):
+        for n in (names if r % 2 == 0 else names[::-1]):
+            res = ask(n, {"what": "ring", "repeats": 60, "seed": args.seed})
+            ring[n].append(res["per_scan_cpu_ms"]["median"])
+            det_cpu[n].append(res["detect_cpu_ms"]["median"])
+    scenes = {n: ask(n, {"what": "scenes", "scenes": args.scenes, "seed": args.seed})
+              for n in names}
+    outs = {n: ask(n, {"what": "outputs", "scenes": args.scenes, "seed": args.seed})
+            for n in names}
+    for w in workers.values():
+        assert w.stdin is not None
+        w.stdin.close()
+        w.wait()
+    tmp.cleanup()
+    same_shape = all(len(a) == len(b) and all(len(x) == len(y) for x, y in zip(a, b, strict=True))
+                     for a, b in zip(outs["baseline"], outs["current"], strict=True))
+    scans_equal = sum(a == b for a, b in zip(outs["baseline"], outs["current"], strict=True))
+    diff = 0.0
+    if same_shape:
+        for a, b in zip(outs["baseline"], outs["current"], strict=True):
+            for x, y in zip(a, b, strict=True):
+                if x:
+                    diff = max(diff, float(np.max(np.abs(np.subtract(x, y)))))
+    med = {n: float(np.median(ring[n])) for n in names}
+    return {
+        "baseline": rev,
+        "ring_per_scan_cpu_ms_median_of_rounds": {n: round(med[n], 3) for n in names},
+        "ring_detect_cpu_ms_median_of_rounds": {
+            n: round(float(np.median(det_cpu[n])), 3) for n in names},
+        "ring_rounds": rounds,
+        "speed_up": round(med["baseline"] / med["current"], 2),
+        "scenes": {n: {k: v for k, v in scenes[n].items() if k != "per_scan_ms"}
+                   for n in names},
+        "outputs": {
+            "scans": len(outs["current"]),
+            "scans_identical": int(scans_equal),
+            "same_detections_and_tracks": bool(same_shape),
+            "largest_difference": diff if same_shape else None,
+        },
     }
 
 
@@ -420,7 +543,16 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--only", choices=("all", "scenes"), default="all",
                         help="'scenes': only the parking-aisle scenes and the per-scan cost")
+    parser.add_argument("--baseline", metavar="REV",
+                        help="compare with git revision REV side by side (module docstring)")
+    parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.worker:
+        _worker()
+        return
+    if args.baseline:
+        print(json.dumps(_compare(args.baseline, args), indent=2))
+        return
     t0 = time.perf_counter()
     result: dict[str, Any] = {
         "machine": {"python": platform.python_version(), "numpy": np.__version__},

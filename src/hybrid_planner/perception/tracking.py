@@ -55,14 +55,16 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import NDArray
 
-from ..geometry import FloatArray, OrientedBox, readonly, wrap_angle
-from ._kernels import motion_statistic
+from ..geometry import FloatArray, OrientedBox, readonly
+from . import _track_kernels as _tk
 from .detect import Detection
 
 __all__ = ["Track", "Tracker", "TrackerParams"]
 
 _HALF_PI = 0.5 * math.pi
+_TWO_PI = 2.0 * math.pi
 
 
 @dataclass(frozen=True, slots=True)
@@ -179,32 +181,18 @@ class _State:
     moving: bool
     structure: bool
     points: FloatArray
-    hist_t: list[float]
-    hist_c: list[FloatArray]
+    hist_t: FloatArray  # (K,) times of the motion window
+    hist_c: FloatArray  # (K, 2) measured centres of the motion window
     confidence: float = 0.0
-    both_ends: list[bool] = field(default_factory=lambda: [False, False])
-    # per axis (u, v): which ends (low, high) the last detection showed
-    ends_real: tuple[tuple[bool, bool], tuple[bool, bool]] = ((False, False), (False, False))
+    # per axis (u, v): whether both ends have ever been seen (the hidden depth's test)
+    both_ends: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(2, dtype=bool))
+    # which ends (u low, u high, v low, v high) the last detection showed (1.0: seen)
+    ends_real: FloatArray = field(default_factory=lambda: np.zeros(4))
 
 
-@dataclass(frozen=True, slots=True)
-class _Measurement:
-    """A detection expressed in a track's axes (u along the track's heading, v across):
-    the measured centre coordinate per axis (``None`` where neither end of the object is
-    seen on that axis), the aligned heading, the extents after this detection and the
-    interval the returns cover on each axis."""
-
-    z: tuple[float | None, float | None]
-    center: FloatArray  # measured centre, the predicted one on an axis without measurement
-    yaw: float
-    length: float
-    width: float
-    lo: FloatArray  # (2,) smallest projection of the returns on u, v
-    hi: FloatArray
-    both: tuple[bool, bool] = (False, False)  # both ends of the axis seen
-    # (new extent, +1 / -1: the side it changes on) for a shape correction, per axis
-    resize: tuple[tuple[float, float] | None, tuple[float, float] | None] = (None, None)
-    ends: tuple[tuple[bool, bool], tuple[bool, bool]] = ((False, False), (False, False))
+def _wrap(a: float) -> float:
+    """``geometry.wrap_angle`` of one float (the same float operations, without numpy)."""
+    return (a + math.pi) % _TWO_PI - math.pi
 
 
 class Tracker:
@@ -234,69 +222,36 @@ class Tracker:
             raise ValueError("tracker times must not decrease")
         dt = 0.0 if self._t is None else max(0.0, t - self._t)
         self._t = t
-        for s in self._states:
-            self._predict(s, dt)
+        if dt > 0 and self._states:
+            F, Q = self._transition(dt)
+            for s in self._states:
+                s.x, s.P = _tk.predict(s.x, s.P, F, Q)
         dets = list(detections)
-        matched_dets: set[int] = set()
+        matched = np.zeros(len(dets), dtype=bool)
         if self._states and dets:
-            n_t, n_d = len(self._states), len(dets)
+            # One compiled call for the gates, measurements and costs of every pair
+            # (perception/_track_kernels.py).
             big = 1e9
-            cost = np.full((n_t, n_d), big)
-            meas: dict[tuple[int, int], _Measurement] = {}
-            centres = np.array([det.box.center for det in dets], dtype=float)
-            extents = np.array([max(det.box.length, det.box.width) for det in dets])
-            all_pts = np.concatenate([np.asarray(det.points, dtype=float) for det in dets])
-            owner = np.repeat(np.arange(n_d), [det.n_points for det in dets])
-            n_pts = np.array([det.n_points for det in dets], dtype=float)
-            cos_gate = math.cos(2.0 * math.radians(prm.gate_heading_deg))
-            # The measured centre lies within half the track's and half the detection's
-            # extent of the detection: farther detections cannot pass the centre gate.
-            track_xy = np.array([s.x[:2] for s in self._states])
-            track_ext = np.array([max(s.length, s.width) for s in self._states])
-            near_all = (np.hypot(centres[None, :, 0] - track_xy[:, None, 0],
-                                 centres[None, :, 1] - track_xy[:, None, 1])
-                        <= prm.gate_m + track_ext[:, None] + extents[None, :])
-            for i in np.flatnonzero(near_all.any(axis=1)):
-                s = self._states[int(i)]
-                near = near_all[i]
-                if s.structure:
-                    share = near.astype(float)
-                else:
-                    # Overlap: the share of each detection's returns on or near the
-                    # predicted box (one test for all returns of the scan).
-                    pred = OrientedBox((float(s.x[0]), float(s.x[1])), s.length, s.width, s.yaw)
-                    sel = near[owner]
-                    hit = pred.contains(all_pts[sel], tol=prm.gate_margin_m)
-                    inside = np.bincount(owner[sel][hit], minlength=n_d).astype(float)
-                    share = inside / n_pts
-                for j in np.flatnonzero(share > 0.0):
-                    det = dets[int(j)]
-                    if (not s.structure and det.n_points >= 5
-                            and s.hits >= prm.min_hits_confirmed
-                            and abs(math.cos(2.0 * (det.box.yaw - s.yaw))) < cos_gate):
-                        continue  # the heading (mod 90 deg) disagrees
-                    m = self._measure(s, det)
-                    d = math.hypot(*(m.center - s.x[:2]))
-                    if d > prm.gate_m:
-                        continue
-                    if s.structure:
-                        cost[i, j] = d
-                    else:
-                        # A detection that measures an axis (shows an end of the object
-                        # on it) is preferred over a stray return that measures nothing.
-                        blind = sum(z is None for z in m.z)
-                        cost[i, j] = d + (1.0 - float(share[j]) + 0.5 * blind) * prm.gate_m
-                    meas[(int(i), int(j))] = m
+            table = np.empty((len(self._states), _tk.T_SIZE))
+            for i, s in enumerate(self._states):
+                table[i, :_tk.T_KNOWN] = (s.x[0], s.x[1], s.length, s.width, s.yaw,
+                                          float(s.structure), float(s.hits))
+                table[i, _tk.T_KNOWN:] = s.ends_real
+            det_table, pts, pstart, edges, estart = _detection_tables(dets)
+            cost, meas = _tk.associate(
+                table, det_table, pts, pstart, edges, estart, prm.gate_m, prm.gate_margin_m,
+                math.cos(2.0 * math.radians(prm.gate_heading_deg)),
+                float(prm.min_hits_confirmed), prm.thin_m, prm.full_side_tolerance_m, big)
             from scipy.optimize import linear_sum_assignment
 
             rows, cols = linear_sum_assignment(cost)
-            for i, j in zip(rows, cols, strict=True):
+            for i, j in zip(rows.tolist(), cols.tolist(), strict=True):
                 if cost[i, j] >= big:
                     continue
-                self._correct(self._states[i], dets[j], meas[(i, j)], t)
-                matched_dets.add(int(j))
+                self._correct(self._states[i], dets[j], meas[i, j], t)
+                matched[j] = True
         for k, det in enumerate(dets):
-            if k not in matched_dets:
+            if not matched[k]:
                 self._states.append(self._new_state(det, t))
         # A track that has not been confirmed (one stray return, a grazing face) is dropped
         # at its first miss instead of coasting with whatever velocity it picked up.
@@ -309,13 +264,6 @@ class Tracker:
         return tuple(self._export(s, t) for s in self._states)
 
     # -- filter -----------------------------------------------------------------------------
-
-    def _predict(self, s: _State, dt: float) -> None:
-        if dt <= 0:
-            return
-        F, Q = self._transition(dt)
-        s.x = F @ s.x
-        s.P = F @ s.P @ F.T + Q
 
     def _transition(self, dt: float) -> tuple[FloatArray, FloatArray]:
         """The constant-velocity transition F and its white-acceleration noise Q over ``dt``
@@ -334,81 +282,45 @@ class Tracker:
         self._transition_cache = (dt, F, Q)
         return F, Q
 
-    def _correct(self, s: _State, det: Detection, m: _Measurement, t: float) -> None:
+    def _correct(self, s: _State, det: Detection, m: FloatArray, t: float) -> None:
+        """Update a track with its detection, measured in its axes (``m``, a row of
+        ``_track_kernels.associate``)."""
         prm = self.params
-        if m.length > prm.max_length_m or s.structure:
+        if m[_tk.M_EXTENT] > prm.max_length_m or s.structure:
             s.structure = True
             self._adopt(s, det, t)
             return
-        r2 = prm.measurement_std_m**2
-        u = np.array([math.cos(m.yaw), math.sin(m.yaw)])
-        axes = (u, np.array([-u[1], u[0]]))
-        for axis, z in zip(axes, m.z, strict=True):
-            if z is None:
-                continue
-            h = np.array([axis[0], axis[1], 0.0, 0.0])
-            ph = s.P @ h
-            gain = ph / (float(h @ ph) + r2)
-            s.x = s.x + gain * (z - float(h @ s.x))
-            s.P = s.P - np.outer(gain, ph)
-        s.P = 0.5 * (s.P + s.P.T)
-        # The box covers every return: where the returns reach past it, it grows (and its
-        # centre moves with the growth, without touching the velocity).
-        extents = [m.length, m.width]
-        grow = np.zeros(2)
-        for k, axis in enumerate(axes):
-            fix = m.resize[k]
-            if fix is not None:
-                grow += 0.5 * fix[1] * (fix[0] - extents[k]) * axis
-                extents[k] = fix[0]
-        tol = prm.measurement_std_m
-        for k, axis in enumerate(axes):
-            c = float(axis @ (s.x[:2] + grow))
-            lo, hi = c - 0.5 * extents[k], c + 0.5 * extents[k]
-            new_lo, new_hi = min(lo, float(m.lo[k]) + tol), max(hi, float(m.hi[k]) - tol)
-            if new_hi - new_lo > extents[k]:
-                extents[k] = new_hi - new_lo
-                grow += (0.5 * (new_lo + new_hi) - c) * axis
-        # A side never seen from its far end is at least ``hidden_depth_m`` deep once a
-        # face of car size is seen: the hidden part grows away from the sensor.
-        if (prm.hidden_depth_m > 0 and det.origin is not None
-                and max(extents) >= prm.hidden_min_face_m):
-            o = np.asarray(det.origin, dtype=float)
-            for k, axis in enumerate(axes):
-                if m.both[k]:
-                    s.both_ends[k] = True
-                if s.both_ends[k] or extents[k] >= prm.hidden_depth_m:
-                    continue
-                away = 1.0 if float(axis @ (s.x[:2] + grow - o)) >= 0 else -1.0
-                grow += 0.5 * away * (prm.hidden_depth_m - extents[k]) * axis
-                extents[k] = prm.hidden_depth_m
-        s.x[:2] += grow
-        s.hist_c = [c + grow for c in s.hist_c]
-        s.hist_t.append(t)
-        # The motion test sees only what was measured: an axis without a measurement keeps
-        # the previous centre's coordinate (no motion), not the filter's prediction.
-        seen = np.asarray(m.center + grow, dtype=float)
-        if s.hist_c:
-            last = s.hist_c[-1]
-            for axis, z in zip(axes, m.z, strict=True):
-                if z is None:
-                    seen = seen + float(axis @ (last - seen)) * axis
-        s.hist_c.append(seen)
-        while s.hist_t and s.hist_t[0] < t - self.params.motion_window_s - 1e-9:
-            s.hist_t.pop(0)
-            s.hist_c.pop(0)
-        s.length, s.width = extents
-        s.ends_real = m.ends
-        s.yaw = float(wrap_angle(s.yaw + prm.heading_gain * float(wrap_angle(m.yaw - s.yaw))))
+        o = det.origin
+        # The Kalman update per measured axis, the box grown over the returns and by the
+        # hidden depth, the motion window (a compiled loop: perception/_track_kernels.py).
+        s.length, s.width, s.hist_t, s.hist_c, stat = _tk.correct(
+            s.x, s.P, m, prm.measurement_std_m**2, prm.measurement_std_m, prm.hidden_depth_m,
+            prm.hidden_min_face_m, o is not None, o[0] if o is not None else 0.0,
+            o[1] if o is not None else 0.0, s.both_ends, s.hist_t, s.hist_c, t,
+            prm.motion_window_s, prm.motion_min_span_s, prm.moving_speed_mps,
+            prm.motion_noise_m)
+        s.ends_real = m[_tk.M_ENDS:_tk.M_ENDS + 4]
+        s.yaw = _wrap(s.yaw + prm.heading_gain * _wrap(float(m[_tk.M_YAW]) - s.yaw))
         s.last_t = t
         s.hits += 1
         s.points = det.points
+        s.confidence = self._confidence(stat)
         self._classify(s)
+
+    def _confidence(self, stat: float) -> float:
+        """The motion test's statistic over its threshold (module docstring; the fits are
+        compiled: ``_kernels.motion_statistic``): moving needs the same motion in both halves
+        of the window (a parked car's centre jumps once when a new face shows, it does not
+        drift) and a fitted speed above ``moving_speed_mps`` that is ``motion_t_min``
+        standard errors clear of zero (0 when a condition fails or the window is short)."""
+        if stat <= 0.0:
+            return 0.0
+        t_min = self.params.motion_t_min
+        return stat / t_min if t_min > 0 else math.inf
 
     def _classify(self, s: _State) -> None:
         prm = self.params
         speed = math.hypot(s.x[2], s.x[3])
-        s.confidence = self._motion_confidence(s)
         if s.moving:
             s.moving = speed > prm.static_speed_mps
         else:
@@ -419,34 +331,14 @@ class Tracker:
             )
         if s.moving:
             heading = math.atan2(s.x[3], s.x[2])
-            off = abs(float(wrap_angle(heading - s.yaw)))
+            off = abs(_wrap(heading - s.yaw))
             if 0.25 * math.pi < off < 0.75 * math.pi:
                 # The length axis of a vehicle is the one it moves along.
                 s.length, s.width = s.width, s.length
-                s.yaw = float(wrap_angle(s.yaw + _HALF_PI))
-            if abs(float(wrap_angle(heading - s.yaw))) > _HALF_PI:
+                s.yaw = _wrap(s.yaw + _HALF_PI)
+            if abs(_wrap(heading - s.yaw)) > _HALF_PI:
                 # Point the heading along the motion (a box is symmetric under a half turn).
-                s.yaw = float(wrap_angle(s.yaw + math.pi))
-
-    def _motion_confidence(self, s: _State) -> float:
-        """The motion test (module docstring): straight-line fits of the measured centres
-        over the window, in each half of it and over all of it. Moving needs the same
-        motion in both halves (a parked car's centre jumps once when a new face shows, it
-        does not drift) and a fitted speed above ``moving_speed_mps`` that is
-        ``motion_t_min`` standard errors clear of zero. Returns that t statistic divided
-        by ``motion_t_min`` (0 when a condition fails or the window is too short)."""
-        prm = self.params
-        n = len(s.hist_t)
-        if n < 6 or s.hist_t[-1] - s.hist_t[0] < prm.motion_min_span_s - 1e-9:
-            return 0.0
-        # A compiled loop (perception/_kernels.py): least-squares lines through the
-        # centres over time, whole window and each half.
-        stat = motion_statistic(np.asarray(s.hist_t, dtype=float),
-                                np.asarray(s.hist_c, dtype=float).reshape(-1, 2),
-                                prm.moving_speed_mps, prm.motion_noise_m)
-        if stat <= 0.0:
-            return 0.0
-        return stat / prm.motion_t_min if prm.motion_t_min > 0 else math.inf
+                s.yaw = _wrap(s.yaw + math.pi)
 
     def _adopt(self, s: _State, det: Detection, t: float) -> None:
         """Structure: the latest detection, standing still."""
@@ -475,102 +367,13 @@ class Tracker:
             moving=False,
             structure=b.length > prm.max_length_m,
             points=det.points,
-            hist_t=[t],
-            hist_c=[np.array(b.center, dtype=float)],
+            hist_t=np.array([t], dtype=float),
+            hist_c=np.array([b.center], dtype=float),
         )
         if s.structure:
             s.P[2:, 2:] = np.diag([1e-6, 1e-6])
         self._next_id += 1
         return s
-
-    # -- measurement ----------------------------------------------------------------------
-
-    def _measure(self, s: _State, det: Detection) -> _Measurement:
-        """Express ``det`` in the track's axes (module docstring): per axis, the ends of the
-        object the returns show (a face towards the sensor, or a silhouette edge), the
-        extent, and the centre those ends give."""
-        prm = self.params
-        b = det.box
-        k = round(float(wrap_angle(s.yaw - b.yaw)) / _HALF_PI)
-        yaw = float(wrap_angle(b.yaw + k * _HALF_PI))
-        u = np.array([math.cos(yaw), math.sin(yaw)])
-        v = np.array([-u[1], u[0]])
-        pts = np.asarray(det.points, dtype=float)
-        proj = np.stack([pts @ u, pts @ v], axis=1)
-        lo, hi = proj.min(axis=0), proj.max(axis=0)
-        pred = np.array([float(s.x[:2] @ u), float(s.x[:2] @ v)])
-        prev = (s.length, s.width)
-        if det.origin is None:
-            along, across = (b.width, b.length) if k % 2 else (b.length, b.width)
-            c = np.array(b.center, dtype=float)
-            return _Measurement((float(c @ u), float(c @ v)), c, yaw, max(s.length, along),
-                                max(s.width, across), lo, hi, (True, True))
-        o = np.array(det.origin, dtype=float)
-        op = np.array([float(o @ u), float(o @ v)])
-        edges = np.asarray(det.edge_points, dtype=float).reshape(-1, 2)
-        ep = np.stack([edges @ u, edges @ v], axis=1) if edges.shape[0] else np.zeros((0, 2))
-        tol = max(prm.thin_m, 0.0) * 0.5
-        z: list[float | None] = []
-        ext_out: list[float] = []
-        both: list[bool] = []
-        resize: list[tuple[float, float] | None] = []
-        ends: list[tuple[bool, bool]] = []
-        for a in range(2):
-            other = 1 - a
-            ext = float(hi[a] - lo[a])
-            real = [False, False]
-            for end, val in ((0, lo[a]), (1, hi[a])):
-                toward = op[a] < val if end == 0 else op[a] > val
-                if ext <= prm.thin_m and not toward:
-                    continue  # a thin detection: only its side towards the sensor is an end
-                near = np.abs(proj[:, a] - val) <= tol
-                face = toward and float(np.ptp(proj[near, other])) > prm.thin_m
-                edge = bool(ep.shape[0]) and bool((np.abs(ep[:, a] - val) <= tol).any())
-                real[end] = face or edge
-            both.append(real[0] and real[1])
-            if real[0] and real[1]:
-                # Both ends seen. The centre is measured from the end that agrees with the
-                # prediction, with the track's extent; a new extent is applied afterwards
-                # (in _correct) as a shift away from that end, never as motion. A change
-                # beyond ``full_side_tolerance_m`` is a shape correction (the extent is
-                # replaced); within it the larger one stands, since the outermost returns
-                # lie up to one bin inside the true corners.
-                p_lo, p_hi = pred[a] - 0.5 * prev[a], pred[a] + 0.5 * prev[a]
-                new = ext if abs(ext - prev[a]) > prm.full_side_tolerance_m else max(ext, prev[a])
-                if abs(float(lo[a]) - p_lo) <= abs(float(hi[a]) - p_hi):
-                    z.append(float(lo[a]) + 0.5 * prev[a])
-                    resize.append((new, 1.0))
-                else:
-                    z.append(float(hi[a]) - 0.5 * prev[a])
-                    resize.append((new, -1.0))
-                extent = prev[a]
-            else:
-                resize.append(None)
-                # One end seen: the centre lies half the known extent from it; returns
-                # beyond the known extent grow the box after the update (in _correct), so
-                # that growing knowledge of the size never reads as motion.
-                # An end seen beyond the track's box is newly revealed (the box was short on
-                # that side): the box grows to it, and the centre is not measured.
-                # An end seen for the first time beyond the track's box is newly revealed
-                # (the box was short on that side): the box grows to it, and the centre is
-                # not measured. An end seen in the previous update too is measured wherever
-                # it is (a car coming towards the sensor shows its front all along).
-                extent = prev[a]
-                beyond = prm.full_side_tolerance_m
-                known = s.ends_real[a]
-                if real[0] and (known[0] or float(lo[a]) >= pred[a] - 0.5 * extent - beyond):
-                    z.append(float(lo[a]) + 0.5 * extent)
-                elif real[1] and (known[1] or float(hi[a]) <= pred[a] + 0.5 * extent + beyond):
-                    z.append(float(hi[a]) - 0.5 * extent)
-                else:
-                    z.append(None)
-            ends.append((real[0], real[1]))
-            ext_out.append(extent)
-        cu = z[0] if z[0] is not None else pred[0]
-        cv = z[1] if z[1] is not None else pred[1]
-        center = cu * u + cv * v
-        return _Measurement((z[0], z[1]), center, yaw, ext_out[0], ext_out[1], lo, hi,
-                            (both[0], both[1]), (resize[0], resize[1]), (ends[0], ends[1]))
 
     def _export(self, s: _State, t: float) -> Track:
         raw = (0.0, 0.0) if s.structure else (float(s.x[2]), float(s.x[3]))
@@ -589,3 +392,29 @@ class Tracker:
             raw_velocity=raw,
             motion_confidence=s.confidence,
         )
+
+
+def _detection_tables(dets: Sequence[Detection]) -> tuple[FloatArray, FloatArray, NDArray[
+        np.int64], FloatArray, NDArray[np.int64]]:
+    """The detections as the arrays of ``_track_kernels.associate``: one row per detection
+    (columns ``D_*``), all returns and all silhouette edges concatenated, with the index of
+    each detection's first one."""
+    n = len(dets)
+    table = np.zeros((n, _tk.D_SIZE))
+    counts = np.empty(n, dtype=np.int64)
+    e_counts = np.empty(n, dtype=np.int64)
+    for j, det in enumerate(dets):
+        b, o = det.box, det.origin
+        table[j, :5] = (b.center[0], b.center[1], b.length, b.width, b.yaw)
+        if o is not None:
+            table[j, 5:] = (1.0, o[0], o[1])
+        counts[j] = det.points.shape[0]
+        e_counts[j] = det.edge_points.shape[0]
+    pstart = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(counts, out=pstart[1:])
+    estart = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(e_counts, out=estart[1:])
+    pts = np.concatenate([np.asarray(d.points, dtype=float).reshape(-1, 2) for d in dets])
+    edges = (np.concatenate([np.asarray(d.edge_points, dtype=float).reshape(-1, 2)
+                             for d in dets]) if estart[-1] else np.zeros((0, 2)))
+    return table, pts, pstart, edges, estart

@@ -1,0 +1,388 @@
+"""Compiled inner loops (numba, cached on disk) of the tracker (``tracking.Tracker``).
+
+One update of the tracker compares every track with the detections near it (gates, the
+per-axis measurement of ``Tracker`` 's module docstring) and corrects each matched track; in
+numpy each of these is a few dozen operations on arrays of 2-4 numbers, whose cost is call
+overhead, not arithmetic. Here the whole association of one update is one call
+(:func:`associate`) and each correction another (:func:`correct`), with the same formulas in
+the same order as the docstring of ``tracking`` describes. Plain Python when numba is
+missing (same results, much slower).
+
+The numbers are those of the numpy form up to rounding: numpy sends 2- and 4-element dot
+products to BLAS, which may fuse multiply-adds, so the last bit can differ (a few 1e-16 m).
+
+Layout of one measurement (a row of ``associate``'s output; indices ``M_*`` below): the
+aligned heading, the measured centre coordinate on u and v (NaN where that axis has no
+measurement), the measured centre (x, y), the extents after the detection (u, v), the
+returns' smallest and largest projection on u and v, whether both ends of u / v are seen,
+the shape correction per axis (new extent, side +1 / -1; side 0: none) and which ends
+(low, high) of u and v the detection shows.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from hybrid_planner.planning._compile import _jit
+
+from ._kernels import motion_statistic
+
+M_YAW = 0
+M_Z = 1  # 2: z_u, z_v (NaN: no measurement on that axis)
+M_CENTER = 3  # 2
+M_EXTENT = 5  # 2
+M_LO = 7  # 2
+M_HI = 9  # 2
+M_BOTH = 11  # 2
+M_RESIZE = 13  # 4: new_u, side_u, new_v, side_v
+M_ENDS = 17  # 4: u_low, u_high, v_low, v_high
+M_SIZE = 21
+
+# Columns of the track table given to ``associate``.
+T_X, T_Y, T_LEN, T_WID, T_YAW, T_STRUCT, T_HITS, T_KNOWN = 0, 1, 2, 3, 4, 5, 6, 7  # 4 known
+T_SIZE = 11
+# Columns of the detection table.
+D_X, D_Y, D_LEN, D_WID, D_YAW, D_HAS_ORIGIN, D_OX, D_OY = 0, 1, 2, 3, 4, 5, 6, 7
+D_SIZE = 8
+
+_HALF_PI = 0.5 * math.pi
+_TWO_PI = 2.0 * math.pi
+
+
+@_jit
+def wrap(a: float) -> float:  # pragma: no cover
+    """``geometry.wrap_angle`` of one angle: [-pi, pi) (the same float operations)."""
+    return (a + math.pi) % _TWO_PI - math.pi
+
+
+@_jit
+def measure(sx: float, sy: float, s_len: float, s_wid: float, s_yaw: float,
+            known: np.ndarray, det: np.ndarray, pts: np.ndarray, edges: np.ndarray,
+            thin_m: float, full_tol: float, out: np.ndarray) -> None:  # pragma: no cover
+    """A detection in a track's axes (``Tracker._measure`` of the module docstring of
+    ``tracking``) written into ``out`` (``M_SIZE``,). ``known``: the ends (u low, u high,
+    v low, v high) the track's previous detection showed; ``det`` a row of the detection
+    table, ``pts`` its returns (K, 2), ``edges`` its silhouette edges (E, 2)."""
+    k = np.rint(wrap(s_yaw - det[D_YAW]) / _HALF_PI)
+    yaw = wrap(det[D_YAW] + k * _HALF_PI)
+    ux, uy = math.cos(yaw), math.sin(yaw)
+    vx, vy = -uy, ux
+    n = pts.shape[0]
+    lo = np.empty(2)
+    hi = np.empty(2)
+    proj = np.empty((n, 2))
+    for i in range(n):
+        pu = pts[i, 0] * ux + pts[i, 1] * uy
+        pv = pts[i, 0] * vx + pts[i, 1] * vy
+        proj[i, 0] = pu
+        proj[i, 1] = pv
+        if i == 0 or pu < lo[0]:
+            lo[0] = pu
+        if i == 0 or pu > hi[0]:
+            hi[0] = pu
+        if i == 0 or pv < lo[1]:
+            lo[1] = pv
+        if i == 0 or pv > hi[1]:
+            hi[1] = pv
+    pred0 = sx * ux + sy * uy
+    pred1 = sx * vx + sy * vy
+    pred = (pred0, pred1)
+    prev = (s_len, s_wid)
+    out[M_YAW] = yaw
+    out[M_LO] = lo[0]
+    out[M_LO + 1] = lo[1]
+    out[M_HI] = hi[0]
+    out[M_HI + 1] = hi[1]
+    for j in range(4):
+        out[M_RESIZE + j] = 0.0
+        out[M_ENDS + j] = 0.0
+    if det[D_HAS_ORIGIN] == 0.0:
+        odd = int(k) % 2 == 1
+        along = det[D_WID] if odd else det[D_LEN]
+        across = det[D_LEN] if odd else det[D_WID]
+        cx, cy = det[D_X], det[D_Y]
+        out[M_Z] = cx * ux + cy * uy
+        out[M_Z + 1] = cx * vx + cy * vy
+        out[M_CENTER] = cx
+        out[M_CENTER + 1] = cy
+        out[M_EXTENT] = max(s_len, along)
+        out[M_EXTENT + 1] = max(s_wid, across)
+        out[M_BOTH] = 1.0
+        out[M_BOTH + 1] = 1.0
+        return
+    ox, oy = det[D_OX], det[D_OY]
+    op = (ox * ux + oy * uy, ox * vx + oy * vy)
+    n_e = edges.shape[0]
+    ep = np.empty((n_e, 2))
+    for i in range(n_e):
+        ep[i, 0] = edges[i, 0] * ux + edges[i, 1] * uy
+        ep[i, 1] = edges[i, 0] * vx + edges[i, 1] * vy
+    tol = max(thin_m, 0.0) * 0.5
+    z = np.empty(2)
+    for a in range(2):
+        other = 1 - a
+        ext = hi[a] - lo[a]
+        real0 = False
+        real1 = False
+        for end in range(2):
+            val = lo[a] if end == 0 else hi[a]
+            toward = op[a] < val if end == 0 else op[a] > val
+            if ext <= thin_m and not toward:
+                continue  # a thin detection: only its side towards the sensor is an end
+            face = False
+            if toward:
+                first = True
+                mn = 0.0
+                mx = 0.0
+                for i in range(n):
+                    if abs(proj[i, a] - val) <= tol:
+                        w = proj[i, other]
+                        if first or w < mn:
+                            mn = w
+                        if first or w > mx:
+                            mx = w
+                        first = False
+                face = (mx - mn) > thin_m
+            edge = False
+            for i in range(n_e):
+                if abs(ep[i, a] - val) <= tol:
+                    edge = True
+                    break
+            if end == 0:
+                real0 = face or edge
+            else:
+                real1 = face or edge
+        out[M_BOTH + a] = 1.0 if (real0 and real1) else 0.0
+        if real0 and real1:
+            p_lo = pred[a] - 0.5 * prev[a]
+            p_hi = pred[a] + 0.5 * prev[a]
+            new = ext if abs(ext - prev[a]) > full_tol else max(ext, prev[a])
+            out[M_RESIZE + 2 * a] = new
+            if abs(lo[a] - p_lo) <= abs(hi[a] - p_hi):
+                z[a] = lo[a] + 0.5 * prev[a]
+                out[M_RESIZE + 2 * a + 1] = 1.0
+            else:
+                z[a] = hi[a] - 0.5 * prev[a]
+                out[M_RESIZE + 2 * a + 1] = -1.0
+        else:
+            extent = prev[a]
+            if real0 and (known[2 * a] != 0.0
+                          or lo[a] >= pred[a] - 0.5 * extent - full_tol):
+                z[a] = lo[a] + 0.5 * extent
+            elif real1 and (known[2 * a + 1] != 0.0
+                            or hi[a] <= pred[a] + 0.5 * extent + full_tol):
+                z[a] = hi[a] - 0.5 * extent
+            else:
+                z[a] = np.nan
+        out[M_ENDS + 2 * a] = 1.0 if real0 else 0.0
+        out[M_ENDS + 2 * a + 1] = 1.0 if real1 else 0.0
+        out[M_EXTENT + a] = prev[a]
+        out[M_Z + a] = z[a]
+    cu = z[0] if not math.isnan(z[0]) else pred0
+    cv = z[1] if not math.isnan(z[1]) else pred1
+    out[M_CENTER] = cu * ux + cv * vx
+    out[M_CENTER + 1] = cu * uy + cv * vy
+
+
+@_jit
+def associate(tracks: np.ndarray, dets: np.ndarray, pts: np.ndarray, pstart: np.ndarray,
+              edges: np.ndarray, estart: np.ndarray, gate_m: float, gate_margin_m: float,
+              cos_gate: float, min_hits_confirmed: float, thin_m: float, full_tol: float,
+              big: float) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover
+    """The association costs of every track (rows of ``tracks``, columns ``T_*``) with every
+    detection (rows of ``dets``, columns ``D_*``; returns ``pts[pstart[j]:pstart[j + 1]]``,
+    silhouette edges ``edges[estart[j]:estart[j + 1]]``) and their measurements
+    (n_tracks, n_dets, ``M_SIZE``). A pair outside the gates costs ``big``. The gates and
+    the cost are those of ``Tracker.update`` (module docstring of ``tracking``)."""
+    n_t = tracks.shape[0]
+    n_d = dets.shape[0]
+    cost = np.full((n_t, n_d), big)
+    meas = np.zeros((n_t, n_d, M_SIZE))
+    ext_d = np.empty(n_d)
+    for j in range(n_d):
+        ext_d[j] = max(dets[j, D_LEN], dets[j, D_WID])
+    for i in range(n_t):
+        sx, sy = tracks[i, T_X], tracks[i, T_Y]
+        s_len, s_wid, s_yaw = tracks[i, T_LEN], tracks[i, T_WID], tracks[i, T_YAW]
+        structure = tracks[i, T_STRUCT] != 0.0
+        reach = gate_m + max(s_len, s_wid)
+        c, s = math.cos(s_yaw), math.sin(s_yaw)
+        hl = 0.5 * s_len + gate_margin_m
+        hw = 0.5 * s_wid + gate_margin_m
+        for j in range(n_d):
+            if math.hypot(dets[j, D_X] - sx, dets[j, D_Y] - sy) > reach + ext_d[j]:
+                continue  # the measured centre lies within half of each extent
+            a, b = pstart[j], pstart[j + 1]
+            n_pts = b - a
+            if structure:
+                share = 1.0
+            else:
+                inside = 0
+                for q in range(a, b):
+                    dx = pts[q, 0] - sx
+                    dy = pts[q, 1] - sy
+                    u = c * dx + s * dy
+                    v = -s * dx + c * dy
+                    if abs(u) <= hl and abs(v) <= hw:
+                        inside += 1
+                share = inside / n_pts
+                if share <= 0.0:
+                    continue
+                if (n_pts >= 5 and tracks[i, T_HITS] >= min_hits_confirmed
+                        and abs(math.cos(2.0 * (dets[j, D_YAW] - s_yaw))) < cos_gate):
+                    continue  # the heading (mod 90 deg) disagrees
+            m = meas[i, j]
+            measure(sx, sy, s_len, s_wid, s_yaw, tracks[i, T_KNOWN:T_KNOWN + 4], dets[j],
+                    pts[a:b], edges[estart[j]:estart[j + 1]], thin_m, full_tol, m)
+            d = math.hypot(m[M_CENTER] - sx, m[M_CENTER + 1] - sy)
+            if d > gate_m:
+                continue
+            if structure:
+                cost[i, j] = d
+            else:
+                blind = 0.0
+                if math.isnan(m[M_Z]):
+                    blind += 1.0
+                if math.isnan(m[M_Z + 1]):
+                    blind += 1.0
+                cost[i, j] = d + (1.0 - share + 0.5 * blind) * gate_m
+    return cost, meas
+
+
+@_jit
+def predict(x: np.ndarray, P: np.ndarray, F: np.ndarray, Q: np.ndarray
+            ) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover
+    """The constant-velocity prediction x' = F x, P' = F P F^T + Q."""
+    xn = np.zeros(4)
+    for r in range(4):
+        acc = 0.0
+        for k in range(4):
+            acc += F[r, k] * x[k]
+        xn[r] = acc
+    fp = np.zeros((4, 4))
+    for r in range(4):
+        for col in range(4):
+            acc = 0.0
+            for k in range(4):
+                acc += F[r, k] * P[k, col]
+            fp[r, col] = acc
+    pn = np.empty((4, 4))
+    for r in range(4):
+        for col in range(4):
+            acc = 0.0
+            for k in range(4):
+                acc += fp[r, k] * F[col, k]
+            pn[r, col] = acc + Q[r, col]
+    return xn, pn
+
+
+@_jit
+def correct(x: np.ndarray, P: np.ndarray, m: np.ndarray, r2: float, tol: float,
+            hidden_depth: float, hidden_min_face: float, has_origin: bool, ox: float,
+            oy: float, both_ends: np.ndarray, hist_t: np.ndarray, hist_c: np.ndarray,
+            t: float, window_s: float, min_span_s: float, moving_speed: float,
+            motion_noise: float) -> tuple[float, float, np.ndarray, np.ndarray, float
+                                          ]:  # pragma: no cover
+    """``Tracker._correct`` of a non-structure track (module docstring of ``tracking``), in
+    place on the state ``x`` (4,), ``P`` (4, 4) and ``both_ends`` (2,): the Kalman update
+    per measured axis, the box grown over the returns, the hidden depth, the centre moved
+    with the growth (and the stored centres of the motion test with it), the measured
+    centre appended to the motion window. Returns the new extents (u, v), the window's
+    times and centres, and the motion test's statistic (0 for a window too short)."""
+    ux, uy = math.cos(m[M_YAW]), math.sin(m[M_YAW])
+    axes = ((ux, uy), (-uy, ux))
+    for a in range(2):
+        z = m[M_Z + a]
+        if math.isnan(z):
+            continue
+        hx, hy = axes[a]
+        ph = np.empty(4)
+        for r in range(4):
+            ph[r] = P[r, 0] * hx + P[r, 1] * hy
+        hph = hx * ph[0] + hy * ph[1]
+        innov = z - (hx * x[0] + hy * x[1])
+        den = hph + r2
+        for r in range(4):
+            g = ph[r] / den
+            x[r] = x[r] + g * innov
+        for r in range(4):
+            g = ph[r] / den
+            for col in range(4):
+                P[r, col] = P[r, col] - g * ph[col]
+    for r in range(4):
+        for col in range(r + 1, 4):
+            avg = 0.5 * (P[r, col] + P[col, r])
+            P[r, col] = avg
+            P[col, r] = avg
+    ext = np.empty(2)
+    ext[0] = m[M_EXTENT]
+    ext[1] = m[M_EXTENT + 1]
+    gx = 0.0
+    gy = 0.0
+    for a in range(2):
+        side = m[M_RESIZE + 2 * a + 1]
+        if side != 0.0:
+            new = m[M_RESIZE + 2 * a]
+            f = 0.5 * side * (new - ext[a])
+            gx += f * axes[a][0]
+            gy += f * axes[a][1]
+            ext[a] = new
+    for a in range(2):
+        ax, ay = axes[a]
+        c = ax * (x[0] + gx) + ay * (x[1] + gy)
+        lo = c - 0.5 * ext[a]
+        hi = c + 0.5 * ext[a]
+        new_lo = min(lo, m[M_LO + a] + tol)
+        new_hi = max(hi, m[M_HI + a] - tol)
+        if new_hi - new_lo > ext[a]:
+            ext[a] = new_hi - new_lo
+            f = 0.5 * (new_lo + new_hi) - c
+            gx += f * ax
+            gy += f * ay
+    if hidden_depth > 0 and has_origin and max(ext[0], ext[1]) >= hidden_min_face:
+        for a in range(2):
+            if m[M_BOTH + a] != 0.0:
+                both_ends[a] = True
+            if both_ends[a] or ext[a] >= hidden_depth:
+                continue
+            ax, ay = axes[a]
+            away = 1.0 if ax * (x[0] + gx - ox) + ay * (x[1] + gy - oy) >= 0 else -1.0
+            f = 0.5 * away * (hidden_depth - ext[a])
+            gx += f * ax
+            gy += f * ay
+            ext[a] = hidden_depth
+    x[0] += gx
+    x[1] += gy
+    # The motion window: the stored centres move with the growth; the new centre keeps the
+    # previous one's coordinate on an axis without a measurement; old entries drop out.
+    n = hist_t.shape[0]
+    sx = m[M_CENTER] + gx
+    sy = m[M_CENTER + 1] + gy
+    if n > 0:
+        lx = hist_c[n - 1, 0] + gx
+        ly = hist_c[n - 1, 1] + gy
+        for a in range(2):
+            if math.isnan(m[M_Z + a]):
+                ax, ay = axes[a]
+                f = ax * (lx - sx) + ay * (ly - sy)
+                sx = sx + f * ax
+                sy = sy + f * ay
+    first = 0
+    while first < n and hist_t[first] < t - window_s - 1e-9:
+        first += 1
+    k = n - first + 1
+    new_t = np.empty(k)
+    new_c = np.empty((k, 2))
+    for i in range(first, n):
+        new_t[i - first] = hist_t[i]
+        new_c[i - first, 0] = hist_c[i, 0] + gx
+        new_c[i - first, 1] = hist_c[i, 1] + gy
+    new_t[k - 1] = t
+    new_c[k - 1, 0] = sx
+    new_c[k - 1, 1] = sy
+    stat = 0.0
+    if k >= 6 and new_t[k - 1] - new_t[0] >= min_span_s - 1e-9:
+        stat = motion_statistic(new_t, new_c, moving_speed, motion_noise)
+    return ext[0], ext[1], new_t, new_c, stat
