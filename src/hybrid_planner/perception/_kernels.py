@@ -1,4 +1,4 @@
-"""Compiled inner loops (numba, cached on disk) of the L-shape fit.
+"""Compiled inner loops (numba, cached on disk) of the L-shape fit and of detection.
 
 The closeness score S_theta of a cluster of N points at T angles is an (N, T) array
 expression in numpy; for the 10-100 points of one car its cost is array set-up, not
@@ -51,6 +51,96 @@ def closeness_scores_kernel(points: np.ndarray,
             total += min(d1, d2)
         out[k] = total
     return out
+
+
+@_jit
+def trig_table(thetas: np.ndarray) -> np.ndarray:  # pragma: no cover
+    """cos and sin (2, T) of the angles, as ``closeness_scores_kernel`` computes them."""
+    out = np.empty((2, thetas.shape[0]))
+    for k in range(thetas.shape[0]):
+        out[0, k] = math.cos(thetas[k])
+        out[1, k] = math.sin(thetas[k])
+    return out
+
+
+@_jit
+def _scores_table(points: np.ndarray, trig: np.ndarray) -> np.ndarray:  # pragma: no cover
+    """``closeness_scores_kernel`` with the angles' cos and sin given (``trig_table``): the
+    same numbers, in the same order."""
+    n = points.shape[0]
+    t_count = trig.shape[1]
+    out = np.empty(t_count)
+    c1 = np.empty(n)
+    c2 = np.empty(n)
+    for k in range(t_count):
+        c = trig[0, k]
+        s = trig[1, k]
+        a = points[0, 0] * c + points[0, 1] * s
+        b = points[0, 1] * c - points[0, 0] * s
+        c1[0] = a
+        c2[0] = b
+        lo1 = hi1 = a
+        lo2 = hi2 = b
+        for i in range(1, n):
+            x = points[i, 0]
+            y = points[i, 1]
+            a = x * c + y * s
+            b = y * c - x * s
+            c1[i] = a
+            c2[i] = b
+            if a < lo1:
+                lo1 = a
+            if a > hi1:
+                hi1 = a
+            if b < lo2:
+                lo2 = b
+            if b > hi2:
+                hi2 = b
+        total = 0.0
+        for i in range(n):
+            d1 = min(c1[i] - lo1, hi1 - c1[i])
+            d2 = min(c2[i] - lo2, hi2 - c2[i])
+            total += min(d1, d2)
+        out[k] = total
+    return out
+
+
+@_jit
+def lshape_table(points: np.ndarray, coarse: np.ndarray, coarse_trig: np.ndarray,
+                 offsets: np.ndarray) -> tuple[float, float, float, float, float
+                                               ]:  # pragma: no cover
+    """``lshape_kernel`` with the coarse angles' cos and sin given (``trig_table``)."""
+    scores = _scores_table(points, coarse_trig)
+    best = 0
+    for k in range(1, coarse.shape[0]):
+        if scores[k] < scores[best]:
+            best = k
+    theta = coarse[best]
+    if offsets.shape[0] > 0:
+        fine = theta + offsets
+        fine_scores = closeness_scores_kernel(points, fine)
+        pick = 0
+        for k in range(1, fine.shape[0]):
+            if fine_scores[k] < fine_scores[pick] or (
+                    fine_scores[k] == fine_scores[pick]
+                    and abs(fine[k] - theta) < abs(fine[pick] - theta)):
+                pick = k
+        theta = fine[pick]
+    ct = math.cos(theta)
+    st = math.sin(theta)
+    lo1 = hi1 = lo2 = hi2 = 0.0
+    for i in range(points.shape[0]):
+        a = points[i, 0] * ct + points[i, 1] * st
+        b = points[i, 1] * ct - points[i, 0] * st
+        if i == 0 or a < lo1:
+            lo1 = a
+        if i == 0 or a > hi1:
+            hi1 = a
+        if i == 0 or b < lo2:
+            lo2 = b
+        if i == 0 or b > hi2:
+            hi2 = b
+    return theta, lo1, hi1, lo2, hi2
 
 
 @_jit
@@ -160,10 +250,131 @@ def nearest_in_bin(bearing: np.ndarray, rng: np.ndarray, b: float,
     count = 0
     nearest = math.inf
     two_pi = 2.0 * math.pi
+    # Only bearings within ``half`` of b, or of b -+ 2 pi, can pass; the wrapped difference
+    # below differs from the plain one by rounding only (1e-15 rad), far inside the margin.
+    margin = half + 1e-9
     for i in range(bearing.shape[0]):
+        d0 = abs(bearing[i] - b)
+        if d0 > margin and abs(d0 - two_pi) > margin:
+            continue
         d = abs(np.mod(bearing[i] - b + math.pi, two_pi) - math.pi)
         if d < half:
             count += 1
             if rng[i] < nearest:
                 nearest = rng[i]
     return count, nearest
+
+
+@_jit
+def fit_pieces(p: np.ndarray, idx: np.ndarray, starts: np.ndarray, coarse: np.ndarray,
+               coarse_trig: np.ndarray, offsets: np.ndarray) -> np.ndarray:  # pragma: no cover
+    """The L-shape fits of all pieces of one scan (``detect``) in one call: piece k is
+    ``p[idx[starts[k]:starts[k + 1]]]``, ``coarse_trig`` the ``trig_table`` of ``coarse``.
+    One row per piece: (status, theta, c1min, c1max, c2min, c2max, mean x, mean y), as
+    ``lshape.fit_lshape`` computes them for points in that order (the mean summed row by
+    row, as numpy's ``mean(axis=0)`` does). Status 0: all points at one place; 1: two
+    points, or points that may be collinear (the caller decides with an SVD, as
+    ``fit_lshape`` does); 2: the L-shape search ran."""
+    n_pieces = starts.shape[0] - 1
+    out = np.zeros((n_pieces, 8))
+    for k in range(n_pieces):
+        a, b = starts[k], starts[k + 1]
+        n = b - a
+        sx = 0.0
+        sy = 0.0
+        for i in range(a, b):
+            sx += p[idx[i], 0]
+            sy += p[idx[i], 1]
+        mx = sx / n
+        my = sy / n
+        out[k, 6] = mx
+        out[k, 7] = my
+        q = np.empty((n, 2))
+        spread = 0.0
+        for i in range(n):
+            q[i, 0] = p[idx[a + i], 0] - mx
+            q[i, 1] = p[idx[a + i], 1] - my
+            spread = max(spread, abs(q[i, 0]), abs(q[i, 1]))
+        if spread <= 1e-12:
+            continue  # status 0
+        if n == 2:
+            out[k, 0] = 1.0
+            continue
+        # lshape._is_collinear's first test: the smaller eigenvalue of q^T q clearly
+        # above zero means the points are far from collinear (else the caller decides).
+        sxx = 0.0
+        syy = 0.0
+        sxy = 0.0
+        for i in range(n):
+            sxx += q[i, 0] * q[i, 0]
+            syy += q[i, 1] * q[i, 1]
+            sxy += q[i, 0] * q[i, 1]
+        half_tr = 0.5 * (sxx + syy)
+        det = sxx * syy - sxy * sxy
+        root = math.sqrt(max(half_tr * half_tr - det, 0.0))
+        lam_min = half_tr - root
+        lam_max = half_tr + root
+        if not (lam_min > 0 and math.sqrt(lam_min) > 1e-6 * max(math.sqrt(max(lam_max, 0.0)),
+                                                                  spread)):
+            out[k, 0] = 1.0
+            continue
+        theta, lo1, hi1, lo2, hi2 = lshape_table(q, coarse, coarse_trig, offsets)
+        out[k, 0] = 2.0
+        out[k, 1] = theta
+        out[k, 2] = lo1
+        out[k, 3] = hi1
+        out[k, 4] = lo2
+        out[k, 5] = hi2
+    return out
+
+
+@_jit
+def edge_ends(p: np.ndarray, ox: float, oy: float, bearing: np.ndarray, rng: np.ndarray,
+              idx: np.ndarray, starts: np.ndarray, res: float, tol: float, spacing: float,
+              dropout: bool, range_limit: float) -> np.ndarray:  # pragma: no cover
+    """The silhouette edges of all pieces of one scan (``detect._Edges``): for piece k
+    (``p[idx[starts[k]:starts[k + 1]]]``, ``bearing`` and ``rng`` of every return from the
+    sensor at (ox, oy)) the index into ``p`` of its first and of its last return in bearing
+    order where that end is an edge, else -1 (module docstring of ``detect``)."""
+    n_pieces = starts.shape[0] - 1
+    out = np.full((n_pieces, 2), -1, dtype=np.int64)
+    for k in range(n_pieces):
+        a, b = starts[k], starts[k + 1]
+        n = b - a
+        if n < 2:
+            continue
+        members = idx[a:b]
+        order = np.argsort(bearing[members], kind="mergesort")
+        start = 0
+        widest = -1.0
+        for i in range(n):
+            nxt = bearing[members[order[i + 1]]] if i + 1 < n else (
+                bearing[members[order[0]]] + 2 * math.pi)
+            gap = nxt - bearing[members[order[i]]]
+            if gap > widest:
+                widest = gap
+                start = (i + 1) % n
+        first = members[order[start]]
+        second = members[order[(start + 1) % n]]
+        last = members[order[(start + n - 1) % n]]
+        before = members[order[(start + n - 2) % n]]
+        for side in range(2):
+            end = first if side == 0 else last
+            inner = second if side == 0 else before
+            sign = -1.0 if side == 0 else 1.0
+            if math.hypot(p[end, 0] - p[inner, 0], p[end, 1] - p[inner, 1]) > spacing:
+                continue  # a sparse grazing face: the corner may lie far beyond the return
+            rx = p[end, 0] - ox
+            ry = p[end, 1] - oy
+            bb = math.atan2(ry, rx) + sign * res
+            r = math.hypot(rx, ry)
+            count, nearest = nearest_in_bin(bearing, rng, bb, 0.5 * res)
+            if count:
+                if nearest < r - tol:
+                    continue  # a nearer surface: occluded
+            elif dropout:
+                continue  # an empty bin may be a dropout
+            elif r > range_limit:
+                continue  # the surface may go on beyond the sensor's range
+            out[k, side] = end
+    return out

@@ -9,16 +9,17 @@ split step of split-and-merge line extraction) while that return lies more than
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from ..geometry import FloatArray, OrientedBox, readonly
-from ._kernels import nearest_in_bin
+from ._kernels import edge_ends, fit_pieces, trig_table
 from .clustering import ClusterParams, cluster_points
-from .lshape import fit_lshape
+from .lshape import _box_from_extents, _grid, fit_lshape
 
 __all__ = ["Detection", "DetectionParams", "detect"]
 
@@ -93,25 +94,60 @@ def detect(
     origin: ArrayLike | None = None,
 ) -> tuple[Detection, ...]:
     """Cluster the world-frame returns (N, 2) seen from the sensor at ``origin`` and fit one
-    box per cluster. No points give no detections."""
+    box per cluster. No points give no detections; non-finite points raise ``ValueError``."""
     prm = params if params is not None else DetectionParams()
     p = np.asarray(points, dtype=float).reshape(-1, 2)
     if p.shape[0] == 0:
         return ()
+    if not np.isfinite(p).all():
+        raise ValueError("points must be finite")
     o = None if origin is None else np.asarray(origin, dtype=float).reshape(2)
     o_t = None if o is None else (float(o[0]), float(o[1]))
-    out: list[Detection] = []
-    edges = _Edges(p, o, prm) if o is not None else None
+    pieces: list[NDArray[np.int64]] = []
     for members in cluster_points(p, prm.cluster, o):
-        cluster = p[members]
-        for piece in _split(cluster, o, prm):
-            box = fit_lshape(
-                piece, prm.angle_step_deg, refine=prm.refine, min_extent_m=prm.min_extent_m
-            )
-            edge = edges.of(piece) if edges is not None else np.zeros((0, 2))
-            out.append(Detection(box=box, points=readonly(piece), origin=o_t,
-                                 edge_points=readonly(edge)))
+        pieces.extend(_split(p, members, o, prm))
+    # The fits and the silhouette edges of all pieces in one compiled call each
+    # (perception/_kernels.py), with the numbers fit_lshape and _Edges compute.
+    idx = np.concatenate(pieces)
+    starts = np.zeros(len(pieces) + 1, dtype=np.int64)
+    np.cumsum([piece.shape[0] for piece in pieces], out=starts[1:])
+    coarse, offsets = _grid(float(prm.angle_step_deg), prm.refine)
+    fits = fit_pieces(p, idx, starts, coarse, _coarse_trig(float(prm.angle_step_deg)), offsets)
+    ends = _Edges(p, o, prm).ends(idx, starts) if o is not None else None
+    out: list[Detection] = []
+    for k, piece in enumerate(pieces):
+        pts = p[piece]  # a new array: made read-only in place
+        pts.setflags(write=False)
+        box = _box(fits[k], pts, prm)
+        edge = _NO_EDGES
+        if ends is not None and (ends[k, 0] >= 0 or ends[k, 1] >= 0):
+            edge = p[ends[k][ends[k] >= 0]]
+            edge.setflags(write=False)
+        out.append(Detection(box=box, points=pts, origin=o_t, edge_points=edge))
     return tuple(out)
+
+
+_NO_EDGES = readonly(np.zeros((0, 2)))
+
+
+@functools.lru_cache(maxsize=16)
+def _coarse_trig(angle_step_deg: float) -> FloatArray:
+    """cos and sin of the coarse search angles (``lshape._grid``), computed once."""
+    return readonly(trig_table(_grid(angle_step_deg, 0)[0]))
+
+
+def _box(fit: FloatArray, pts: FloatArray, prm: DetectionParams) -> OrientedBox:
+    """The box of one piece from its row of ``fit_pieces``: the box ``fit_lshape`` gives."""
+    status = fit[0]
+    if status == 2.0:
+        mean = fit[6:8]
+        return _box_from_extents(float(fit[1]), (float(fit[2]), float(fit[3])),
+                                 (float(fit[4]), float(fit[5])), mean, prm.min_extent_m)
+    if status == 0.0:
+        return OrientedBox((float(fit[6]), float(fit[7])), prm.min_extent_m, prm.min_extent_m,
+                           0.0)
+    # two points, or (nearly) collinear ones: fit_lshape decides with an SVD
+    return fit_lshape(pts, prm.angle_step_deg, refine=prm.refine, min_extent_m=prm.min_extent_m)
 
 
 class _Edges:
@@ -119,79 +155,73 @@ class _Edges:
 
     def __init__(self, p: FloatArray, o: FloatArray, prm: DetectionParams) -> None:
         rel = p - o
+        self.p = p
         self.o = o
         self.prm = prm
         self.bearing = np.arctan2(rel[:, 1], rel[:, 0])
         self.range = np.hypot(rel[:, 0], rel[:, 1])
         self.res = math.radians(prm.cluster.resolution_deg)
 
-    def of(self, piece: FloatArray) -> FloatArray:
-        if piece.shape[0] < 2:
-            return np.zeros((0, 2))
-        ordered = _ordered(piece, self.o)
-        out = []
-        tol = self.prm.cluster.concave_limit_m
-        for end, inner, side in ((ordered[0], ordered[1], -1.0), (ordered[-1], ordered[-2], 1.0)):
-            if math.hypot(*(end - inner)) > self.prm.edge_spacing_m:
-                continue  # a sparse grazing face: the corner may lie far beyond the return
-            rel = end - self.o
-            b = math.atan2(rel[1], rel[0]) + side * self.res
-            r = math.hypot(*rel)
-            # The returns in the neighbouring bin (a compiled loop over the scan).
-            count, nearest = nearest_in_bin(self.bearing, self.range, b, 0.5 * self.res)
-            if count:
-                if nearest < r - tol:
-                    continue  # a nearer surface: occluded
-            elif self.prm.cluster.max_missing_bins > 0:
-                continue  # an empty bin may be a dropout
-            elif r > self.prm.range_m - self.prm.cluster.max_gap_m:
-                continue  # the surface may go on beyond the sensor's range
-            out.append(end)
-        return np.array(out, dtype=float).reshape(-1, 2)
+    def ends(self, idx: NDArray[np.int64], starts: NDArray[np.int64]) -> NDArray[np.int64]:
+        """For each piece ``p[idx[starts[k]:starts[k + 1]]]``: the index of its first and of
+        its last return (in bearing) where that end is an edge, else -1. An end whose
+        neighbouring bin saw past it (to nothing or to a farther surface) is an edge; not
+        when the returns there are sparse (a grazing face), when a nearer return is in that
+        bin (occluded), when the bin may be a dropout, or when the end lies near the end
+        of the sensor's range (a compiled loop: ``_kernels.edge_ends``)."""
+        c = self.prm.cluster
+        return edge_ends(self.p, float(self.o[0]), float(self.o[1]), self.bearing, self.range,
+                         idx, starts, self.res, c.concave_limit_m, self.prm.edge_spacing_m,
+                         c.max_missing_bins > 0, self.prm.range_m - c.max_gap_m)
 
 
-def _ordered(points: FloatArray, origin: FloatArray | None) -> FloatArray:
-    """The cluster's points in scan order: by bearing from the sensor, starting after the
-    widest angular gap (so a cluster across the +-pi seam stays in one run); without an
-    origin, along the principal axis."""
+def _ordered(points: FloatArray, idx: NDArray[np.int64], origin: FloatArray | None
+             ) -> NDArray[np.int64]:
+    """The indices ``idx`` of a cluster in scan order: by bearing from the sensor, starting
+    after the widest angular gap (so a cluster across the +-pi seam stays in one run);
+    without an origin, along the principal axis."""
+    pts = points[idx]
     if origin is None:
-        q = points - points.mean(axis=0)
+        q = pts - pts.mean(axis=0)
         _, _, vt = np.linalg.svd(q, full_matrices=False)
-        return points[np.argsort(q @ vt[0], kind="stable")]
-    bearing = np.arctan2(points[:, 1] - origin[1], points[:, 0] - origin[0])
+        return idx[np.argsort(q @ vt[0], kind="stable")]
+    bearing = np.arctan2(pts[:, 1] - origin[1], pts[:, 0] - origin[0])
     order = np.argsort(bearing, kind="stable")
     b = bearing[order]
     gaps = np.diff(np.concatenate([b, b[:1] + 2 * math.pi]))
     start = (int(np.argmax(gaps)) + 1) % len(b)
-    return points[np.concatenate((order[start:], order[:start]))]
+    return idx[np.concatenate((order[start:], order[:start]))]
 
 
 def _split(
-    cluster: FloatArray, origin: FloatArray | None, prm: DetectionParams
-) -> list[FloatArray]:
-    if cluster.shape[0] < 3:
-        return [cluster]
+    p: FloatArray, members: NDArray[np.int64], origin: FloatArray | None, prm: DetectionParams
+) -> list[NDArray[np.int64]]:
+    """The cluster ``p[members]`` as pieces (index arrays): whole, or cut where it is
+    longer than a vehicle and bent (module docstring)."""
+    if members.shape[0] < 3:
+        return [members]
+    cluster = p[members]
     extent = cluster.max(axis=0) - cluster.min(axis=0)
     if math.hypot(*extent) <= prm.max_length_m:
-        return [cluster]
-    ordered = _ordered(cluster, origin)
-    pieces: list[FloatArray] = []
-    stack = [ordered]
+        return [members]
+    pieces: list[NDArray[np.int64]] = []
+    stack = [_ordered(p, members, origin)]
     while stack:
-        run = stack.pop()
+        run_idx = stack.pop()
+        run = p[run_idx]
         a, b = run[0], run[-1]
         chord = b - a
         norm = math.hypot(*chord)
         if run.shape[0] < 3 or norm <= 1e-9:
-            pieces.append(run)
+            pieces.append(run_idx)
             continue
         off = np.abs(chord[0] * (run[:, 1] - a[1]) - chord[1] * (run[:, 0] - a[0])) / norm
         k = int(np.argmax(off))
         run_extent = run.max(axis=0) - run.min(axis=0)
         if off[k] <= prm.split_tolerance_m or math.hypot(*run_extent) <= prm.max_length_m:
-            pieces.append(run)
+            pieces.append(run_idx)
             continue
         # The corner return goes to both halves, so each straight piece reaches the corner.
-        stack.append(run[k:])
-        stack.append(run[: k + 1])
+        stack.append(run_idx[k:])
+        stack.append(run_idx[: k + 1])
     return pieces
