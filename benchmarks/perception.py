@@ -509,6 +509,7 @@ def _compare(rev: str, args: argparse.Namespace) -> dict[str, Any]:
     same_shape = all(len(a) == len(b) and all(len(x) == len(y) for x, y in zip(a, b, strict=True))
                      for a, b in zip(outs["baseline"], outs["current"], strict=True))
     scans_equal = sum(a == b for a, b in zip(outs["baseline"], outs["current"], strict=True))
+    dets_equal = sum(a[0] == b[0] for a, b in zip(outs["baseline"], outs["current"], strict=True))
     diff = 0.0
     if same_shape:
         for a, b in zip(outs["baseline"], outs["current"], strict=True):
@@ -528,6 +529,7 @@ def _compare(rev: str, args: argparse.Namespace) -> dict[str, Any]:
         "outputs": {
             "scans": len(outs["current"]),
             "scans_identical": int(scans_equal),
+            "scans_with_identical_detections": int(dets_equal),
             "same_detections_and_tracks": bool(same_shape),
             "largest_difference": diff if same_shape else None,
         },

@@ -201,3 +201,60 @@ def test_a_dropped_bin_does_not_split_a_car_when_the_sensor_has_dropout() -> Non
     assert len(dets) == 1
     # Edges next to a possibly dropped (empty) bin are not trusted as the car's ends.
     assert dets[0].edge_points.shape[0] == 0
+
+
+@pytest.mark.parametrize("seed", [3, 4])
+def test_every_detection_box_is_the_l_shape_fit_of_its_returns_and_edges_are_its_ends(
+        seed: int) -> None:
+    # detect fits all pieces of a scan in one compiled call: each box must be exactly what
+    # fit_lshape gives for that detection's returns, and each silhouette edge one of the
+    # detection's two end returns in bearing order.
+    from hybrid_planner.perception import fit_lshape
+
+    rng = np.random.default_rng(seed)
+    cars = [*aisle((0.4, 1.0, 2.0)), rectangle_corners(4.0, -5.5, 4.4, 1.8, 0.7),
+            rectangle_corners(-6.0, -6.0, 0.3, 0.3, 0.0)]  # and a pole
+    s = scan(Pose(-3.0, -0.5, 0.1), world_segments(footprints=cars), LIDAR, rng)
+    dets = detect(s.points, DPARAMS, origin=s.origin)
+    assert len(dets) >= 5
+    for d in dets:
+        ref = fit_lshape(d.points, DPARAMS.angle_step_deg, refine=DPARAMS.refine,
+                         min_extent_m=DPARAMS.min_extent_m)
+        assert d.box == ref
+        rel = d.points - np.asarray(s.origin)
+        bearing = np.unwrap(np.sort(np.arctan2(rel[:, 1], rel[:, 0])))
+        for e in d.edge_points:
+            b = math.atan2(e[1] - s.origin[1], e[0] - s.origin[0])
+            ends = (bearing[0], bearing[-1]) if np.ptp(bearing) < math.pi else ()
+            assert any(abs(math.remainder(b - x, 2 * math.pi)) < 1e-12 for x in ends)
+
+
+def test_the_compiled_association_equals_its_plain_python_form() -> None:
+    # The tracker's kernels (perception/_track_kernels.py) run as plain Python without
+    # numba: both forms must give the same costs and measurements on a real update.
+    from hybrid_planner.perception import _track_kernels as tk
+    from hybrid_planner.perception.tracking import _detection_tables
+
+    cars = aisle((0.4, 1.0))
+    rng = np.random.default_rng(5)
+    tracker = Tracker(TrackerParams())
+    for i in range(6):
+        s = scan(Pose(-4.0 + 0.2 * i, -0.5, 0.0), world_segments(footprints=cars), LIDAR, rng)
+        dets = detect(s.points, DPARAMS, origin=s.origin)
+        tracker.update(dets, 0.1 * i)
+    states = tracker._states
+    table = np.array([[st.x[0], st.x[1], st.length, st.width, st.yaw, float(st.structure),
+                       float(st.hits), *st.ends_real] for st in states])
+    args = (table, *_detection_tables(dets), 1.5, 0.3, math.cos(math.radians(40)), 3.0, 0.3,
+            0.3, 1e9)
+    cost, meas = tk.associate(*args)
+    if not hasattr(tk.associate, "py_func"):
+        pytest.skip("numba is not installed: the kernels are the plain Python form")
+    tk_py = {name: getattr(tk, name).py_func for name in ("associate", "measure")}
+    import unittest.mock as mock
+
+    with mock.patch.object(tk, "measure", tk_py["measure"]):
+        cost_py, meas_py = tk_py["associate"](*args)
+    np.testing.assert_allclose(cost_py, cost, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(meas_py, meas, rtol=0, atol=1e-12)
+    assert (cost < 1e9).sum() >= len(cars)  # every car's track has its detection in gate
