@@ -133,3 +133,25 @@ def test_detection_params_follow_the_sensor() -> None:
     assert p.cluster.resolution_deg == 0.5 and p.cluster.noise_std_m == 0.02
     with pytest.raises(ValueError):
         ClusterParams(resolution_deg=20.0)
+
+
+def test_the_compiled_scan_chain_equals_its_array_form() -> None:
+    # clustering._scan_order_labels runs the links, concave cuts and occlusion bridges in
+    # one compiled pass (_kernels.scan_chain); the array form it follows must give the
+    # same segments on scans with occluders, gaps, noise and dropout.
+    from hybrid_planner.perception import clustering as C
+
+    rng = np.random.default_rng(11)
+    for k in range(12):
+        boxes = [rectangle_corners(*rng.uniform(-9, 9, 2), rng.uniform(0.2, 4.5),
+                                   rng.uniform(0.2, 2.0), rng.uniform(0, math.pi))
+                 for _ in range(int(rng.integers(3, 12)))]
+        lidar = LidarParams(noise_std_m=0.02 * (k % 3), dropout=0.05 * (k % 2))
+        s = scan(Pose(0.0, 0.0, 0.0), world_segments(footprints=boxes), lidar, rng)
+        prm = ClusterParams(noise_std_m=lidar.noise_std_m, max_missing_bins=k % 2)
+        o = np.asarray(s.origin, dtype=float)
+        got, n_got = C._scan_order_labels(s.points, o, prm)
+        want, n_want = C._scan_order_labels_array(s.points, o, prm)
+        assert n_got == n_want and np.array_equal(got, want)
+        if k == 0:
+            assert n_got >= 3  # several objects, so the bridges were tried

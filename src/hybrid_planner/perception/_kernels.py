@@ -378,3 +378,115 @@ def edge_ends(p: np.ndarray, ox: float, oy: float, bearing: np.ndarray, rng: np.
                 continue  # the surface may go on beyond the sensor's range
             out[k, side] = end
     return out
+
+
+@_jit
+def _gap(r: float, min_gap: float, per_m: float, noise3: float, max_gap: float
+         ) -> float:  # pragma: no cover
+    """``clustering.gap_threshold`` of one range (the same float operations)."""
+    return min(min_gap + r * per_m + noise3, max_gap)
+
+
+@_jit
+def _chord(ax: float, ay: float, cx: float, cy: float, cos_b: float, sin_b: float, ox: float,
+           oy: float) -> float:  # pragma: no cover
+    """``clustering._chord_range`` of one ray: the range from (ox, oy) along the ray of
+    direction (cos_b, sin_b) to the chord a-c (inf when parallel)."""
+    ex = cx - ax
+    ey = cy - ay
+    den = cos_b * ey - sin_b * ex
+    wx = ax - ox
+    wy = ay - oy
+    num = wx * ey - wy * ex
+    if abs(den) > 1e-12:
+        return num / den
+    return math.inf
+
+
+@_jit
+def scan_chain(q: np.ndarray, r: np.ndarray, b: np.ndarray, cos_b: np.ndarray,
+               sin_b: np.ndarray, dist: np.ndarray, ox: float, oy: float, res: float,
+               max_missing: int, min_gap: float, per_m: float, noise3: float, max_gap: float,
+               limit: float, jump_min: float) -> np.ndarray:  # pragma: no cover
+    """The segments of a scan as a chain in bearing order (``clustering._scan_order_labels``
+    and ``_bridge_occlusions``): the returns ``q`` (N >= 2, in chain order) with their
+    ranges ``r``, bearings ``b`` (and its cos and sin), and the distances ``dist`` (N - 1)
+    between neighbours. Returns each return's label (the root of its run after bridging;
+    labels need not be consecutive)."""
+    n = q.shape[0]
+    two_pi = 2.0 * math.pi
+    link = np.empty(n - 1, dtype=np.bool_)
+    for i in range(n - 1):
+        step = (b[i + 1] - b[i]) % two_pi
+        missing = np.rint(step / res) - 1
+        gap = _gap(max(r[i], r[i + 1]), min_gap, per_m, noise3, max_gap)
+        link[i] = missing <= max_missing and dist[i] <= gap
+    # A return behind the chord of its two neighbours, next to a range jump: cut the link
+    # with the larger jump (decided on the links as they were, then applied).
+    cut = np.zeros(n - 1, dtype=np.bool_)
+    for i in range(1, n - 1):
+        if not (link[i - 1] and link[i]):
+            continue
+        chord = _chord(q[i - 1, 0], q[i - 1, 1], q[i + 1, 0], q[i + 1, 1], cos_b[i], sin_b[i],
+                       ox, oy)
+        behind = r[i] - chord
+        jump_prev = abs(r[i] - r[i - 1])
+        jump_next = abs(r[i + 1] - r[i])
+        if behind > limit and max(jump_prev, jump_next) > jump_min:
+            if jump_prev >= jump_next:
+                cut[i - 1] = True
+            else:
+                cut[i] = True
+    run = np.zeros(n, dtype=np.int64)
+    for i in range(n - 1):
+        run[i + 1] = run[i] + (0 if (link[i] and not cut[i]) else 1)
+    n_runs = run[n - 1] + 1
+    if n_runs < 3:
+        return run
+    starts = np.empty(n_runs, dtype=np.int64)
+    ends = np.empty(n_runs, dtype=np.int64)
+    starts[0] = 0
+    for i in range(1, n):
+        if run[i] != run[i - 1]:
+            starts[run[i]] = i
+            ends[run[i - 1]] = i - 1
+    ends[n_runs - 1] = n - 1
+    parent = np.arange(n_runs)
+    for i in range(n_runs - 2):
+        e = ends[i]
+        for j in range(i + 2, n_runs):
+            s = starts[j]
+            d = math.hypot(q[s, 0] - q[e, 0], q[s, 1] - q[e, 1])
+            turn = (b[s] - b[e]) % two_pi
+            if turn * min(r[e], r[s]) > max_gap + 1e-9:
+                break  # farther round than any gap
+            if d > _gap(max(r[e], r[s]), min_gap, per_m, noise3, max_gap):
+                continue
+            bins = np.rint(turn / res) - 1
+            if bins > (s - e - 1) + max_missing:
+                continue  # rays between them saw nothing: free space
+            front = True
+            for m in range(e + 1, s):
+                if not (r[m] < _chord(q[e, 0], q[e, 1], q[s, 0], q[s, 1], cos_b[m], sin_b[m],
+                                      ox, oy) - limit):
+                    front = False
+                    break
+            if front:
+                rj = j
+                while parent[rj] != rj:
+                    rj = parent[rj]
+                ri = i
+                while parent[ri] != ri:
+                    ri = parent[ri]
+                parent[rj] = ri
+                break
+    roots = np.empty(n_runs, dtype=np.int64)
+    for x in range(n_runs):
+        y = x
+        while parent[y] != y:
+            y = parent[y]
+        roots[x] = y
+    out = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        out[i] = roots[run[i]]
+    return out

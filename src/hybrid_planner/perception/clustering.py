@@ -31,6 +31,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..geometry import FloatArray
+from ._kernels import scan_chain
 
 __all__ = ["ClusterParams", "cluster_points", "gap_threshold"]
 
@@ -123,14 +124,12 @@ def cluster_points(
     else:
         labels, n_labels = _scan_order_labels(p, np.asarray(origin, dtype=float).reshape(2), prm)
     labels = _attach_small(p, labels, n_labels, prm, origin)
-    # Relabel by first occurrence so that the output order follows the input order.
-    _, first = np.unique(labels, return_index=True)
-    out = []
-    for start in np.sort(first):
-        members = np.flatnonzero(labels == labels[start]).astype(np.int64)
-        if members.shape[0] >= prm.min_points:
-            out.append(members)
-    return tuple(out)
+    # Group by label (a stable sort keeps each cluster's indices ascending), then order the
+    # clusters by their first point, so that the output order follows the input order.
+    order = np.argsort(labels, kind="stable").astype(np.int64)
+    groups = np.split(order, np.flatnonzero(np.diff(labels[order])) + 1)
+    groups.sort(key=lambda g: int(g[0]))
+    return tuple(g for g in groups if g.shape[0] >= prm.min_points)
 
 
 def _euclidean_labels(
@@ -173,6 +172,40 @@ def _scan_order_labels(
 ) -> tuple[NDArray[np.int32], int]:
     """Segments of the scan as a chain in bearing order (module docstring, "Depth and
     occlusion")."""
+    n = p.shape[0]
+    rel = p - o
+    rng = np.hypot(rel[:, 0], rel[:, 1])
+    bearing = np.arctan2(rel[:, 1], rel[:, 0])
+    order = np.argsort(bearing, kind="stable")
+    b = bearing[order]
+    if n > 1:
+        gaps = np.diff(np.concatenate([b, b[:1] + 2 * math.pi]))
+        start = (int(np.argmax(gaps)) + 1) % n
+        order = np.concatenate((order[start:], order[:start]))
+    q, r, b = p[order], rng[order], bearing[order]
+    labels_sorted = np.zeros(n, dtype=np.int32)
+    if n == 1:
+        return labels_sorted, 1
+    # The links, the concave cuts and the occlusion bridges: one compiled pass over the
+    # chain (perception/_kernels.py), with the numbers of the array form
+    # (``_scan_order_labels_array``, kept for the test that the two agree).
+    dist = np.hypot(*np.diff(q, axis=0).T)
+    run = scan_chain(q, r, b, np.cos(b), np.sin(b), dist, float(o[0]), float(o[1]),
+                     math.radians(prm.resolution_deg), prm.max_missing_bins, prm.min_gap_m,
+                     prm.gap_per_metre, 3.0 * prm.noise_std_m, prm.max_gap_m,
+                     prm.concave_limit_m, prm.jump_min_m)
+    labels_sorted = run
+    labels = np.empty(n, dtype=np.int32)
+    labels[order] = labels_sorted
+    uniq, inverse = np.unique(labels, return_inverse=True)
+    return inverse.astype(np.int32), int(uniq.shape[0])
+
+
+def _scan_order_labels_array(
+    p: FloatArray, o: FloatArray, prm: ClusterParams
+) -> tuple[NDArray[np.int32], int]:
+    """``_scan_order_labels`` in numpy arrays and a Python loop (the form the compiled
+    ``_kernels.scan_chain`` follows; kept for the test that the two agree)."""
     n = p.shape[0]
     rel = p - o
     rng = np.hypot(rel[:, 0], rel[:, 1])
