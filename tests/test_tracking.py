@@ -101,6 +101,19 @@ def test_stale_tracks_are_dropped_and_empty_updates_work() -> None:
     assert tracker.update([], 1.0) == ()
 
 
+def test_a_detection_without_returns_starts_its_own_track_and_breaks_nothing() -> None:
+    # A Detection built by hand may carry no returns: it cannot be measured, so it joins no
+    # track (no division by its zero returns) and starts one of its own.
+    tracker = Tracker(TrackerParams())
+    for k in range(3):
+        tracker.update([det(5.0, 0.0)], 0.1 * k)
+    empty = Detection(box=OrientedBox((5.0, 0.0), 3.0, 1.5, 0.0), points=np.zeros((0, 2)))
+    tracks = tracker.update([det(5.0, 0.0), empty], 0.3)
+    assert len(tracks) == 2
+    first = min(tracks, key=lambda tr: tr.id)
+    assert first.hits == 4 and first.time_since_update_s == 0.0
+
+
 def test_unconfirmed_track_is_dropped_at_its_first_miss() -> None:
     tracker = Tracker()
     tracker.update([det(5.0, 0.0, 0.1, 0.1)], 0.0)

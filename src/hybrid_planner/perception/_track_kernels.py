@@ -216,6 +216,8 @@ def associate(tracks: np.ndarray, dets: np.ndarray, pts: np.ndarray, pstart: np.
                 continue  # the measured centre lies within half of each extent
             a, b = pstart[j], pstart[j + 1]
             n_pts = b - a
+            if n_pts == 0:
+                continue  # no returns: nothing to measure (the detection starts a track)
             if structure:
                 share = 1.0
             else:
