@@ -469,8 +469,13 @@ def _compare(rev: str, args: argparse.Namespace) -> dict[str, Any]:
     alternately in two worker processes (module docstring)."""
     root = Path(__file__).resolve().parent.parent
     tmp = tempfile.TemporaryDirectory(prefix="perception-baseline-")
-    archive = subprocess.run(["git", "-C", str(root), "archive", rev, "src"], check=True,
-                             capture_output=True).stdout
+    got = subprocess.run(["git", "-C", str(root), "archive", rev, "src"], capture_output=True)
+    if got.returncode != 0:
+        tmp.cleanup()
+        sys.stderr.write(f"benchmarks/perception.py: --baseline {rev}: not a revision of "
+                         f"{root} with a src folder\n")
+        raise SystemExit(2)
+    archive = got.stdout
     subprocess.run(["tar", "-x", "-C", tmp.name], input=archive, check=True)
     workers = {}
     for name, src in (("baseline", Path(tmp.name) / "src"), ("current", root / "src")):
