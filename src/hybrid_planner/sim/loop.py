@@ -570,10 +570,10 @@ class ClosedLoop:
         """The behaviour layer's view of this period: the danger assessment of the path ahead
         and what is in view."""
         p, f, ego = self.p, self.follow, self.ego
-        ahead, _ = self.ahead()
+        ahead, s_ahead = self.ahead()
         danger = assess(ahead, self.pts, self.tracks, self.ego_geom, p.danger,
                         self.velocity_params.track_margin_m, self.near_map(),
-                        now=self.now_index(self.ahead()[1]))
+                        now=self.now_index(s_ahead))
         settle = p.behaviour.track_settle_s
         settled = not any(
             tr.age_s < settle and math.hypot(tr.box.center[0] - ego.x, tr.box.center[1] - ego.y)
