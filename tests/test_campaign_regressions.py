@@ -9,6 +9,8 @@ drive is the same on a loaded machine as on an idle one; the campaigns ran with 
 - ``semistructured-s913577-0009`` / ``-0013`` (``timeout``): at the lane-entry gate, the ego's
   nose near the lane line, the oncoming B-ORCA car stopped beside it and each waited for the
   other (sim/behaviour.py ``stalled_give_way_s``; tests/test_lane.py).
+- ``semistructured-s147535-0031`` (``timeout``, the end-of-session fresh seed): the same, after
+  a plan had failed (no path into the other lane any more): ``LaneView.standing_close``.
 """
 
 from __future__ import annotations
@@ -42,9 +44,12 @@ def test_regression_creeping_beside_a_box_at_six_centimetres_reaches_the_goal() 
     assert len(stops) <= 3, [(b.t, b.reason) for b in r.behaviour]
 
 
-@pytest.mark.parametrize("index", [9, pytest.param(13, marks=pytest.mark.slow)])
-def test_regression_ego_and_oncoming_car_that_wait_for_each_other_resolve(index: int) -> None:
-    scenario, r = _drive("semistructured", 913577, index)
+@pytest.mark.parametrize(("seed", "index"), [(913577, 9),
+                                             pytest.param(913577, 13, marks=pytest.mark.slow),
+                                             pytest.param(147535, 31, marks=pytest.mark.slow)])
+def test_regression_ego_and_oncoming_car_that_wait_for_each_other_resolve(seed: int,
+                                                                          index: int) -> None:
+    scenario, r = _drive("semistructured", seed, index)
     assert r.outcome == "reached_goal" and r.collision is None
     assert [p for p in r.plans if p.reason == "give_way" and p.status == "FOUND"]
     # while it waited after giving way, the ego's footprint was inside its own lane (the

@@ -407,3 +407,31 @@ def test_give_way_goals_from_the_gate_are_behind_the_ego_on_the_reference() -> N
     # none before the start of the reference
     assert [s for _, s in give_way_goals(REF, 2.0, obstacle, HALF, GEOM, 12.0, LP,
                                          in_lane=True)] == pytest.approx([0.5])
+
+
+def test_regression_no_path_beside_a_standing_vehicle_gives_way() -> None:
+    """semistructured-s147535-0031: after a give-way that ended with the nose at the lane
+    line, every plan failed (the oncoming car had stopped beside the ego, 0.37 m away, in the
+    only way round the obstacle) and the path followed no longer entered the other lane: the
+    gate's stalled test never fired, and both stood for 28 s. A vehicle that once moved
+    standing close beside the ego is the same deadlock."""
+    beside = LaneView(traffic_ahead=True, standing_close=True)
+    stuck = BehaviourState(mode=Behaviour.WAIT_FOR_GAP, still_since=4.0, last_try_t=5.0)
+    _, action, _ = behave(stuck, obs(t=4.0 + P.stalled_give_way_s - 0.2, lane=beside), P)
+    assert action.replan is not ReplanReason.GIVE_WAY
+    _, action, _ = behave(stuck, obs(t=6.2, lane=beside), P)
+    assert action.replan is ReplanReason.GIVE_WAY and action.reverse
+    # a vehicle that moves, or one standing farther off: no give-way
+    _, action, _ = behave(stuck, obs(t=6.2, lane=LaneView(traffic_ahead=True)), P)
+    assert action.replan is not ReplanReason.GIVE_WAY
+
+
+def test_standing_close_is_a_vehicle_that_once_moved_standing_beside_the_ego_now() -> None:
+    ego = (2.0, 0.0, 0.0)  # footprint x 1.5..4.5, y -0.75..0.75
+    beside = _track(3, 3.0, 0.75 + 0.37 + 0.75, 0.0, moving=False)  # 0.37 m to the side
+    assert _view([beside], ever=(3,), ego=ego).standing_close
+    assert not _view([beside], ego=ego).standing_close  # never moved: an obstacle
+    far = _track(3, 3.0, 0.75 + 1.5 + 0.75, 0.0, moving=False)  # 1.5 m to the side
+    assert not _view([far], ever=(3,), ego=ego).standing_close
+    moving = _track(3, 3.0, 0.75 + 0.37 + 0.75, 1.0, moving=True)
+    assert not _view([moving], ever=(3,), ego=ego).standing_close

@@ -125,7 +125,9 @@ class LaneView:
     ``visible``: the stretch (and a look-out beyond) is not occluded within sensor range;
     ``traffic_ahead``: a vehicle (moving, or standing after it once moved) ahead on the road
     has not passed the ego yet (computed whether or not the path leaves the lane);
-    ``conflict_standing``: every vehicle in conflict stands (it once moved: it waits too)."""
+    ``conflict_standing``: every vehicle in conflict stands (it once moved: it waits too);
+    ``standing_close``: a vehicle that once moved stands within the conflict clearance of
+    the ego's footprint where it is now (computed whether or not the path leaves the lane)."""
 
     leaves_lane: bool = False
     in_other_lane: bool = False
@@ -135,6 +137,7 @@ class LaneView:
     visible: bool = True
     traffic_ahead: bool = False  # a vehicle track ahead on the road has not passed the ego
     conflict_standing: bool = False  # the vehicles in conflict stand (waiting for the ego?)
+    standing_close: bool = False  # a vehicle that once moved stands close to the ego now
 
 
 @dataclass(frozen=True)
@@ -251,9 +254,12 @@ def behave(state: BehaviourState, obs: Observation, p: BehaviourParams
     # Standing before the other lane, the vehicle it waits for standing too: each waits for
     # the other (the ego's nose near the other lane leaves the vehicle too little room to
     # pass, as B-ORCA judges it). The ego gives way: back along its lane, out of the way.
-    stalled = (lane.leaves_lane and not lane.in_other_lane and lane.conflict
-               and lane.conflict_standing and not giving_way and not state.gave_way
-               and standing_for(state, t) >= p.stalled_give_way_s)
+    # (Or, without a path into the other lane, e.g. after a plan failed, a vehicle that once
+    # moved stands right beside the ego: semistructured-s147535-0031.)
+    stalled = (not lane.in_other_lane and not giving_way and not state.gave_way
+               and standing_for(state, t) >= p.stalled_give_way_s
+               and ((lane.leaves_lane and lane.conflict and lane.conflict_standing)
+                    or lane.standing_close))
     # A give-way is planned from where the ego stands: a path that starts at a moving pose is
     # overshot while braking for its first cusp (steered for reverse while still rolling on)
     moving = abs(obs.speed_mps) > p.give_way_speed_mps

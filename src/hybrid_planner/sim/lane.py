@@ -129,8 +129,13 @@ def lane_view(poses: FloatArray, s_values: FloatArray, ego_pose: tuple[float, fl
     front = s_values >= ego_s
     poses, s_values = poses[front], s_values[front]
     out = out_of_lane(poses, reference, half_lane_m, geom, p)
+    # a vehicle that once moved standing close beside (or before) the ego where it stands:
+    # waiting for the ego, as the ego may be waiting for it
+    standing = [tr for tr in tracks if not tr.is_moving and tr.id in ever_moved]
+    close, _ = _meets(np.asarray([ego_pose], dtype=float), np.zeros(1), geom, standing,
+                      ever_moved, p)
     if not in_other and not out.any():
-        return LaneView(traffic_ahead=ahead)
+        return LaneView(traffic_ahead=ahead, standing_close=close)
     first = 0 if in_other else int(np.argmax(out))
     back = np.flatnonzero(~out[first:])
     last = first + int(back[0]) if len(back) else len(out)
@@ -144,12 +149,13 @@ def lane_view(poses: FloatArray, s_values: FloatArray, ego_pose: tuple[float, fl
     # the ego at each exposed pose: when it gets there
     ex_s = np.concatenate([[ego_s], s_values[first:last]]) if in_other else s_values[first:last]
     t_at = np.maximum(ex_s - ego_s, 0.0) / v_e
-    conflict, standing = _meets(exposed, t_at, geom, tracks, ever_moved, p)
+    conflict, standing_conflict = _meets(exposed, t_at, geom, tracks, ever_moved, p)
     visible = _visible(exposed, reference, half_lane_m, exit_ahead / v_e, origin, range_m,
                        resolution_rad, returns, p)
     return LaneView(leaves_lane=True, in_other_lane=in_other, entry_ahead_m=entry_ahead,
                     exit_ahead_m=exit_ahead, conflict=conflict, visible=visible,
-                    traffic_ahead=ahead, conflict_standing=standing)
+                    traffic_ahead=ahead, conflict_standing=standing_conflict,
+                    standing_close=close)
 
 
 def _traffic_ahead(reference: TrackPath, ego_s: float, half_lane_m: float,
