@@ -264,3 +264,18 @@ def test_the_oncoming_car_at_wervik_sees_the_ego_turn_across_its_lane() -> None:
     assert r.collision is None
     car = next(a for a in r.agents if a.id == "cr317").states
     assert car[:, 4].min() < 0.05  # it waited
+
+
+def test_convert_commonroad_writes_the_replay_mode(tmp_path: Path) -> None:
+    pytest.importorskip("commonroad")
+    from hybrid_planner.cli import main
+
+    data = Path(__file__).resolve().parents[1] / "benchmarks" / "data" / "commonroad"
+    out = tmp_path / "t.yaml"
+    assert main(["convert", "commonroad", str(data / "ZAM_Tutorial-1_1_T-1.xml"), "--out",
+                 str(out), "--replay", "reactive"]) == 0
+    s = load_scenario(out)
+    assert s.replay == "reactive" and s.vehicles
+    assert main(["convert", "commonroad", str(data / "ZAM_Tutorial-1_1_T-1.xml"), "--out",
+                 str(out)]) == 0
+    assert load_scenario(out).replay == "recorded" and "replay" not in out.read_text()

@@ -34,6 +34,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                     help="window margin around start, goal and path, metres (default 15)")
     cr.add_argument("--road", choices=("auto", "lanelets", "none"), default="auto",
                     help="keep the lanelet boundaries as road boundaries (default auto)")
+    cr.add_argument("--replay", choices=("recorded", "reactive"), default="recorded",
+                    help="the scenario's replay mode: the recorded vehicles as recorded "
+                         "(default), or reactive, along their recorded paths at the pace of "
+                         "the IDM (docs/closed_loop.md)")
 
 
 # What load_scenario, validate and ``evaluate DIR`` read as scenario files.
@@ -77,6 +81,10 @@ def run(args: argparse.Namespace) -> int:
         result = convert_commonroad(args.file, args.planning_problem,
                                     CommonRoadParams(**kw))  # type: ignore[arg-type]
         scenario, notes = result.scenario, result.notes
+        if args.replay != scenario.replay:
+            from dataclasses import replace
+
+            scenario = replace(scenario, replay=args.replay)
     prepare_out_dir(str(out.parent))
     try:
         write_scenario(scenario, out)
