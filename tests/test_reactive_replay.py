@@ -279,3 +279,11 @@ def test_convert_commonroad_writes_the_replay_mode(tmp_path: Path) -> None:
     assert main(["convert", "commonroad", str(data / "ZAM_Tutorial-1_1_T-1.xml"), "--out",
                  str(out)]) == 0
     assert load_scenario(out).replay == "recorded" and "replay" not in out.read_text()
+
+
+def test_a_reactive_drive_is_deterministic() -> None:
+    s = replace(scenario_from_dict(_doc(REAR, "reactive"), "x"), duration_s=4.0)
+    a, b = simulate(s, seed=3), simulate(s, seed=3)
+    assert a.outcome == b.outcome
+    for ta, tb in zip(a.agents, b.agents, strict=True):
+        assert np.array_equal(ta.states, tb.states)
