@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from hybrid_planner.planning._compile import _jit
+from hybrid_planner.planning._compile import _jit, np_max, np_min
 
 
 @_jit
@@ -71,23 +71,6 @@ def project_window(points: np.ndarray, s: np.ndarray, seg_dir: np.ndarray,
     return idx[k], ts[k], fxs[k], fys[k], dist[k]
 
 
-# numpy's element-wise maximum / minimum (and so np.clip) on floats: NaN propagates, and of
-# two equal values (0.0 and -0.0) the second is returned. Python's max/min return the first,
-# so they are spelled out here to give numpy's bits.
-@_jit
-def _np_max(a: float, b: float) -> float:
-    if a != a:
-        return a
-    return a if a > b else b
-
-
-@_jit
-def _np_min(a: float, b: float) -> float:
-    if a != a:
-        return a
-    return a if a < b else b
-
-
 @_jit
 def _window_segments(s: np.ndarray, s_min: float, s_max: float) -> np.ndarray:
     """Indices of the segments whose arc-length range meets [s_min, s_max], in order."""
@@ -120,8 +103,8 @@ def project_points_window(points: np.ndarray, s: np.ndarray, seg_dir: np.ndarray
     box = np.empty((m, 4))  # each segment's bounding box: no foot point on it lies outside
     for j in range(m):
         i = idx[j]
-        t_lo[j] = _np_max(s_min - s[i], 0.0)
-        t_hi[j] = _np_min(s_max - s[i], seg_len[i])
+        t_lo[j] = np_max(s_min - s[i], 0.0)
+        t_hi[j] = np_min(s_max - s[i], seg_len[i])
         box[j, 0] = min(points[i, 0], points[i + 1, 0])
         box[j, 1] = min(points[i, 1], points[i + 1, 1])
         box[j, 2] = max(points[i, 0], points[i + 1, 0])
@@ -169,7 +152,7 @@ def _foot(points: np.ndarray, seg_dir: np.ndarray, i: int, t_lo: float, t_hi: fl
     dx, dy = seg_dir[i, 0], seg_dir[i, 1]
     ax, ay = points[i, 0], points[i, 1]
     t = (px - ax) * dx + (py - ay) * dy
-    t = _np_min(_np_max(t, t_lo), t_hi)
+    t = np_min(np_max(t, t_lo), t_hi)
     fx = ax + t * dx
     fy = ay + t * dy
     return t, math.hypot(px - fx, py - fy)
@@ -193,10 +176,10 @@ def first_contact_window(points: np.ndarray, s: np.ndarray, seg_dir: np.ndarray,
     for j in range(m):
         i = idx[j]
         for e in (i, i + 1):
-            x0 = _np_min(x0, points[e, 0])
-            y0 = _np_min(y0, points[e, 1])
-            x1 = _np_max(x1, points[e, 0])
-            y1 = _np_max(y1, points[e, 1])
+            x0 = np_min(x0, points[e, 0])
+            y0 = np_min(y0, points[e, 1])
+            x1 = np_max(x1, points[e, 0])
+            y1 = np_max(y1, points[e, 1])
     x0 -= r
     y0 -= r
     x1 += r
@@ -205,8 +188,8 @@ def first_contact_window(points: np.ndarray, s: np.ndarray, seg_dir: np.ndarray,
     t_hi = np.empty(m)
     for j in range(m):
         i = idx[j]
-        t_lo[j] = _np_max(s_min - s[i], 0.0)
-        t_hi[j] = _np_min(s_max - s[i], seg_len[i])
+        t_lo[j] = np_max(s_min - s[i], 0.0)
+        t_hi[j] = np_min(s_max - s[i], seg_len[i])
     rr = r * r
     for q in range(k):
         px, py = p[q, 0], p[q, 1]
@@ -219,7 +202,7 @@ def first_contact_window(points: np.ndarray, s: np.ndarray, seg_dir: np.ndarray,
             wx = px - points[i, 0]
             wy = py - points[i, 1]
             along = wx * dx + wy * dy
-            t = _np_min(_np_max(along, t_lo[j]), t_hi[j])
+            t = np_min(np_max(along, t_lo[j]), t_hi[j])
             ex = wx - t * dx
             ey = wy - t * dy
             if not ex * ex + ey * ey <= rr:

@@ -37,3 +37,20 @@ except ImportError:  # pragma: no cover
         return fn
 
     HAVE_NUMBA = False
+
+
+# numpy's element-wise maximum / minimum (and so np.clip) on two floats, for kernels that must
+# give the bits of the numpy code they replace: NaN propagates, and of two equal values (0.0
+# and -0.0) the second is returned. Python's max/min return the first.
+@_jit
+def np_max(a: float, b: float) -> float:
+    if a != a:
+        return a
+    return a if a > b else b
+
+
+@_jit
+def np_min(a: float, b: float) -> float:
+    if a != a:
+        return a
+    return a if a < b else b

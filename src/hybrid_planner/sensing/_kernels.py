@@ -17,24 +17,9 @@ import math
 
 import numpy as np
 
-from hybrid_planner.planning._compile import _jit
+from hybrid_planner.planning._compile import _jit, np_max, np_min
 
 _TWO_PI = 2 * math.pi
-
-
-@_jit
-def _np_min(a: float, b: float) -> float:
-    """numpy's minimum of two floats: NaN propagates; of equal ones the second."""
-    if a != a:
-        return a
-    return a if a < b else b
-
-
-@_jit
-def _np_max(a: float, b: float) -> float:
-    if a != a:
-        return a
-    return a if a > b else b
 
 
 @_jit
@@ -62,14 +47,14 @@ def cast_rays_kernel(ox: float, oy: float, start_angle: float, step: float, n_bi
         sey = sby - say
         ee = sex * sex + sey * sey
         u0 = -(sax * sex + say * sey) / (ee if ee > 0 else 1.0)
-        u0 = _np_min(_np_max(u0, 0.0), 1.0)
+        u0 = np_min(np_max(u0, 0.0), 1.0)
         if not math.hypot(sax + u0 * sex, say + u0 * sey) <= max_range:
             continue
         ax[m], ay[m], ex[m], ey[m] = sax, say, sex, sey
         # Angular window as bin coordinates (the shorter arc a -> b), and one turn earlier.
         alpha_a = math.atan2(say, sax)
         delta = (math.atan2(sby, sbx) - alpha_a + math.pi) % _TWO_PI - math.pi
-        lo = (alpha_a + _np_min(delta, 0.0) - start_angle) % _TWO_PI
+        lo = (alpha_a + np_min(delta, 0.0) - start_angle) % _TWO_PI
         width = abs(delta)
         first = np.int64(math.ceil(lo / step - 0.5)) - 1
         last = np.int64(math.floor((lo + width) / step - 0.5)) + 1
@@ -101,5 +86,5 @@ def cast_rays_kernel(ox: float, oy: float, start_angle: float, step: float, n_bi
                 t = (pex * pay - pey * pax) * inv
                 u = (dx * pay - dy * pax) * inv
                 if t >= 0.0 and u >= -1e-12 and u <= 1.0 + 1e-12 and t <= max_range:
-                    out[b] = _np_min(out[b], t)
+                    out[b] = np_min(out[b], t)
     return out

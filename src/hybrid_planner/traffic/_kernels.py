@@ -18,15 +18,7 @@ import math
 
 import numpy as np
 
-from hybrid_planner.planning._compile import _jit
-
-
-@_jit
-def _np_min(a: float, b: float) -> float:
-    """numpy's minimum of two floats: NaN propagates; of equal ones the second."""
-    if a != a:
-        return a
-    return a if a < b else b
+from hybrid_planner.planning._compile import _jit, np_max, np_min
 
 
 @_jit
@@ -56,9 +48,9 @@ def segment_distance(a0x: float, a0y: float, a1x: float, a1y: float, b0x: float,
     """agents._segment_distances of one pair of segments: 0 where they cross."""
     eax, eay = a1x - a0x, a1y - a0y
     ebx, eby = b1x - b0x, b1y - b0y
-    d = _np_min(_np_min(_point_to_segment(a0x, a0y, b0x, b0y, ebx, eby),
+    d = np_min(np_min(_point_to_segment(a0x, a0y, b0x, b0y, ebx, eby),
                         _point_to_segment(a1x, a1y, b0x, b0y, ebx, eby)),
-                _np_min(_point_to_segment(b0x, b0y, a0x, a0y, eax, eay),
+                np_min(_point_to_segment(b0x, b0y, a0x, a0y, eax, eay),
                         _point_to_segment(b1x, b1y, a0x, a0y, eax, eay)))
     d1 = eax * (b0y - a0y) - eay * (b0x - a0x)
     d2 = eax * (b1y - a0y) - eay * (b1x - a0x)
@@ -86,7 +78,7 @@ def corridor_distances(start: np.ndarray, tip: np.ndarray, segs: np.ndarray,
                     continue
                 d = segment_distance(ax, ay, bx, by, segs[j, 0, 0], segs[j, 0, 1],
                                      segs[j, 1, 0], segs[j, 1, 1])
-                best = _np_min(best, d)
+                best = np_min(best, d)
             out[m, k] = best
     return out
 
@@ -197,14 +189,6 @@ def agent_halfplanes(ref: np.ndarray, yaw: np.ndarray, speed: np.ndarray, tan_st
 
 
 @_jit
-def _np_max2(a: float, b: float) -> float:
-    """numpy's maximum of two floats: NaN propagates; of equal ones the second."""
-    if a != a:
-        return a
-    return a if a > b else b
-
-
-@_jit
 def preferred_many(starts: np.ndarray, vectors: np.ndarray, lengths: np.ndarray,
                    cumulative: np.ndarray, total: np.ndarray, ends: np.ndarray,
                    point: np.ndarray, speed: np.ndarray, desired: np.ndarray,
@@ -234,7 +218,7 @@ def preferred_many(starts: np.ndarray, vectors: np.ndarray, lengths: np.ndarray,
         to_end = math.hypot(ends[a, 0] - px, ends[a, 1] - py)
         stand = to_end <= goal_tolerance or (
             remaining <= goal_tolerance and to_end <= past_end_radius)
-        s_t = _np_min(s_here + _np_max2(lookahead, lookahead_time * speed[a]), total[a])
+        s_t = np_min(s_here + np_max(lookahead, lookahead_time * speed[a]), total[a])
         count = 0
         for k in range(n_s):
             if cumulative[a, k] <= s_t:
@@ -246,8 +230,8 @@ def preferred_many(starts: np.ndarray, vectors: np.ndarray, lengths: np.ndarray,
         dy = starts[a, j, 1] + frac * vectors[a, j, 1] - py
         norm = math.hypot(dx, dy)
         stand = stand or norm < 1e-9
-        speed_pref = _np_min(desired[a], math.sqrt(2.0 * stop_decel
-                                                   * _np_max2(remaining, to_end)))
+        speed_pref = np_min(desired[a], math.sqrt(2.0 * stop_decel
+                                                   * np_max(remaining, to_end)))
         scale = 0.0 if stand else speed_pref / (norm if norm > 1e-9 else 1.0)
         out[a, 0] = dx * scale
         out[a, 1] = dy * scale
