@@ -106,11 +106,12 @@ def _scores_table(points: np.ndarray, trig: np.ndarray) -> np.ndarray:  # pragma
 
 
 @_jit
-def lshape_table(points: np.ndarray, coarse: np.ndarray, coarse_trig: np.ndarray,
-                 offsets: np.ndarray) -> tuple[float, float, float, float, float
-                                               ]:  # pragma: no cover
-    """``lshape_kernel`` with the coarse angles' cos and sin given (``trig_table``)."""
-    scores = _scores_table(points, coarse_trig)
+def _refine_and_bounds(points: np.ndarray, coarse: np.ndarray, scores: np.ndarray,
+                       offsets: np.ndarray) -> tuple[float, float, float, float, float
+                                                     ]:  # pragma: no cover
+    """The rest of the L-shape search once the coarse angles are scored: the best coarse
+    angle, then (``offsets`` not empty) the best of theta + offsets, ties going to the offset
+    nearest 0 and then to the first; theta and the points' bounds in its frame."""
     best = 0
     for k in range(1, coarse.shape[0]):
         if scores[k] < scores[best]:
@@ -144,43 +145,22 @@ def lshape_table(points: np.ndarray, coarse: np.ndarray, coarse_trig: np.ndarray
 
 
 @_jit
+def lshape_table(points: np.ndarray, coarse: np.ndarray, coarse_trig: np.ndarray,
+                 offsets: np.ndarray) -> tuple[float, float, float, float, float
+                                               ]:  # pragma: no cover
+    """``lshape_kernel`` with the coarse angles' cos and sin given (``trig_table``)."""
+    return _refine_and_bounds(points, coarse, _scores_table(points, coarse_trig), offsets)
+
+
+@_jit
 def lshape_kernel(points: np.ndarray, coarse: np.ndarray, offsets: np.ndarray
                   ) -> tuple[float, float, float, float, float]:  # pragma: no cover
     """The search of ``lshape.fit_lshape`` for centred, non-degenerate points (N, 2): the
     best coarse angle, then (``offsets`` not empty) the best of theta + offsets, ties going
     to the offset nearest 0 and then to the first; returns theta and c1min, c1max, c2min,
     c2max of the points in the frame of theta."""
-    scores = closeness_scores_kernel(points, coarse)
-    best = 0
-    for k in range(1, coarse.shape[0]):
-        if scores[k] < scores[best]:
-            best = k
-    theta = coarse[best]
-    if offsets.shape[0] > 0:
-        fine = theta + offsets
-        fine_scores = closeness_scores_kernel(points, fine)
-        pick = 0
-        for k in range(1, fine.shape[0]):
-            if fine_scores[k] < fine_scores[pick] or (
-                    fine_scores[k] == fine_scores[pick]
-                    and abs(fine[k] - theta) < abs(fine[pick] - theta)):
-                pick = k
-        theta = fine[pick]
-    ct = math.cos(theta)
-    st = math.sin(theta)
-    lo1 = hi1 = lo2 = hi2 = 0.0
-    for i in range(points.shape[0]):
-        a = points[i, 0] * ct + points[i, 1] * st
-        b = points[i, 1] * ct - points[i, 0] * st
-        if i == 0 or a < lo1:
-            lo1 = a
-        if i == 0 or a > hi1:
-            hi1 = a
-        if i == 0 or b < lo2:
-            lo2 = b
-        if i == 0 or b > hi2:
-            hi2 = b
-    return theta, lo1, hi1, lo2, hi2
+    return _refine_and_bounds(points, coarse, closeness_scores_kernel(points, coarse),
+                              offsets)
 
 
 @_jit
