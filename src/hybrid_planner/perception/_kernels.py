@@ -20,37 +20,7 @@ from hybrid_planner.planning._compile import _jit
 def closeness_scores_kernel(points: np.ndarray,
                             thetas: np.ndarray) -> np.ndarray:  # pragma: no cover
     """S_theta for every angle (see ``lshape.closeness_scores``): points (N, 2), thetas (T,)."""
-    n = points.shape[0]
-    t_count = thetas.shape[0]
-    out = np.empty(t_count)
-    c1 = np.empty(n)
-    c2 = np.empty(n)
-    for k in range(t_count):
-        c = math.cos(thetas[k])
-        s = math.sin(thetas[k])
-        lo1 = hi1 = lo2 = hi2 = 0.0
-        for i in range(n):
-            x = points[i, 0]
-            y = points[i, 1]
-            a = x * c + y * s
-            b = y * c - x * s
-            c1[i] = a
-            c2[i] = b
-            if i == 0 or a < lo1:
-                lo1 = a
-            if i == 0 or a > hi1:
-                hi1 = a
-            if i == 0 or b < lo2:
-                lo2 = b
-            if i == 0 or b > hi2:
-                hi2 = b
-        total = 0.0
-        for i in range(n):
-            d1 = min(c1[i] - lo1, hi1 - c1[i])
-            d2 = min(c2[i] - lo2, hi2 - c2[i])
-            total += min(d1, d2)
-        out[k] = total
-    return out
+    return _scores_table(points, trig_table(thetas))
 
 
 @_jit
@@ -69,6 +39,8 @@ def _scores_table(points: np.ndarray, trig: np.ndarray) -> np.ndarray:  # pragma
     same numbers, in the same order."""
     n = points.shape[0]
     t_count = trig.shape[1]
+    if n == 0:
+        return np.zeros(t_count)
     out = np.empty(t_count)
     c1 = np.empty(n)
     c2 = np.empty(n)
