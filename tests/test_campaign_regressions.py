@@ -11,6 +11,21 @@ drive is the same on a loaded machine as on an idle one; the campaigns ran with 
   other (sim/behaviour.py ``stalled_give_way_s``; tests/test_lane.py).
 - ``semistructured-s147535-0031`` (``timeout``, the end-of-session fresh seed): the same, after
   a plan had failed (no path into the other lane any more): ``LaneView.standing_close``.
+- ``unstructured-s524287-0010`` (``timeout``): stopped by the last guard turned 43 deg towards
+  the bounds, a corner 0.022 m from them, closer than the start rung's tight margin allowed;
+  ``stuck`` replans INVALID_START from 6 s to the end (sim/ladder.py ``start_map_margin``;
+  tests/test_passing_close.py).
+- ``unstructured-s524287-0073`` (``timeout``): near the goal, blocked by a box corner seen late,
+  forward-only replans looped 20-27 m round the three boxes, twice, at the thin margin's
+  creep speed; a plan with reverse allowed was 3.7 m with one cusp (sim/loop.py
+  ``ClosedLoop.detour``, PredictionParams ``cusp_cost_m``).
+- ``unstructured-s980061-0018`` (``stopped``, on a loaded machine): forward plans ran into the
+  0.8 s deadline while the ego crept on, until it stood 0.03 m beside a static track's box;
+  the start rung left that box in, every plan INVALID_START. The deadline is stood in for by
+  an expansion budget (8,000, what the loaded machine's searches got), so that the test is the
+  same on any machine. The start rung now leaves that box out (sim/ladder.py;
+  tests/test_passing_close.py), and since ``ClosedLoop.detour`` the drive takes a reverse
+  manoeuvre at 3 s instead of the loop that led there (13.2 s to the goal, 29.3 s before).
 """
 
 from __future__ import annotations
@@ -28,10 +43,13 @@ from hybrid_planner.sim.loop import SimParams, TimingParams, simulate
 NO_DEADLINE = SimParams(timing=TimingParams(plan_time_limit_s=3600.0))
 
 
-def _drive(environment: str, seed: int, index: int):  # type: ignore[no-untyped-def]
+def _drive(environment: str, seed: int, index: int,  # type: ignore[no-untyped-def]
+           max_expansions: int | None = None):
     scenario = generate_scenario(environment, seed, index)
     planner = PlannerParams.from_overrides(scenario.planner_overrides).replace(
         time_limit_s=3600.0)
+    if max_expansions is not None:
+        planner = planner.replace(max_expansions=max_expansions)
     return scenario, simulate(scenario, seed=0, params=NO_DEADLINE, planner_params=planner)
 
 
@@ -70,3 +88,49 @@ def test_regression_ego_and_oncoming_car_that_wait_for_each_other_resolve(seed: 
     car = next(ag for ag in r.agents if ag.id != "ego").states
     along_ego = np.interp(car[:, 0], ego[:, 0], (ego[:, 1:3] - [x0, y0]) @ u)
     assert np.any((car[:, 1:3] - [x0, y0]) @ u < along_ego)
+
+
+def _bounds_clearance(scenario, states) -> float:  # type: ignore[no-untyped-def]
+    """The least distance of the ego's footprint to the scenario bounds over ``states``
+    (shapely)."""
+    x0, y0, x1, y1 = scenario.bounds
+    world = Polygon([(x0, y0), (x1, y0), (x1, y1), (x0, y1)])
+    g = scenario.ego.vehicle
+    assert all(world.contains(Polygon(g.corners(*st[1:4]))) for st in states)
+    return min(world.exterior.distance(Polygon(g.corners(*st[1:4]))) for st in states)
+
+
+@pytest.mark.slow  # ~3 s of CPU: the mechanism is unit-tested in tests/test_passing_close.py
+def test_regression_stop_turned_two_centimetres_from_the_bounds_backs_out() -> None:
+    scenario, r = _drive("unstructured", 524287, 10)
+    assert r.outcome == "reached_goal" and r.collision is None
+    # it had stood there (the last guard), then a stuck replan found a way back out
+    stuck = [p for p in r.plans if p.reason == "stuck"]
+    assert stuck and stuck[0].status == "FOUND" and r.direction_changes >= 1
+    assert _bounds_clearance(scenario, r.agents[0].states) > 0.0
+
+
+def test_regression_long_forward_loop_near_the_goal_is_a_short_reverse_manoeuvre() -> None:
+    scenario, r = _drive("unstructured", 524287, 73)
+    assert r.outcome == "reached_goal" and r.collision is None and r.min_clearance_m > 0.0
+    # (the loops drove 38.6 m and ran out of time at 40 s)
+    assert r.sim_time_s < 25.0 and r.path_length_m < 20.0
+    # the ego's footprint never met a box (shapely, the ground truth)
+    boxes = [Polygon(o) for o in scenario.obstacle_polygons]
+    g = scenario.ego.vehicle
+    assert all(not Polygon(g.corners(*st[1:4])).intersects(b)
+               for st in r.agents[0].states for b in boxes)
+    # no more forward loops: every path followed is at most 2x its straight distance + 3 m
+    # long, or has a cusp
+    for path in r.paths[1:]:
+        length = float(np.hypot(*np.diff(path[:, :2], axis=0).T).sum())
+        straight = float(np.hypot(*(path[-1, :2] - path[0, :2])))
+        assert length <= 2.0 * straight + 3.0 + 1e-6 or length < 8.0, (length, straight)
+
+
+@pytest.mark.slow  # ~4 s of CPU: the mechanism is unit-tested in tests/test_passing_close.py
+def test_regression_creep_to_a_track_box_after_timed_out_plans_plans_out_again() -> None:
+    # (before the fix, the drive ended stopped with this budget, and with 12,000)
+    _, r = _drive("unstructured", 980061, 18, max_expansions=8000)
+    assert r.outcome == "reached_goal" and r.collision is None and r.min_clearance_m > 0.0
+    assert not [p for p in r.plans if p.status == "INVALID_START"]

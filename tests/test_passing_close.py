@@ -10,6 +10,8 @@ footprints (the drive itself: tests/test_campaign_regressions.py)."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 from shapely.geometry import Point, Polygon
 
@@ -22,7 +24,7 @@ from hybrid_planner.sim.danger import (
     box_distance,
     contact_ahead,
 )
-from hybrid_planner.sim.ladder import LadderParams, MarginLadder
+from hybrid_planner.sim.ladder import LadderParams, MarginLadder, start_map_margin
 from hybrid_planner.vehicle import VehicleGeometry
 
 G = VehicleGeometry()  # 3 m x 1.5 m, rear axle 0.5 m from the rear
@@ -169,3 +171,60 @@ def test_ladder_backs_out_of_a_stop_three_centimetres_from_the_bounds() -> None:
     for q in path:
         fp = Polygon(G.corners(*q))
         assert world.contains(fp) and world.exterior.distance(fp) >= tight - 1e-3
+
+
+def test_ladder_backs_out_of_a_turned_stop_closer_to_the_bounds_than_the_tight_margin() -> None:
+    """Regression (unstructured-s524287-0010): the last guard stopped the car turned 43 deg
+    towards the right bound, its corner 0.022 m from it. The tight rung grows the footprint's
+    corners by 0.02 m along both axes (0.028 m across the bound), so that start was invalid
+    at every rung, and the ego stood from 6 s to the end. The start rung's margin towards the
+    map is at most half the clearance the start keeps (``start_map_margin``)."""
+    warm_up()
+    yaw = 0.746
+    corner = G.corners(0.0, 0.0, yaw)[:, 0].max()  # the right-most corner at x = 0
+    start = Pose(20.0 - 0.022 - corner, 6.3, yaw)
+    assert abs(20.0 - G.corners(start.x, start.y, yaw)[:, 0].max() - 0.022) < 1e-9
+    prob = PlanningProblem(start=start, goal=Pose(13.2, 17.0, 1.49), bounds=(0, 0, 20, 20))
+    base = PlannerParams().replace(time_limit_s=0.8)
+    lp = LadderParams()
+    old = plan_path(prob, base.replace(safety_margin_m=lp.fallback_margin_m, reverse=True,
+                                       boundary_margin_m=lp.tight_start_margin_m))
+    assert old.status is PlanStatus.INVALID_START
+    assert abs(start_map_margin(prob, lp.tight_start_margin_m) - 0.011) < 1e-9
+    out = MarginLadder(base, lp).plan(prob, reverse=True)
+    assert out.result.found and out.thin
+    assert np.any(np.asarray(out.result.directions) < 0)  # it backs away from the bound
+    world = Polygon([(0, 0), (20, 0), (20, 20), (0, 20)])
+    for q in np.asarray(out.result.path):
+        fp = Polygon(G.corners(*q))
+        assert world.contains(fp) and world.exterior.distance(fp) >= 0.011 - 1e-3
+
+
+def test_ladder_plans_out_of_a_start_within_the_fallback_margin_of_a_track_box() -> None:
+    """Regression (unstructured-s980061-0018, on a loaded machine): forward plans timed out
+    while the ego crept on, until it stood 0.03 m beside a static track's box (grown from
+    several views, a little larger than the object); the start rung left out the returns
+    within the margin but not the box, so every plan was INVALID_START and the drive ended
+    ``stopped``. The box is left out too; its returns farther than the margin still hold the
+    path off the object (shapely, the true box)."""
+    warm_up()
+    start = Pose(2.0, 10.0, 0.0)
+    y0 = 10.0 + 0.5 * G.width + 0.03  # the track box's near side, 0.03 m beside the car
+    box = np.array([[1.0, y0], [6.0, y0], [6.0, y0 + 1.0], [1.0, y0 + 1.0]])
+    # the object's returns: its near side (0.05 m inside the track box), its front
+    xs = np.linspace(1.2, 5.8, 24)
+    pts = np.concatenate([np.column_stack([xs, np.full(len(xs), y0 + 0.05)]),
+                          np.column_stack([np.full(6, 5.8), np.linspace(y0 + 0.1, y0 + 0.9, 6)])])
+    prob = PlanningProblem(start=start, goal=Pose(15.0, 12.5, 0.0), bounds=(0, 0, 20, 20),
+                           obstacles=(box,), points=pts)
+    base = PlannerParams().replace(time_limit_s=0.8)
+    lp = LadderParams()
+    old = plan_path(replace(prob, points=pts[box_distance(
+        np.array([[2.0, 10.0, 0.0]]), pts, G.length, G.width, G.rear_overhang)[0]
+        > lp.fallback_margin_m]), base.replace(safety_margin_m=lp.fallback_margin_m))
+    assert old.status is PlanStatus.INVALID_START  # the box alone makes it so
+    out = MarginLadder(base, lp).plan(prob)
+    assert out.result.found and out.thin and out.margin_m == lp.fallback_margin_m
+    true_box = Polygon([(1.2, y0 + 0.05), (5.8, y0 + 0.05), (5.8, y0 + 0.95), (1.2, y0 + 0.95)])
+    assert min(Polygon(G.corners(*q)).distance(true_box) for q in np.asarray(out.result.path)) \
+        > 0.0

@@ -6,9 +6,11 @@ the ego already stands closer than R_coll to something (the start is invalid: pl
 closes (a last resort with ``degraded_margin_m``). A start still invalid at the fallback
 margin is retried once more with the returns that lie within that margin of the ego's own
 footprint left out (the ego stands there untouched: LiDAR range noise off what it stands
-beside scatters returns into any margin of a few centimetres, and no plan could ever start)
-and ``tight_start_margin_m`` towards the bounds and road boundaries (known exactly); every
-other return and every box keeps the fallback margin. Every rung runs inside what is
+beside scatters returns into any margin of a few centimetres, and no plan could ever start),
+the boxes within that margin of it left out too (their farther returns stay), and
+``tight_start_margin_m`` towards the bounds and road boundaries (known exactly; less where
+the start itself is closer, :func:`start_map_margin`); every other return and every box
+keeps the fallback margin. Every rung runs inside what is
 left of the same real-time budget. :meth:`MarginLadder.plan` returns the planner's answer,
 the margin that gave it and the total planning time."""
 
@@ -18,8 +20,26 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ..geometry import polygon_distance, polygon_polyline_distance
 from ..planning import PlannerParams, PlanningProblem, PlanResult, PlanStatus, plan_path
 from .danger import box_distance
+
+
+def start_map_margin(problem: PlanningProblem, margin: float) -> float:
+    """The margin towards the bounds and road boundaries that the start itself keeps: at most
+    ``margin``, and at most half the start footprint's clearance to them (the planner grows
+    the footprint's corners by the margin along both of its axes, up to margin * sqrt(2) along
+    a diagonal). A stop that the last guard ends 0.022 m from the bounds, the car turned by
+    43 deg, is no valid start at 0.02 m (unstructured-s524287-0010: every plan from there was
+    INVALID_START for the rest of the drive)."""
+    st, g = problem.start, problem.vehicle
+    fp = g.corners(st.x, st.y, st.yaw)
+    x0, y0, x1, y1 = problem.bounds
+    clear = float(min((fp[:, 0] - x0).min(), (x1 - fp[:, 0]).min(), (fp[:, 1] - y0).min(),
+                      (y1 - fp[:, 1]).min()))
+    for line in problem.boundaries:
+        clear = min(clear, polygon_polyline_distance(fp, line))
+    return margin if clear <= 0.0 else min(margin, 0.5 * clear)
 
 
 @dataclass(frozen=True)
@@ -108,15 +128,22 @@ class MarginLadder:
             # margin of a few cm), or to the bounds / a road boundary (known exactly). Out of
             # there with those returns left out and the tight margin towards the map; every
             # other return, and every box, keeps the fallback margin (module docstring).
+            st, g = problem.start, problem.vehicle
             pts = None if problem.points is None else np.asarray(problem.points, dtype=float)
             if pts is not None and len(pts):
-                st, g = problem.start, problem.vehicle
                 d = box_distance(np.array([[st.x, st.y, st.yaw]]), pts, g.length, g.width,
                                  g.rear_overhang)[0]
                 pts = pts[d > rung]
-            res = plan_path(replace(problem, points=pts),
+            fp = g.corners(st.x, st.y, st.yaw)
+            # A box (a static track's, grown from several views) that the ego stands within
+            # the margin of is left out too; its returns beyond the margin stay
+            # (unstructured-s980061-0018: a creep ended 0.05 m from a track box, every plan
+            # from there INVALID_START).
+            obstacles = tuple(o for o in problem.obstacles if polygon_distance(o, fp) > rung)
+            res = plan_path(replace(problem, points=pts, obstacles=obstacles),
                             prm.replace(safety_margin_m=rung, time_limit_s=left,
-                                        boundary_margin_m=min(prm.boundary_margin_m,
-                                                              p.tight_start_margin_m)))
+                                        boundary_margin_m=start_map_margin(
+                                            problem, min(prm.boundary_margin_m,
+                                                         p.tight_start_margin_m))))
             total += res.plan_time_s
         return LadderResult(res, rung, total, True)

@@ -28,7 +28,7 @@ from ..geometry import (
     wrap_angle,
 )
 from ..perception import DetectionParams, Track, Tracker, TrackerParams, detect
-from ..planning import PlannerParams, PlanningProblem, warm_up
+from ..planning import PlannerParams, PlanningProblem, PlanResult, warm_up
 from ..scenario.model import GoalRegion, Scenario
 from ..sensing import LidarParams, scan
 from ..traffic import (
@@ -110,10 +110,16 @@ class PredictionParams:
     max_prediction_horizon_s: float = 10.0  # the longest sweep (semistructured detours)
     semistructured_offset_m: float = 6.0  # d_s = d_g of Fig. 4: room for a lane change
     max_detour_ratio: float = 2.0  # a replan around traffic may be at most this much longer
+    # A forward plan longer than max_detour_ratio x the straight distance + 3 m (a loop, e.g.
+    # round a box to come at the goal from the other side) is weighed against a plan with
+    # reverse allowed; that one is taken when its length plus cusp_cost_m per change of
+    # direction is shorter (unstructured-s524287-0073: 25.6 m round three boxes against
+    # 3.7 m with one cusp, and the drive timed out).
+    cusp_cost_m: float = 3.0
 
     def __post_init__(self) -> None:
         _check(self, positive=("prediction_horizon_s", "semistructured_offset_m",
-                               "max_detour_ratio"))
+                               "max_detour_ratio"), non_negative=("cusp_cost_m",))
         if not self.max_prediction_horizon_s >= self.prediction_horizon_s:
             raise ValueError("max_prediction_horizon_s: must be >= prediction_horizon_s")
 
@@ -435,9 +441,15 @@ class ClosedLoop:
         problem = PlanningProblem(start=start, goal=goal_pose, vehicle=self.ego_geom,
                                   bounds=self.scenario.bounds, obstacles=tuple(obstacles),
                                   boundaries=tuple(self.boundaries), points=points)
-        out = self.ladder.plan(problem, optional=reason is ReplanReason.TRAFFIC,
-                               standing_s=standing_for(self.state, self.t),
+        optional, standing = reason is ReplanReason.TRAFFIC, standing_for(self.state, self.t)
+        out = self.ladder.plan(problem, optional=optional, standing_s=standing,
                                reverse=self.allow_reverse)
+        if out.result.found and not self.allow_reverse and not optional and self.detour(
+                out.result.length_m, start, goal_pose):
+            # a long loop forwards: a manoeuvre with reverse may be the shorter way
+            alt = self.ladder.plan(problem, standing_s=standing, reverse=True)
+            took = alt.result.found and self.manoeuvre_cost(alt.result) < out.result.length_m
+            out = replace(alt if took else out, plan_time_s=out.plan_time_s + alt.plan_time_s)
         res = out.result
         self.plan_times.append(out.plan_time_s)
         self.plans.append(PlanRecord(self.t, reason.value, res.status.name, out.plan_time_s,
@@ -450,6 +462,18 @@ class ClosedLoop:
                                             self.plans[-1].start, self.plans[-1].goal,
                                             np.asarray(res.path) if res.found else None, res.tree))
         return out
+
+    def detour(self, length_m: float, start: Pose, goal: Pose) -> bool:
+        """Whether a forward path of ``length_m`` from ``start`` to ``goal`` is a long way
+        round (PredictionParams ``max_detour_ratio``)."""
+        straight = math.hypot(goal.x - start.x, goal.y - start.y)
+        return length_m > self.p.prediction.max_detour_ratio * straight + 3.0
+
+    def manoeuvre_cost(self, res: PlanResult) -> float:
+        """A path's length plus ``cusp_cost_m`` for each change of driving direction."""
+        d = np.asarray(res.directions, dtype=float)[1:]  # (the motion reaching each pose)
+        cusps = int(np.count_nonzero(d[1:] != d[:-1]))
+        return float(res.length_m) + self.p.prediction.cusp_cost_m * cusps
 
     # ---------------------------------------------------------------- one step
     def run(self) -> SimResult:
