@@ -333,6 +333,16 @@ class FootprintChecker:
         ccfg[_kernels.C_MBND] = max(0.0, ccfg[_kernels.C_MBND] - slack_m)
         return bool(_kernels.motion_free(poses, ccfg, offsets, hit - slack_m, *rest))
 
+    def pose_valid(self, pose: FloatArray) -> bool:
+        """Whether one rear-axle pose (3,) is free: the compiled check (circles, then the exact
+        rectangle test; a footprint wholly inside a polygon has its circles' centres on
+        occupied cells, so it is hit), and, where that finds a collision, ``exact_free``'s
+        verdict (the planner's start and goal test: ~5 us instead of ~0.3 ms of numpy)."""
+        pose = np.ascontiguousarray(pose, dtype=float).reshape(1, 3)
+        if self.motion_free(pose):
+            return True
+        return bool(self.exact_free(pose)[0])
+
     def poses_free(self, poses: FloatArray) -> BoolArray:
         """(N,) exact answer: circles first, the exact check for the poses they cannot clear."""
         poses = np.asarray(poses, dtype=float).reshape(-1, 3)

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..geometry import FloatArray
+from ._compile import _jit
 
 LEFT, STRAIGHT, RIGHT = 1, 0, -1
 _NAMES = {LEFT: "L", STRAIGHT: "S", RIGHT: "R"}
@@ -75,22 +76,56 @@ class CurvePath:
     ) -> tuple[FloatArray, FloatArray]:
         """Poses (N, 3) every at most ``step_m`` metres from ``start`` (included) to the end
         (included, exact), and the driving direction (N,) (+1 forwards, -1 backwards) of the
-        motion that reaches each pose (the first pose takes the first segment's)."""
-        x, y, yaw = start
-        poses = [np.array([[x, y, yaw]])]
-        dirs = [np.array([1.0 if not self.segments or self.segments[0][1] >= 0 else -1.0])]
-        for steer, length in self.segments:
-            if abs(length) < 1e-12:
-                continue
-            n = max(1, math.ceil(abs(length) / step_m - 1e-9))
-            dist = np.linspace(length / n, length, n)
-            pts = arc_points(x, y, yaw, dist, steer / self.radius)
-            poses.append(pts)
-            dirs.append(np.full(n, 1.0 if length > 0 else -1.0))
-            x, y, yaw = float(pts[-1, 0]), float(pts[-1, 1]), float(pts[-1, 2])
-        out = np.concatenate(poses, axis=0)
-        out[:, 2] = (out[:, 2] + math.pi) % (2 * math.pi) - math.pi
-        return out, np.concatenate(dirs)
+        motion that reaches each pose (the first pose takes the first segment's): each
+        segment's signed distances as ``np.linspace(length / n, length, n)`` gives them, its
+        poses by ``arc_points``, compiled (``_sample_segments``: the same operations, the
+        same bits; tests)."""
+        segs = np.array(self.segments, dtype=float).reshape(-1, 2)
+        return _sample_segments(float(start[0]), float(start[1]), float(start[2]), segs,
+                                float(self.radius), float(step_m))
+
+
+@_jit
+def _sample_segments(x: float, y: float, yaw: float, segs: np.ndarray, radius: float,
+                     step_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """``CurvePath.sample`` of the segments ``segs`` (k, 2: steer, signed length)."""
+    total = 1
+    for i in range(segs.shape[0]):
+        length = segs[i, 1]
+        if abs(length) >= 1e-12:
+            total += max(1, math.ceil(abs(length) / step_m - 1e-9))
+    out = np.empty((total, 3))
+    dirs = np.empty(total)
+    out[0, 0], out[0, 1], out[0, 2] = x, y, yaw
+    dirs[0] = 1.0 if segs.shape[0] == 0 or segs[0, 1] >= 0 else -1.0
+    m = 1
+    for i in range(segs.shape[0]):
+        length = segs[i, 1]
+        if abs(length) < 1e-12:
+            continue
+        n = max(1, math.ceil(abs(length) / step_m - 1e-9))
+        first = length / n
+        delta = (length - first) / (n - 1) if n > 1 else 0.0
+        curvature = segs[i, 0] / radius
+        c0, s0 = math.cos(yaw), math.sin(yaw)
+        sign = 1.0 if length > 0 else -1.0
+        for q in range(n):
+            d = length if q == n - 1 else q * delta + first  # np.linspace's values
+            if abs(curvature) < 1e-12:
+                out[m, 0] = x + d * c0
+                out[m, 1] = y + d * s0
+                out[m, 2] = yaw
+            else:
+                a = yaw + curvature * d
+                out[m, 0] = x + (math.sin(a) - s0) / curvature
+                out[m, 1] = y - (math.cos(a) - c0) / curvature
+                out[m, 2] = a
+            dirs[m] = sign
+            m += 1
+        x, y, yaw = out[m - 1, 0], out[m - 1, 1], out[m - 1, 2]
+    for i in range(total):
+        out[i, 2] = (out[i, 2] + math.pi) % (2 * math.pi) - math.pi
+    return out, dirs
 
 
 def to_local(

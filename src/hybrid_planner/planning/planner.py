@@ -52,10 +52,8 @@ def plan_path(problem: PlanningProblem, params: PlannerParams | None = None) -> 
                                                      params.narrow_gap_tolerance_m))
     timings["setup_rasterise_s"] = checker.field.timings["rasterise_s"]
     timings["setup_distance_s"] = checker.field.timings["distance_s"]
-    start = problem.start.as_array()[None, :]
-    goal = problem.goal.as_array()[None, :]
-    start_ok = bool(checker.exact_free(start)[0])
-    goal_ok = bool(checker.exact_free(goal)[0])
+    start_ok = checker.pose_valid(problem.start.as_array())
+    goal_ok = checker.pose_valid(problem.goal.as_array())
     timings["setup_field_s"] = time.perf_counter() - t_start
     if not start_ok:
         return fail(FailureReason.START_COLLIDES)

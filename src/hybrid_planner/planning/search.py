@@ -103,7 +103,14 @@ def run_search(
     icfg[K.I_REVERSE] = int(params.reverse)
     icfg[K.I_INTERVAL] = params.analytic_interval_max
     icfg[K.I_MAX_EXPANSIONS] = cap_expansions
-    table = _prim_arrays(prims, params)
+    key = (id(prims), params.reverse_cost, params.steer_cost_m, params.max_steer)
+    cached = _KERNEL_TABLES.get(key)
+    if cached is None or cached[0] is not prims:
+        if len(_KERNEL_TABLES) >= _TABLES_SIZE:
+            _KERNEL_TABLES.clear()
+        cached = (prims, _prim_arrays(prims, params))
+        _KERNEL_TABLES[key] = cached
+    table = cached[1]
 
     cap = 1024
     st = np.zeros(K.T_SIZE, dtype=np.int64)
@@ -396,25 +403,34 @@ def assemble_path(
     outcome: SearchOutcome, params: PlannerParams, wheelbase_m: float
 ) -> tuple[FloatArray, FloatArray]:
     """The dense raw path (M, 3) and directions (M,): every primitive's samples along the node
-    chain, then the analytic curve sampled at ``collision_step_m``, ending exactly at the goal."""
+    chain, then the analytic curve sampled at ``collision_step_m``, ending exactly at the goal.
+    The motions are rotated into their nodes' frames all at once (the same products and sums
+    per sample as one motion at a time)."""
     prims = outcome.primitives or primitives_for(params, wheelbase_m)
     first = outcome.node_poses[0]
     poses = [first[None, :]]
     dirs = [np.zeros(1)]
-    motions = list(zip(outcome.node_poses[:-1], outcome.node_primitives[1:], strict=True))
-    for i, (pose, prim_index) in enumerate(motions):
-        prim = prims[prim_index]
-        if outcome.snapped_motion is not None and i == len(motions) - 1:
-            poses.append(np.asarray(outcome.snapped_motion))
-            dirs.append(np.full(len(outcome.snapped_motion), float(prim.direction)))
-            continue
-        x, y, yaw = pose
-        c, s = math.cos(yaw), math.sin(yaw)
-        local = prim.samples
-        poses.append(np.stack([x + c * local[:, 0] - s * local[:, 1],
-                               y + s * local[:, 0] + c * local[:, 1],
-                               yaw + local[:, 2]], axis=1))
-        dirs.append(np.full(len(local), float(prim.direction)))
+    nodes = np.asarray(outcome.node_poses[:-1])
+    indices = list(outcome.node_primitives[1:])
+    snapped = outcome.snapped_motion is not None and len(indices) > 0
+    rotated = indices[:-1] if snapped else indices
+    if rotated:
+        samples, prim_dirs = _prim_samples(prims)
+        k = np.asarray(rotated, dtype=np.intp)
+        local = samples[k]  # (n, K, 3)
+        at = nodes[:len(rotated)]
+        c = np.array([math.cos(yaw) for yaw in at[:, 2]])[:, None]
+        s = np.array([math.sin(yaw) for yaw in at[:, 2]])[:, None]
+        x, y, yaw = at[:, 0:1], at[:, 1:2], at[:, 2:3]
+        block = np.stack([x + c * local[..., 0] - s * local[..., 1],
+                          y + s * local[..., 0] + c * local[..., 1],
+                          yaw + local[..., 2]], axis=2)
+        poses.append(block.reshape(-1, 3))
+        dirs.append(np.repeat(prim_dirs[k], local.shape[1]))
+    if snapped:
+        motion = np.asarray(outcome.snapped_motion)
+        poses.append(motion)
+        dirs.append(np.full(len(motion), float(prims[indices[-1]].direction)))
     if outcome.curve is not None:
         last = outcome.node_poses[-1]
         cp, cd = outcome.curve.sample((float(last[0]), float(last[1]), float(last[2])),
@@ -430,3 +446,23 @@ def assemble_path(
     keep[1:] = np.hypot(*np.diff(path[:, :2], axis=0).T) > 1e-9
     keep[1:] |= np.abs(np.diff(path[:, 2])) > 1e-9
     return path[keep], directions[keep]
+
+
+# Per primitive table (the lru-cached tuple of ``primitive_table``, kept alive here so that
+# its id stays its own): the stacked samples (P, K, 3) and directions (P,) of
+# ``assemble_path``, and the kernel arrays of ``_prim_arrays`` per cost setting.
+_TABLES: dict[int, tuple[tuple[Primitive, ...], FloatArray, FloatArray]] = {}
+_KERNEL_TABLES: dict[tuple[int, float, float, float], tuple[tuple[Primitive, ...],
+                                                          tuple[np.ndarray, ...]]] = {}
+_TABLES_SIZE = 64
+
+
+def _prim_samples(prims: tuple[Primitive, ...]) -> tuple[FloatArray, FloatArray]:
+    got = _TABLES.get(id(prims))
+    if got is None or got[0] is not prims:
+        if len(_TABLES) >= _TABLES_SIZE:
+            _TABLES.clear()
+        got = (prims, np.stack([p.samples for p in prims]),
+               np.array([float(p.direction) for p in prims]))
+        _TABLES[id(prims)] = got
+    return got[1], got[2]
