@@ -99,12 +99,24 @@ class CommonRoadParams:
     the path's end), and the duration from the plan's forward and reverse lengths (at the
     desired and the reverse speed) with slack, plus ``cusp_extra_s`` per change of
     direction.
+
+    ``sensor_range_m`` is the ego's LiDAR (written as ``sensor.range_m``). When a goal
+    region's time window needs more speed than the ego can stop from within it, the scene
+    states a longer one: the shortest from which the closed loop's own stopping rule (its
+    danger check) stops the ego from the needed speed, at most ``max_sensor_range_m`` (a
+    sensor given longer than that is kept). A drive so raised above ``ease_above_mps`` follows
+    the route eased by a Gaussian of ``ease_time_s`` of driving (a lane change the route
+    planner makes over a few metres would otherwise slow it to a crawl from far ahead), when
+    the car centred on the eased route leaves the lanelets nowhere the route does not.
     """
 
     margin_m: float = 15.0
     goal_ahead_m: float = 40.0
     min_goal_ahead_m: float = 10.0
     sensor_range_m: float = 10.0
+    max_sensor_range_m: float = 60.0
+    ease_above_mps: float = 10.0
+    ease_time_s: float = 0.5
     time_goal_stop: bool = True
     min_speed_mps: float = 2.0
     stop_margin_m: float = 1.0
@@ -134,6 +146,11 @@ class CommonRoadParams:
             raise ValueError("road: must be 'auto', 'lanelets' or 'none'")
         if not 0.0 < self.dt_s <= 1.0:
             raise ValueError("dt_s: must lie in (0, 1]")
+        for name in ("sensor_range_m", "max_sensor_range_m"):
+            if not (math.isfinite(getattr(self, name)) and getattr(self, name) > 0.0):
+                raise ValueError(f"{name}: must be a finite number > 0")
+        if not self.ease_time_s >= 0.0:
+            raise ValueError("ease_time_s: must be >= 0")
         if not 0.0 < self.min_duration_s <= self.max_duration_s:
             raise ValueError("min_duration_s: must lie in (0, max_duration_s]")
 
@@ -492,6 +509,43 @@ def _stop_speed(v: VehicleGeometry, sensor_range_m: float, decel_mps2: float,
     return math.sqrt(2.0 * decel_mps2 * ahead) if ahead > 0 else 0.5
 
 
+def _sensor_for(v: VehicleGeometry, speed_mps: float, max_range_m: float) -> float:
+    """The shortest LiDAR range (m, at most ``max_range_m``) from whose reach along the path
+    the closed loop's own rule stops the ego from ``speed_mps``: its danger check's braking,
+    reaction and buffer (``sim.danger.stopping_speed``), the sensor at the rear axle."""
+    from ..sim.danger import DangerParams
+
+    d = DangerParams()
+    reach = (speed_mps * d.reaction_s + speed_mps**2 / (2.0 * d.braking_mps2)
+             + d.stop_buffer_m)
+    return min(math.ceil(reach + (v.length - v.rear_overhang)), max_range_m)
+
+
+def _loop_stop_speed(v: VehicleGeometry, sensor_range_m: float) -> float:
+    """The speed the closed loop's danger check allows with a ``sensor_range_m`` LiDAR at the
+    rear axle (``sim.danger.stopping_speed`` of its reach along the path)."""
+    from ..sim.danger import DangerParams, stopping_speed
+
+    return stopping_speed(sensor_range_m - (v.length - v.rear_overhang), DangerParams())
+
+
+def _ease(line: FloatArray, sigma_m: float, step_m: float = 0.25) -> FloatArray:
+    """``line`` resampled every ``step_m`` and smoothed along its length by a Gaussian of
+    ``sigma_m`` (its ends mirrored, so they stay where they are)."""
+    d = np.hypot(*np.diff(line, axis=0).T)
+    s = np.concatenate([[0.0], np.cumsum(d)])
+    t = np.arange(0.0, s[-1], step_m)
+    q = np.column_stack([np.interp(t, s, line[:, 0]), np.interp(t, s, line[:, 1])])
+    n = min(int(3.0 * sigma_m / step_m), len(q) - 1)
+    if n < 1:
+        return np.asarray(line, dtype=float)
+    k = np.exp(-0.5 * (np.arange(-n, n + 1) * step_m / sigma_m) ** 2)
+    k /= k.sum()
+    pad = np.vstack([2.0 * q[0] - q[n:0:-1], q, 2.0 * q[-1] - q[-2:-n - 2:-1]])
+    return np.column_stack([np.convolve(pad[:, 0], k, "valid"),
+                            np.convolve(pad[:, 1], k, "valid")])
+
+
 def convert_commonroad(path: str | Path, planning_problem_id: int | None = None,
                        params: CommonRoadParams | None = None) -> CommonRoadImport:
     """Import one planning problem of a CommonRoad file (the lowest id when none is given).
@@ -548,10 +602,11 @@ def convert_commonroad(path: str | Path, planning_problem_id: int | None = None,
     # what the sensor lets the ego stop within.
     limits = VehicleLimits()
     v_stop = _stop_speed(ev, p.sensor_range_m, limits.max_decel_mps2, p.stop_margin_m)
+    sensor_range = p.sensor_range_m
     wish = speed0 if speed0 >= p.min_speed_mps else p.min_speed_mps
     if vgoal is not None and vgoal[1] > 0.0:
         wish = min(max(wish, vgoal[0]), vgoal[1])
-    desired = round(max(min(wish, v_stop, limits.max_speed_mps), 0.5), 2)
+    desired = round(max(min(wish, v_stop, MAX_SPEED_MPS), 0.5), 2)
     if desired < wish - 0.005:
         notes.append(f"ego: desired speed {desired:.1f} m/s instead of {wish:.1f} (the recorded "
                      f"start speed{' in the goal speed interval' if vgoal else ''}): the "
@@ -594,7 +649,22 @@ def convert_commonroad(path: str | Path, planning_problem_id: int | None = None,
                 if vgoal is not None and vgoal[1] > 0.0:
                     needed = min(needed, vgoal[1])
                 if needed > desired:
-                    faster = round(min(needed, v_stop, limits.max_speed_mps), 2)
+                    faster = round(min(needed, v_stop, MAX_SPEED_MPS), 2)
+                    if faster < needed and p.max_sensor_range_m > p.sensor_range_m:
+                        # The goal's time window asks for more speed than the sensor lets
+                        # the ego stop from: the scene states a longer sensor, the shortest
+                        # from which the loop stops it (at most max_sensor_range_m).
+                        want = min(needed, MAX_SPEED_MPS)
+                        longer = _sensor_for(ev, want, p.max_sensor_range_m)
+                        if longer > sensor_range:
+                            sensor_range = longer
+                            v_stop = max(v_stop, _loop_stop_speed(ev, sensor_range))
+                            notes.append(
+                                f"sensor: range {sensor_range:g} m instead of "
+                                f"{p.sensor_range_m:g}: the goal's time window needs "
+                                f"{want:.1f} m/s, and the ego must stop within what it sees "
+                                f"(at most {p.max_sensor_range_m:g} m)")
+                        faster = round(min(needed, v_stop, MAX_SPEED_MPS), 2)
                     if faster > desired:
                         notes.append(f"ego: desired speed {faster:.1f} m/s instead of "
                                      f"{desired:.1f}: the goal region lies "
@@ -606,6 +676,26 @@ def convert_commonroad(path: str | Path, planning_problem_id: int | None = None,
                                      f"{needed / 1.2:.1f} m/s, more than the ego can stop "
                                      "within its sensor range or drive")
                     desired = max(faster, desired)
+                    if desired > p.ease_above_mps and p.ease_time_s > 0.0:
+                        # Faster than the paper's sensor allows: a route's kinks (a lane change
+                        # of the route planner over a few metres) would slow the ego to a
+                        # crawl from far ahead; eased over ease_time_s of driving, where the
+                        # car centred on it stays on the lanelets as on the route.
+                        eased = _ease(full, p.ease_time_s * desired)
+                        if drivable is None or _off_road(eased, drivable, ev)[0] <= \
+                                _off_road(full, drivable, ev)[0]:
+                            dev = max(LineString(eased).distance(Point(q)) for q in full)
+                            full = eased
+                            s_begin = LineString(full).project(Point(sx_c, sy_c))
+                            through = _route_piece(full, s_begin, region) or through
+                            s_in, s_out = through
+                            depth = min(p.goal_depth_m, 0.5 * (s_out - s_in))
+                            s_goal = 0.5 * (s_in + s_out)
+                            notes.append(f"reference path: the route eased over "
+                                         f"{p.ease_time_s * desired:.1f} m (a Gaussian of "
+                                         f"{p.ease_time_s:g} s at {desired:.1f} m/s; at most "
+                                         f"{dev:.2f} m from the route): the ego drives faster "
+                                         f"than {p.ease_above_mps:g} m/s")
 
                 def s_at(t: float) -> float:  # along the route at desired speed, from speed0
                     a = limits.max_accel_mps2 if desired > speed0 else -limits.max_decel_mps2
@@ -733,7 +823,7 @@ def convert_commonroad(path: str | Path, planning_problem_id: int | None = None,
         if vgoal is not None and vgoal[1] > 0.0:
             needed = min(needed, vgoal[1])  # the goal's speed interval comes first
         if needed > desired:
-            faster = round(min(needed, v_stop, limits.max_speed_mps), 2)
+            faster = round(min(needed, v_stop, MAX_SPEED_MPS), 2)
             notes.append(f"ego: desired speed {faster:.1f} m/s instead of {desired:.1f}: "
                          f"{route_length:.0f} m to the goal before its time step {tgoal[1]:g}"
                          + (" needs 1.2 x " f"{route_length / ((tgoal[1] - t0) * dt):.1f} m/s, "
@@ -972,7 +1062,7 @@ def convert_commonroad(path: str | Path, planning_problem_id: int | None = None,
         road=road,
         vehicles=tuple(vehicles),
         planner=tuple(sorted(dict(p.planner).items())),
-        sensor=replace(SensorSpec(), range_m=p.sensor_range_m),
+        sensor=replace(SensorSpec(), range_m=sensor_range),
     )
     if straight and p.plan_reference and statics:
         scenario = _planned_reference(scenario, p, notes)

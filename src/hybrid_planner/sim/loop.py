@@ -305,9 +305,12 @@ class ClosedLoop:
         self.ego_geom = ego_geom = scenario.ego.vehicle
         self.limits = VehicleLimits(
             max_reverse_speed_mps=VelocityParams().max_reverse_speed_mps)
-        # the ego's own: with the scenario's steering rate (None, the default: instant)
-        self.ego_limits = replace(self.limits,
-                                  max_steer_rate_deg_s=scenario.ego.max_steer_rate_deg_s)
+        # the ego's own: with the scenario's steering rate (None, the default: instant), and
+        # as fast as its desired speed when that is above the 10 m/s default (a converted
+        # road scene; the velocity planner never asks for more than the desired speed)
+        self.ego_limits = replace(
+            self.limits, max_steer_rate_deg_s=scenario.ego.max_steer_rate_deg_s,
+            max_speed_mps=max(self.limits.max_speed_mps, scenario.ego.desired_speed))
         self.noise = scenario.uncertainty.model_noise
         self.lidar = LidarParams.from_spec(scenario.sensor)
         self.det_params = DetectionParams.for_sensor(
@@ -582,7 +585,12 @@ class ClosedLoop:
         """Never outdrive the sensor: the speed from which the ego stops before the first
         static return or map crossing on its path and before the end of its sensor's reach
         along the path (sim/danger.py)."""
-        poses, s_vals = self.ahead()
+        # over the sensor's reach when that is longer than the danger look-ahead (a sensor
+        # longer than the paper's 10 m): what it sees that far ahead limits the speed too
+        f = self.follow
+        sel = (f.s_values >= f.s - 0.5) & (f.s_values <= f.s + max(
+            self.p.danger.lookahead_m, self.sensor_reach_m + 0.5))
+        poses, s_vals = f.poses[sel], f.s_values[sel]
         front = s_vals >= self.follow.s
         pts = self.passed_close(np.concatenate([self.static_pts, self.near_map()], axis=0),
                                 0.0)
