@@ -89,6 +89,32 @@ def test_regression_creep_along_a_path_blocked_only_within_the_margin() -> None:
     assert hard.mode is Behaviour.SAFE_STOP and preferred_speed(hard, 3.0, 2.0, P) == 0.0
 
 
+def test_regression_an_occupied_goal_is_waited_for_never_a_stop() -> None:
+    """unstructured-s429594-0017: a vehicle that stopped on the goal, tracked anew and too
+    slow to count as moving, looked static; every plan was INVALID_GOAL and the drive ended
+    ``stopped`` 1 m short. An occupied goal is no proof that no way exists: wait (at the
+    waiting rate), never ``stopped``; a plan found later drives on."""
+    state, action, _ = behave(BehaviourState(), obs(danger=BLOCKED_HARD), P)
+    assert action.replan is ReplanReason.BLOCKED
+    state, changes = after_plan(state, obs(danger=BLOCKED_HARD),
+                                PlanOutcome(found=False, goal_occupied=True), P)
+    assert state.mode is Behaviour.WAIT_FOR_GAP and state.no_path
+    assert [c.reason for c in changes] == ["goal occupied: waiting"]
+    assert preferred_speed(state, 3.0, 2.0, P) == 0.0
+    assert not is_stopped(state, 1.0 + 5 * P.stopped_after_s, 1.0, P)
+    # (without the goal occupied, the same failure is a safe stop that ends the drive)
+    stop, _ = after_plan(behave(BehaviourState(), obs(danger=BLOCKED_HARD), P)[0],
+                         obs(danger=BLOCKED_HARD), PlanOutcome(found=False), P)
+    assert stop.mode is Behaviour.SAFE_STOP
+    assert is_stopped(stop, 1.0 + P.stopped_after_s, 1.0, P)
+    # re-planned while it waits; a plan found drives on
+    t = 1.0 + P.retry_period_s
+    state, action, _ = behave(state, obs(t=t, danger=BLOCKED_HARD), P)
+    assert action.replan is not None
+    state, _ = after_plan(state, obs(t=t, danger=BLOCKED_HARD), PlanOutcome(found=True), P)
+    assert state.mode is Behaviour.FOLLOW
+
+
 def test_creep_ends_when_the_path_clears() -> None:
     state = BehaviourState(mode=Behaviour.CREEP, last_try_t=0.0)
     state, action, changes = behave(state, obs(t=2.0), P)

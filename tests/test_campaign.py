@@ -27,6 +27,7 @@ from hybrid_planner.evaluation.campaign import (
     tasks_from_generator,
 )
 from hybrid_planner.evaluation.summary import summarize
+from hybrid_planner.planning import PlannerParams
 from hybrid_planner.scenario.generate import write_generated
 
 from ._paths import ROOT
@@ -220,7 +221,7 @@ def test_evaluate_command_writes_results_summary_and_report(tmp_path: Path,
     # and no figure re-runs (those would need the real closed loop).
     monkeypatch.setattr("hybrid_planner.evaluation.campaign.SimulateRunner",
                         lambda figure_dir, results_dir=None, **_: fake_ok)
-    monkeypatch.setattr(cmd, "_figure_maker", lambda tasks: None)
+    monkeypatch.setattr(cmd, "_figure_maker", lambda tasks, *_: None)
     out = tmp_path / "ev"
     write_generated("semistructured", 5, 7, tmp_path / "dir")
     assert main(["evaluate", str(tmp_path / "dir"), "--out", str(out), "--workers", "2"]) == 0
@@ -313,3 +314,34 @@ def test_save_results_keeps_each_full_result_equal_to_a_fresh_drive(tmp_path: Pa
     assert not stale.exists()
     # Cluster workers may not share the folder: refused up front, one line.
     assert main([*cmd, "--dask", "tcp://127.0.0.1:8786"]) == 2
+
+
+def test_no_plan_deadline_drives_with_expansion_budgets_only(tmp_path: Path) -> None:
+    """--no-plan-deadline: the closed loop's 0.8 s and the planner's time limit lifted (plans
+    end by their expansion budgets), the saved result equal to a fresh drive with the same
+    settings; without the flag, the defaults."""
+    import hybrid_planner as hp
+    from hybrid_planner.evaluation.campaign import load_full_result, simulate_kwargs
+
+    source = ROOT / "examples" / "fig10_unstructured.yaml"
+    scenario = hp.load_scenario(source)
+    assert simulate_kwargs(scenario) == {}
+    kw = simulate_kwargs(scenario, plan_deadline=False)
+    assert kw["params"].timing.plan_time_limit_s == 3600.0
+    assert kw["planner_params"].time_limit_s == 3600.0
+    # the rest as the scenario's own planner settings
+    assert kw["planner_params"].replace(time_limit_s=1.0) == PlannerParams.from_overrides(
+        scenario.planner_overrides).replace(time_limit_s=1.0)
+    scenarios = tmp_path / "in"
+    scenarios.mkdir()
+    (scenarios / source.name).write_bytes(source.read_bytes())
+    out = tmp_path / "out"
+    assert main(["evaluate", str(scenarios), "--out", str(out), "--save-results",
+                 "--no-plan-deadline", "--workers", "1", "--no-progress"]) == 0
+    saved = load_full_result(out / "results" / f"{scenario.name}-seed0.json.gz")
+    fresh = hp.simulate(scenario, seed=0, **kw).to_dict()
+    for d in (saved, fresh):
+        for key in _WALL_CLOCK:
+            d.pop(key)
+    assert saved == fresh and saved["outcome"] == "reached_goal"
+    assert "without the wall-clock deadline" in (out / "report.md").read_text()

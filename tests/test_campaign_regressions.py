@@ -26,6 +26,11 @@ drive is the same on a loaded machine as on an idle one; the campaigns ran with 
   same on any machine. The start rung now leaves that box out (sim/ladder.py;
   tests/test_passing_close.py), and since ``ClosedLoop.detour`` the drive takes a reverse
   manoeuvre at 3 s instead of the loop that led there (13.2 s to the goal, 29.3 s before).
+- ``unstructured-s429594-0017`` (``stopped``, this session's fresh seed, loaded machine): after
+  plans that timed out, a B-ORCA car stood on the goal, tracked anew and too slow to count as
+  moving; every plan INVALID_GOAL, ``safe_stop`` for 10 s, ``stopped`` 1 m short. An occupied
+  goal is waited for (sim/behaviour.py ``after_plan``, ``PlanOutcome.goal_occupied``;
+  tests/test_behaviour.py). Driven with an expansion budget of 6,000 in place of the deadline.
 """
 
 from __future__ import annotations
@@ -134,3 +139,12 @@ def test_regression_creep_to_a_track_box_after_timed_out_plans_plans_out_again()
     _, r = _drive("unstructured", 980061, 18, max_expansions=8000)
     assert r.outcome == "reached_goal" and r.collision is None and r.min_clearance_m > 0.0
     assert not [p for p in r.plans if p.status == "INVALID_START"]
+
+
+@pytest.mark.slow  # ~7 s of CPU: the transition is unit-tested in tests/test_behaviour.py
+def test_regression_a_car_standing_on_the_goal_is_waited_for() -> None:
+    # (before the fix, the drive ended stopped with this budget, and with 10,000)
+    _, r = _drive("unstructured", 429594, 17, max_expansions=6000)
+    assert r.outcome == "reached_goal" and r.collision is None and r.min_clearance_m > 0.0
+    waits = [b for b in r.behaviour if b.reason == "goal occupied: waiting"]
+    assert waits and not [b for b in r.behaviour if b.to == "safe_stop"]

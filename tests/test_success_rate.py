@@ -2,8 +2,16 @@
 
 20 generated scenes of each environment (generator seed 0, indices 0-19), each driven with
 simulation seed index % 3 (so three simulation seeds between them), through the campaign
-runner on two workers. Asserted: no collision, no error, and a reached-goal floor a little
-under what the loop reaches today. Raise the floors as later work improves it.
+runner on two workers, without the plans' wall-clock deadline (``SimulateRunner(
+plan_deadline=False)``, what ``evaluate --no-plan-deadline`` drives): every search ends by
+its expansion budgets, so the drives are the same under any load, and the floors can be
+what the loop reaches (with the 0.8 s deadline they had to stay one under: on the shared
+machine the same drive could end differently under a different load). Asserted: no
+collision, no error, and the reached-goal floors. Lower them only for a reason you write
+down.
+
+Measured without the deadline (session 5, main ce6163d plus --no-plan-deadline, at a load
+average of 16): unstructured 20 of 20, semistructured 20 of 20.
 
 Measured (docs/closed_loop.md, "Success rate"): unstructured 20 of 20 reached, semistructured
 19 of 20 (semistructured-s0-0006, seed 0, a timeout waiting for an oncoming car) before the
@@ -18,13 +26,18 @@ from typing import Any
 
 import pytest
 
-from hybrid_planner.evaluation.campaign import Task, run_campaign, tasks_from_generator
+from hybrid_planner.evaluation.campaign import (
+    SimulateRunner,
+    Task,
+    run_campaign,
+    tasks_from_generator,
+)
 
 SCENES = 20
 GEN_SEED = 0
 SIM_SEEDS = 3
-# Reached-goal floors (of SCENES), a little under today's measurement.
-FLOOR = {"unstructured": 19, "semistructured": 19}
+# Reached-goal floors (of SCENES): the deterministic drives' measurement.
+FLOOR = {"unstructured": 20, "semistructured": 20}
 
 
 def _tasks() -> list[Task]:
@@ -39,7 +52,8 @@ def _tasks() -> list[Task]:
 @pytest.fixture(scope="module")
 def records(tmp_path_factory: pytest.TempPathFactory) -> list[dict[str, Any]]:
     out: Path = tmp_path_factory.mktemp("success-rate")
-    run = run_campaign(_tasks(), out, workers=2, time_limit_s=300)
+    run = run_campaign(_tasks(), out, runner=SimulateRunner(plan_deadline=False), workers=2,
+                       time_limit_s=300)
     return [dict(r) for r in run.records]
 
 

@@ -39,6 +39,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--save-results", action="store_true",
                         help="also keep every full result.json (all agents' states) as "
                              "DIR/results/<scenario>-seed<N>.json.gz")
+    parser.add_argument("--no-plan-deadline", action="store_true",
+                        help="plans end by their expansion budgets only, without the 0.8 s "
+                             "wall-clock deadline: the same drives on a loaded machine as on an "
+                             "idle one (plan times are still measured)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -115,13 +119,14 @@ def _task_index(tasks: Sequence[Any]) -> dict[tuple[str, int], int]:
     return {t.key: i for i, t in enumerate(tasks)}
 
 
-def _figure_maker(tasks: Sequence[Any]) -> Any:
+def _figure_maker(tasks: Sequence[Any], plan_deadline: bool = True) -> Any:
     """Re-runs a failed scenario to draw its figure when its worker could not (Dask workers on
     other machines); None when the figure module is not there."""
     try:
         from ..viz.figure import save_figure
     except ImportError:
         return None
+    from ..evaluation.campaign import simulate_kwargs
     by_key: dict[tuple[str, int], int] = {}
 
     def make(record: dict[str, Any], path: Path) -> None:
@@ -131,15 +136,17 @@ def _figure_maker(tasks: Sequence[Any]) -> Any:
             by_key.update(_task_index(tasks))
         task = tasks[by_key[(record["scenario"], record["seed"])]]
         scenario = task.load()
-        save_figure(scenario, simulate(scenario, seed=task.seed), path)
+        save_figure(scenario, simulate(scenario, seed=task.seed,
+                                       **simulate_kwargs(scenario, plan_deadline)), path)
 
     return make
 
 
 def _make_replays(tasks: Sequence[Any], records: Iterable[Any], folder: Path,
-                  limit: int = 50) -> Iterator[Any]:
+                  limit: int = 50, plan_deadline: bool = True) -> Iterator[Any]:
     """Replays of the failed runs that have none (Dask workers cannot write them here): each
     costs a re-run, so at most ``limit``; a failure to make one is noted, never fatal."""
+    from ..evaluation.campaign import simulate_kwargs
     from ..evaluation.html_report import replay_filename
     from ..sim.loop import simulate
     from ..sim.recording import Recording
@@ -161,7 +168,8 @@ def _make_replays(tasks: Sequence[Any], records: Iterable[Any], folder: Path,
             try:
                 scenario = task.load()
                 recording = Recording()
-                result = simulate(scenario, seed=task.seed, recorder=recording)
+                result = simulate(scenario, seed=task.seed, recorder=recording,
+                                  **simulate_kwargs(scenario, plan_deadline))
                 folder.mkdir(parents=True, exist_ok=True)
                 name = replay_filename(scenario.name, task.seed)
                 save_replay(scenario, result.to_dict(), recording, folder / name)
@@ -287,7 +295,8 @@ def _evaluate(args: argparse.Namespace, tasks: Sequence[Any], what: str, out: Pa
             stale.unlink(missing_ok=True)
     runner = SimulateRunner(None if args.dask else str((out / FIGURES_DIR).resolve()),
                             None if results_dir is None else str(results_dir.resolve()),
-                            replay_dir=None if args.dask else str((out / REPLAYS_DIR).resolve()))
+                            replay_dir=None if args.dask else str((out / REPLAYS_DIR).resolve()),
+                            plan_deadline=not args.no_plan_deadline)
     progress = _Progress(enabled=not args.no_progress and sys.stderr.isatty())
     t0 = time.perf_counter()
     try:
@@ -299,6 +308,9 @@ def _evaluate(args: argparse.Namespace, tasks: Sequence[Any], what: str, out: Pa
     wall = time.perf_counter() - t0
     notes = [what, f"{result.ran} run now, {result.skipped} already in results.jsonl; "
              f"wall time of this invocation {wall:.1f} s"]
+    if args.no_plan_deadline:
+        notes.append("plans without the wall-clock deadline (--no-plan-deadline): each search "
+                     "ends by its expansion budgets")
     if result.torn_tail:
         notes.append("the last line of results.jsonl was torn (an interrupted write) and was "
                      "dropped; that scenario ran again")
@@ -314,10 +326,11 @@ def _evaluate(args: argparse.Namespace, tasks: Sequence[Any], what: str, out: Pa
                      "left out of this report")
     # One pass over results.jsonl (streamed, never all in memory) feeds the summary,
     # report.md and report.html together.
-    outputs = CampaignOutputs(out, figure_maker=_figure_maker(tasks))
+    outputs = CampaignOutputs(out, figure_maker=_figure_maker(tasks, not args.no_plan_deadline))
     records: Iterable[Any] = result.stream
     if args.dask:  # the workers could not write here: replay the failures now
-        records = _make_replays(tasks, records, out / REPLAYS_DIR)
+        records = _make_replays(tasks, records, out / REPLAYS_DIR,
+                                plan_deadline=not args.no_plan_deadline)
     try:
         for rec in records:
             outputs.add(rec)

@@ -204,6 +204,25 @@ def load_full_result(path: str | Path) -> Any:
     return json.loads(gzip.decompress(Path(path).read_bytes()).decode("utf-8"))
 
 
+NO_DEADLINE_S = 3600.0  # the largest time_limit_s PlannerParams takes: no deadline at all
+
+
+def simulate_kwargs(scenario: Scenario, plan_deadline: bool = True) -> dict[str, Any]:
+    """Keyword arguments of ``simulate`` for a campaign's drive: none by default; without the
+    plan deadline, the closed loop's 0.8 s (``TimingParams.plan_time_limit_s``) and the
+    planner's ``time_limit_s`` are lifted, so that every search ends by its expansion budgets
+    alone (``max_expansions``, the ladder's reverse and optional budgets) and a drive is the
+    same on a loaded machine as on an idle one (the plans' wall times are still measured)."""
+    if plan_deadline:
+        return {}
+    from ..planning import PlannerParams
+    from ..sim.loop import SimParams, TimingParams
+
+    planner = PlannerParams.from_overrides(scenario.planner_overrides)
+    return {"params": SimParams(timing=TimingParams(plan_time_limit_s=NO_DEADLINE_S)),
+            "planner_params": planner.replace(time_limit_s=NO_DEADLINE_S)}
+
+
 @dataclass(frozen=True)
 class SimulateRunner:
     """The default runner: the closed loop, as the ``result.json`` object.
@@ -214,19 +233,22 @@ class SimulateRunner:
     set, every run's full result (all agents' states) is kept there as
     :func:`result_filename` (``result_file`` in the record names it). With ``replay_dir``
     set, a run that did not reach its goal also writes its ``replay.html`` there (``replay``
-    in the record names it; a failure is noted as ``replay_error``).
+    in the record names it; a failure is noted as ``replay_error``). With ``plan_deadline``
+    False, the plans have no wall-clock deadline (:func:`simulate_kwargs`).
     """
 
     figure_dir: str | None = None
     results_dir: str | None = None
     replay_dir: str | None = None
+    plan_deadline: bool = True
 
     def __call__(self, scenario: Scenario, seed: int) -> Record:
         from ..sim.loop import simulate
         from ..sim.recording import Recording
 
         recording = Recording() if self.replay_dir is not None else None
-        result = simulate(scenario, seed=seed, recorder=recording)
+        result = simulate(scenario, seed=seed, recorder=recording,
+                          **simulate_kwargs(scenario, self.plan_deadline))
         if self.results_dir is not None:
             folder = Path(self.results_dir)
             folder.mkdir(parents=True, exist_ok=True)

@@ -21,8 +21,9 @@ The behaviours:
   found: along it at the creep speed, re-planning at a low rate.
 - ``YIELD``: the path ahead is blocked by a moving vehicle; the velocity planner holds back;
   after ``yield_before_replan_s`` a way round is sought.
-- ``WAIT_FOR_GAP``: no plan exists now while traffic is in view: stand and re-plan at a low
-  rate; waiting for traffic is never failure (the drive ends ``timeout`` if time runs out).
+- ``WAIT_FOR_GAP``: no plan exists now while traffic is in view (or something stands on the
+  goal itself): stand and re-plan at a low rate; waiting for traffic is never failure (the
+  drive ends ``timeout`` if time runs out).
 - ``SAFE_STOP``: no plan exists and nothing that moves is in view: brake, re-plan at a low
   rate; after ``stopped_after_s`` standing here the drive ends ``stopped`` (``stop_reason``).
 - ``ARRIVED``: at the goal.
@@ -166,6 +167,7 @@ class PlanOutcome:
     refused: bool = False  # found, but the loop did not take it (a long way round traffic)
     manoeuvre_until_s: float = 0.0  # arc length of the last cusp on the new path (0: none)
     give_way_until_s: float = 0.0  # a give-way plan: arc length where it is back in its lane
+    goal_occupied: bool = False  # not found: the drive's goal pose itself collides
 
 
 @dataclass(frozen=True)
@@ -441,6 +443,12 @@ def after_plan(state: BehaviourState, obs: Observation, outcome: PlanOutcome,
     # A plan that failed ends a wait at the lane-entry gate (its path is blocked now): from
     # here on the ego waits without a plan, re-planning at the retry rate.
     state = replace(state, gate_s=math.inf, gate_since=None, gave_way=False)
+    if outcome.goal_occupied and reason is not ReplanReason.TRAFFIC:
+        # Something stands on the goal itself: no search proved that no way exists (a
+        # vehicle that stopped there, tracked anew and too slow to count as moving, looked
+        # static: unstructured-s429594-0017 ended stopped 1 m short). Wait for the goal to
+        # clear, re-planning at the waiting rate; a goal that never clears ends in timeout.
+        return _to(state, Behaviour.WAIT_FOR_GAP, t, "goal occupied: waiting", out), tuple(out)
     if reason is ReplanReason.BLOCKED and not obs.danger.hard:
         # blocked only within the margin: the path is still free, just tighter than wanted
         return _to(state, Behaviour.CREEP, t, "no plan; path free within the margin",

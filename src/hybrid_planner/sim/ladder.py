@@ -95,11 +95,15 @@ class MarginLadder:
         self.base, self.p = base, p
 
     def plan(self, problem: PlanningProblem, optional: bool = False,
-             standing_s: float = 0.0, reverse: bool = False) -> LadderResult:
+             standing_s: float = 0.0, reverse: bool = False,
+             time_limit_s: float | None = None) -> LadderResult:
         """Plan ``problem``; ``optional`` plans get a small expansion budget and no last resort;
         ``standing_s`` is how long the ego has stood still; ``reverse`` allows reverse
-        driving (Reeds-Shepp, the planner's reverse costs) on every rung."""
+        driving (Reeds-Shepp, the planner's reverse costs) on every rung; ``time_limit_s``,
+        when given, is what is left of the real-time budget (at most the base's)."""
         p, prm = self.p, self.base
+        if time_limit_s is not None:
+            prm = prm.replace(time_limit_s=max(min(prm.time_limit_s, time_limit_s), 1e-3))
         if reverse:
             prm = prm.replace(reverse=True,
                               max_expansions=min(prm.max_expansions, p.reverse_expansions))

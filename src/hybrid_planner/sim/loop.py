@@ -447,10 +447,13 @@ class ClosedLoop:
         optional, standing = reason is ReplanReason.TRAFFIC, standing_for(self.state, self.t)
         out = self.ladder.plan(problem, optional=optional, standing_s=standing,
                                reverse=self.allow_reverse)
-        if out.result.found and not self.allow_reverse and not optional and self.detour(
-                out.result.length_m, start, goal_pose):
-            # a long loop forwards: a manoeuvre with reverse may be the shorter way
-            alt = self.ladder.plan(problem, standing_s=standing, reverse=True)
+        left = self.ladder.base.time_limit_s - out.plan_time_s
+        if out.result.found and not self.allow_reverse and not optional \
+                and left > self.p.ladder.min_budget_s \
+                and self.detour(out.result.length_m, start, goal_pose):
+            # a long loop forwards: a manoeuvre with reverse may be the shorter way (planned
+            # in what is left of the same real-time budget)
+            alt = self.ladder.plan(problem, standing_s=standing, reverse=True, time_limit_s=left)
             took = alt.result.found and self.manoeuvre_cost(alt.result) < out.result.length_m
             out = replace(alt if took else out, plan_time_s=out.plan_time_s + alt.plan_time_s)
         res = out.result
@@ -670,9 +673,14 @@ class ClosedLoop:
             self.paths.append(new.poses)
             self.control_tracker.set_path(f.follow_path)
             f.locate(ego.x, ego.y, 0, hint=False)
+        last = self.plans[-1] if self.plans else None
+        goal = self.goal
+        occupied = (new is None and last is not None and last.status == "INVALID_GOAL"
+                    and last.goal == (goal.x, goal.y, goal.yaw))
         outcome = PlanOutcome(found=new is not None, thin=thin, s_m=f.s, refused=refused,
                               manoeuvre_until_s=f.last_cusp_s if new is not None else 0.0,
-                              give_way_until_s=give_way_s if new is not None else 0.0)
+                              give_way_until_s=give_way_s if new is not None else 0.0,
+                              goal_occupied=occupied)
         self.state, changes = after_plan(self.state, obs, outcome, p.behaviour)
         self.transitions.extend(changes)
 
