@@ -248,6 +248,40 @@ def _overreach(box: Any, truth: Any) -> float:
                for c in box.corners())
 
 
+def _long_axis(corners: FloatArray) -> FloatArray:
+    """Unit vector along a car's longer side."""
+    e1, e2 = corners[1] - corners[0], corners[3] - corners[0]
+    e = e1 if np.hypot(*e1) >= np.hypot(*e2) else e2
+    return np.asarray(e / np.hypot(*e), dtype=float)
+
+
+def _car_length(corners: FloatArray) -> float:
+    e1, e2 = corners[1] - corners[0], corners[3] - corners[0]
+    return float(max(np.hypot(*e1), np.hypot(*e2)))
+
+
+def _seen_free(box: Any, s: Any, range_m: float) -> float:
+    """How far (m) ``box`` reaches into space the scan ``s`` saw free: the largest depth
+    by which a ray of the scan passes through the box before its return (or, with no
+    return, before the sensor's range), over the rays (0 when none does)."""
+    c, sn = math.cos(box.yaw), math.sin(box.yaw)
+    o = np.asarray(s.origin, dtype=float)
+    rel = o - np.asarray(box.center)
+    ou, ov = rel[0] * c + rel[1] * sn, -rel[0] * sn + rel[1] * c
+    th = s.angles
+    du, dv = np.cos(th) * c + np.sin(th) * sn, -np.cos(th) * sn + np.sin(th) * c
+    free = np.where(s.hit, s.ranges, range_m)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t1u, t2u = (-0.5 * box.length - ou) / du, (0.5 * box.length - ou) / du
+        t1v, t2v = (-0.5 * box.width - ov) / dv, (0.5 * box.width - ov) / dv
+    t_in = np.maximum(np.minimum(t1u, t2u), np.minimum(t1v, t2v))
+    t_out = np.minimum(np.maximum(t1u, t2u), np.maximum(t1v, t2v))
+    ok = (t_in <= t_out) & (t_out > 0)
+    depth = np.minimum(free, t_out) - np.maximum(t_in, 0.0)
+    depth = np.where(ok, depth, 0.0)
+    return float(max(0.0, np.nanmax(depth))) if depth.size else 0.0
+
+
 def bench_scenes(n_seeds: int, seed: int, tparams: TrackerParams | None = None) -> dict[str, Any]:
     """Parking-aisle scenes (see ``_aisle_scene``): 1 deg / 10 m LiDAR with 0.02 m range
     noise, 30 scans 0.1 s apart, the default detection and the tracker with ``tparams``
@@ -258,6 +292,11 @@ def bench_scenes(n_seeds: int, seed: int, tparams: TrackerParams | None = None) 
     dparams = DetectionParams.for_sensor(lidar.resolution_deg, lidar.noise_std_m)
     n_dets = n_merged = n_visible = n_split = n_stray = 0
     ious: list[float] = []
+    box_ious: list[float] = []
+    box_overreach: list[float] = []
+    seen_free: list[float] = []
+    box_seen_free: list[float] = []
+    seen_share: list[float] = []
     low_info: list[tuple[float, float, bool, float]] = []
     overreach: list[float] = []
     parked_speeds: list[float] = []
@@ -275,6 +314,7 @@ def bench_scenes(n_seeds: int, seed: int, tparams: TrackerParams | None = None) 
         mover = scene["mover"]
         truth = [Polygon(c) for c in parked]
         tracker = Tracker(tparams if tparams is not None else TrackerParams())
+        seen_span: dict[int, tuple[float, float]] = {}  # each car's returns so far, along it
         mover_first: float | None = None
         mover_done = False
         for i in range(_SCENE_SCANS):
@@ -289,6 +329,11 @@ def bench_scenes(n_seeds: int, seed: int, tparams: TrackerParams | None = None) 
             n_points.append(s.n_points)
             n_objects.append(len(dets))
             labels = _labels(s.points, cars)
+            for lab in np.unique(labels[(labels >= 0) & (labels < len(parked))]).tolist():
+                along = _long_axis(parked[lab])
+                q = s.points[labels == lab] @ along
+                lo, hi = seen_span.get(lab, (math.inf, -math.inf))
+                seen_span[lab] = (min(lo, float(q.min())), max(hi, float(q.max())))
             point_label = {tuple(p): int(lab) for p, lab in zip(s.points, labels, strict=True)}
             # Merges: detections holding returns of two or more cars.
             parts_of: dict[int, list[int]] = {}
@@ -320,16 +365,25 @@ def bench_scenes(n_seeds: int, seed: int, tparams: TrackerParams | None = None) 
                     parked_speeds.append(tr.speed)
                     parked_moving += int(tr.is_moving)
                     if tr.hits >= 5:
-                        poly = Polygon(tr.box.corners())
+                        full = getattr(tr, "full_box", None) or tr.box  # older: no full_box
+                        seen = Polygon(tr.box.corners())
+                        box_ious.append(seen.intersection(truth[lab]).area
+                                        / seen.union(truth[lab]).area)
+                        span = seen_span[lab]
+                        seen_share.append((span[1] - span[0]) / _car_length(parked[lab]))
+                        box_overreach.append(_overreach(tr.box, truth[lab]))
+                        box_seen_free.append(_seen_free(tr.box, s, lidar.range_m))
+                        poly = Polygon(full.corners())
                         inter = poly.intersection(truth[lab]).area
                         ious.append(inter / poly.union(truth[lab]).area)
-                        overreach.append(_overreach(tr.box, truth[lab]))
+                        overreach.append(_overreach(full, truth[lab]))
+                        seen_free.append(_seen_free(full, s, lidar.range_m))
                         # What a low IoU comes from: the share of the box on its car (an
                         # association error puts the box beside it), a box thinner than
                         # any car (depth not seen), a car reaching beyond the sensor's range.
                         far = float(np.hypot(*(parked[lab] - np.array([ego.x, ego.y])).T).max())
-                        low_info.append((inter / poly.area, tr.box.width, far > lidar.range_m,
-                                         tr.box.length))
+                        low_info.append((inter / poly.area, full.width, far > lidar.range_m,
+                                         full.length))
             if mover_first is not None and not mover_done and t >= mover_first + 1.0 - 1e-9:
                 mover_done = True
                 on_mover = [tr for tr in tracks if tr.time_since_update_s == 0
@@ -344,6 +398,8 @@ def bench_scenes(n_seeds: int, seed: int, tparams: TrackerParams | None = None) 
     speeds = np.asarray(parked_speeds)
     info = np.asarray(low_info, dtype=float).reshape(-1, 4)
     low = np.asarray(ious) < 0.6
+    box_low = np.asarray(box_ious) < 0.6
+    share = np.asarray(seen_share)
     beyond = info[:, 2] > 0.5
     return {
         "scenes": n_seeds,
@@ -359,6 +415,21 @@ def bench_scenes(n_seeds: int, seed: int, tparams: TrackerParams | None = None) 
             "p10": round(float(np.percentile(ious, 10)), 3),
         },
         "parked_track_overreach_m": _stats(overreach, 3),
+        "parked_track_seen_free_m": _stats(seen_free, 3),
+        "parked_track_box_iou": {
+            "median": round(float(np.median(box_ious)), 3),
+            "p10": round(float(np.percentile(box_ious, 10)), 3),
+        },
+        "parked_track_box_overreach_m": _stats(box_overreach, 3),
+        "parked_track_box_seen_free_m": _stats(box_seen_free, 3),
+        "parked_track_box_iou_below_0.6": {
+            "share": round(float(box_low.mean()), 3),
+            # How much of its car's length all returns on it so far span: what any box made
+            # of the returns alone could know.
+            "car_length_seen_share_median": round(float(np.median(share[box_low])), 3),
+            "car_length_seen_under_60_pct_share": round(float(np.mean(share[box_low] < 0.6)),
+                                                        3),
+        },
         "parked_track_iou_below_0.6": {
             "share": round(float(low.mean()), 3),
             "box_on_its_car_median": round(float(np.median(info[low, 0])), 3),

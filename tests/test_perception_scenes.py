@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 import pytest
-from shapely.geometry import Point, Polygon
+from shapely.geometry import LineString, Point, Polygon
 
 from hybrid_planner.geometry import Pose, rectangle_corners
 from hybrid_planner.perception import DetectionParams, Tracker, TrackerParams, detect
@@ -258,3 +258,59 @@ def test_the_compiled_association_equals_its_plain_python_form() -> None:
     np.testing.assert_allclose(cost_py, cost, rtol=0, atol=1e-12)
     np.testing.assert_allclose(meas_py, meas, rtol=0, atol=1e-12)
     assert (cost < 1e9).sum() >= len(cars)  # every car's track has its detection in gate
+
+
+def test_the_free_space_of_a_scan_is_its_ranges() -> None:
+    # FreeSpace (built by detect from the returns alone): each bin is free up to its return,
+    # an empty bin up to the sensor's range.
+    cars = aisle((0.4, 1.2))
+    s = scan(Pose(-3.0, -0.8, 0.3), world_segments(footprints=cars), LIDAR,
+             np.random.default_rng(4))
+    dets = detect(s.points, DPARAMS, origin=s.origin)
+    free = dets[0].free_space
+    assert free is not None and all(d.free_space is free for d in dets)
+    n = free.ranges.shape[0]
+    assert n == 360
+    for a, r, h in zip(s.angles, s.ranges, s.hit, strict=True):
+        k = round((a - free.bearing0) / free.resolution) % n
+        assert abs(((free.bearing0 + k * free.resolution) - a + math.pi) % (2 * math.pi)
+                   - math.pi) < 1e-9
+        assert free.ranges[k] == pytest.approx(r if h else LIDAR.range_m, abs=1e-12)
+
+
+@pytest.mark.parametrize("seed", [5, 6])
+def test_a_partly_seen_car_gets_a_car_sized_full_box_only_in_space_the_sensor_did_not_see(
+        seed: int) -> None:
+    # The row's last cars reach beyond the sensor's 10 m range: the box of the part seen is
+    # a piece of the car; full_box grows it to a car's size (4.0 m x 1.7 m) away from the
+    # end seen, but only where no ray of the scan went through free space (checked here
+    # with shapely on the scan's own rays), and it always contains the box.
+    cars = aisle((0.4, 1.2, 0.8, 1.0))
+    polys = [Polygon(c) for c in cars]
+    rng = np.random.default_rng(seed)
+    tracker = Tracker(TrackerParams())
+    full_iou, box_iou, worst = [], [], 0.0
+    for k in range(30):
+        t = 0.1 * k
+        s = scan(Pose(-4.0 + 2.0 * t, -0.8, 0.0), world_segments(footprints=cars), LIDAR, rng)
+        tracks = tracker.update(detect(s.points, DPARAMS, origin=s.origin), t)
+        rays = [LineString([s.origin, s.origin + ((r if h else LIDAR.range_m) - 0.1)
+                            * np.array([math.cos(a), math.sin(a)])])
+                for a, r, h in zip(s.angles, s.ranges, s.hit, strict=True)]
+        for tr in tracks:
+            lab = owner(tr.points, cars)
+            if tr.time_since_update_s > 0 or tr.hits < 5 or not (lab >= 0).all():
+                continue
+            assert tr.full_box is not None
+            full, box = Polygon(tr.full_box.corners()), Polygon(tr.box.corners())
+            assert tr.full_box.contains(tr.box.corners(), tol=1e-6).all()
+            extra = full.difference(box)
+            worst = max(worst, max(ray.intersection(extra).length for ray in rays))
+            car = polys[int(lab[0])]
+            if np.hypot(*(cars[int(lab[0])] - s.origin).T).max() > LIDAR.range_m:
+                full_iou.append(full.intersection(car).area / full.union(car).area)
+                box_iou.append(box.intersection(car).area / box.union(car).area)
+    assert worst < 1e-6
+    assert len(full_iou) > 15
+    assert float(np.median(full_iou)) > 0.8
+    assert float(np.median(full_iou)) > float(np.median(box_iou)) + 0.05

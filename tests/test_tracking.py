@@ -151,3 +151,49 @@ def test_time_must_not_go_back() -> None:
         tracker.update([], 0.5)
     with pytest.raises(ValueError):
         TrackerParams(static_speed_mps=1.0, moving_speed_mps=0.5)
+
+
+def test_full_extent_grows_a_face_to_a_car_away_from_its_seen_end_within_unseen_space() -> None:
+    # A thin face along x from x = 2 to x = 4 at y = 3 (a car's side seen from the origin),
+    # its low end seen (a silhouette edge), the high end not; nothing known of the free
+    # space: the car grows to 4.0 m along the face away from the seen end and 1.7 m deep
+    # away from the sensor.
+    from hybrid_planner.perception import _track_kernels as tk
+
+    unknown = np.zeros(360)
+    ends = np.array([1.0, 0.0, 1.0, 0.0])  # u low, u high, v low (the face), v high
+    du, dv, eu, ev = tk.full_extent(3.0, 3.05, 0.0, 2.0, 0.1, np.zeros(2, dtype=bool), ends,
+                                    0.0, 0.0, unknown, 0.0, math.radians(1.0), 4.0, 1.7, 2.5,
+                                    1.0, 0.1)
+    assert (eu, ev) == pytest.approx((4.0, 1.7))
+    assert (3.0 + du - 0.5 * eu, 3.05 + dv - 0.5 * ev) == pytest.approx((2.0, 3.0))
+    # Seen from (3, 0), in front of the face, the sensor saw free space up to 10 m wherever
+    # it did not hit the face: the face goes on along x only up to the next ray beside it
+    # (about 0.05 m on), the depth behind it (in its shadow) grows in full.
+    free = np.full(360, 10.0)
+    for k in range(360):
+        a = math.radians(k)
+        if math.sin(a) > 1e-9:
+            x = 3.0 + 3.0 / math.tan(a)
+            if 2.0 <= x <= 4.0:
+                free[k] = math.hypot(x - 3.0, 3.0)
+    du, dv, eu, ev = tk.full_extent(3.0, 3.05, 0.0, 2.0, 0.1, np.zeros(2, dtype=bool), ends,
+                                    3.0, 0.0, free, 0.0, math.radians(1.0), 4.0, 1.7, 2.5,
+                                    1.0, 0.1)
+    assert 2.0 <= eu < 2.1 and ev == pytest.approx(1.7)
+    assert (3.0 + du - 0.5 * eu, 3.05 + dv - 0.5 * ev) == pytest.approx((2.0, 3.0))
+    # Seen from the origin, beside the face's near end: a car 1.7 m deep there would have
+    # shown its end face to the rays that passed beside the face, so nothing grows there.
+    free0 = np.full(360, 10.0)
+    for k in range(360):
+        a = math.radians(k)
+        if math.sin(a) > 1e-9 and 2.0 <= 3.0 / math.tan(a) <= 4.0:
+            free0[k] = 3.0 / math.sin(a)
+    _, _, eu, ev = tk.full_extent(3.0, 3.05, 0.0, 2.0, 0.1, np.zeros(2, dtype=bool), ends,
+                                  0.0, 0.0, free0, 0.0, math.radians(1.0), 4.0, 1.7, 2.5,
+                                  1.0, 0.1)
+    assert ev < 0.2
+    # Both ends of both axes seen: the box stands as measured.
+    assert tk.full_extent(3.0, 3.05, 0.0, 2.0, 0.1, np.ones(2, dtype=bool), ends, 0.0, 0.0,
+                          unknown, 0.0, math.radians(1.0), 4.0, 1.7, 2.5, 1.0,
+                          0.1) == (0.0, 0.0, 2.0, 0.1)

@@ -2,7 +2,7 @@
 closeness criterion (eqs. 1-4), detection, and tracked objects with velocities."""
 
 from .clustering import ClusterParams, cluster_points, gap_threshold
-from .detect import Detection, DetectionParams, detect
+from .detect import Detection, DetectionParams, FreeSpace, detect
 from .lshape import fit_lshape
 from .tracking import Track, Tracker, TrackerParams
 
@@ -10,6 +10,7 @@ __all__ = [
     "ClusterParams",
     "Detection",
     "DetectionParams",
+    "FreeSpace",
     "Track",
     "Tracker",
     "TrackerParams",

@@ -388,3 +388,122 @@ def correct(x: np.ndarray, P: np.ndarray, m: np.ndarray, r2: float, tol: float,
     if k >= 6 and new_t[k - 1] - new_t[0] >= min_span_s - 1e-9:
         stat = motion_statistic(new_t, new_c, moving_speed, motion_noise)
     return ext[0], ext[1], new_t, new_c, stat
+
+
+@_jit
+def strip_reach(fx: float, fy: float, ax: float, ay: float, half_b: float, grow: float,
+                ox: float, oy: float, free: np.ndarray, b0: float, res: float, margin: float
+                ) -> float:  # pragma: no cover
+    """How far (m, at most ``grow``) a strip may reach from the face centred at (fx, fy) in
+    the direction (ax, ay), ``half_b`` to either side across it, before some ray of the scan
+    (ray k at bearing b0 + k res from (ox, oy), free up to ``free[k]``) would pass through
+    it more than ``margin`` short of its free range: the smallest distance from the face
+    of the rays' free parts within the strip of length ``grow``."""
+    n = free.shape[0]
+    bx, by = -ay, ax
+    # the bearings the strip of full length spans, from the sensor
+    bc = math.atan2(fy + 0.5 * grow * ay - oy, fx + 0.5 * grow * ax - ox)
+    lo = 0.0
+    hi = 0.0
+    for q in range(4):
+        sa = grow if q == 1 or q == 2 else 0.0
+        sb = half_b if q < 2 else -half_b
+        d = wrap(math.atan2(fy + sa * ay + sb * by - oy, fx + sa * ax + sb * bx - ox) - bc)
+        if q == 0 or d < lo:
+            lo = d
+        if q == 0 or d > hi:
+            hi = d
+    base = wrap(bc - b0)
+    k_lo = math.ceil((base + lo) / res)
+    k_hi = math.floor((base + hi) / res)
+    a0 = (ox - fx) * ax + (oy - fy) * ay
+    c0 = (ox - fx) * bx + (oy - fy) * by
+    reach = grow
+    if 0.0 <= a0 <= grow and abs(c0) <= half_b:
+        reach = a0  # the sensor stands in the strip's way
+    for k in range(k_lo, k_hi + 1):
+        t_end = free[k % n] - margin
+        if t_end <= 0.0:
+            continue  # nothing known along this ray
+        th = b0 + k * res
+        dx, dy = math.cos(th), math.sin(th)
+        da = dx * ax + dy * ay
+        db = dx * bx + dy * by
+        t_lo = 0.0
+        t_hi = t_end
+        ok = True
+        for w in range(2):
+            p0 = a0 if w == 0 else c0
+            dp = da if w == 0 else db
+            lo_w = 0.0 if w == 0 else -half_b
+            hi_w = reach if w == 0 else half_b
+            if abs(dp) < 1e-12:
+                if p0 < lo_w or p0 > hi_w:
+                    ok = False
+                continue
+            t1 = (lo_w - p0) / dp
+            t2 = (hi_w - p0) / dp
+            t_lo = max(t_lo, min(t1, t2))
+            t_hi = min(t_hi, max(t1, t2))
+        if ok and t_lo <= t_hi:
+            reach = max(0.0, min(reach, a0 + t_lo * da, a0 + t_hi * da))
+    return reach
+
+
+@_jit
+def full_extent(cx: float, cy: float, yaw: float, eu: float, ev: float, measured: np.ndarray,
+                ends: np.ndarray, ox: float, oy: float, free: np.ndarray, b0: float,
+                res: float, car_length: float, car_width: float, long_face: float,
+                min_face: float, margin: float) -> tuple[float, float, float, float
+                                                         ]:  # pragma: no cover
+    """The box of a partly seen car (``Track.full_box``, module docstring of ``tracking``):
+    the observed box (centre (cx, cy), heading ``yaw``, extents eu, ev) grown on each axis
+    whose two ends were never both seen (``measured``) to a car's length or width, away
+    from the one end the latest detection showed (``ends``: u low, u high, v low, v high;
+    both ways when it showed none), each added strip only as far as it stays in space the
+    scan (``free``, see ``strip_reach``) did not see free. Returns the centre's offset
+    along u and v and the new extents."""
+    ext = np.empty(2)
+    ext[0] = eu
+    ext[1] = ev
+    off = np.zeros(2)
+    if max(eu, ev) < min_face or (measured[0] and measured[1]):
+        return 0.0, 0.0, eu, ev
+    if max(eu, ev) >= long_face or measured[0] == measured[1]:
+        length_axis = 0 if eu >= ev else 1
+    else:
+        length_axis = 1 if measured[0] else 0
+    ux, uy = math.cos(yaw), math.sin(yaw)
+    axes = ((ux, uy), (-uy, ux))
+    for step in range(2):
+        a = 1 - length_axis if step == 0 else length_axis
+        if measured[a]:
+            continue
+        target = car_length if a == length_axis else car_width
+        grow = target - ext[a]
+        if grow <= 0.0:
+            continue
+        lo_seen = ends[2 * a] != 0.0
+        hi_seen = ends[2 * a + 1] != 0.0
+        ax, ay = axes[a]
+        other = 0.5 * ext[1 - a]
+        half = 0.5 * ext[a]
+        base_x = cx + off[0] * axes[0][0] + off[1] * axes[1][0]
+        base_y = cy + off[0] * axes[0][1] + off[1] * axes[1][1]
+        # The side grown: away from the one end seen; with none seen, away from the sensor
+        # first and, for what the free space leaves over, the other way.
+        if lo_seen:
+            first_side = 1.0
+        elif hi_seen:
+            first_side = -1.0
+        else:
+            first_side = 1.0 if ax * (base_x - ox) + ay * (base_y - oy) >= 0.0 else -1.0
+        n_sides = 1 if (lo_seen or hi_seen) else 2
+        for si in range(n_sides):
+            side = first_side if si == 0 else -first_side
+            # the longest strip beyond this side that the scan did not see free
+            g = strip_reach(base_x + side * half * ax, base_y + side * half * ay, side * ax,
+                            side * ay, other, target - ext[a], ox, oy, free, b0, res, margin)
+            ext[a] += g
+            off[a] += side * 0.5 * g
+    return off[0], off[1], ext[0], ext[1]

@@ -21,7 +21,7 @@ from ._kernels import edge_ends, fit_pieces, trig_table
 from .clustering import ClusterParams, cluster_points
 from .lshape import _box_from_extents, _grid, fit_lshape
 
-__all__ = ["Detection", "DetectionParams", "detect"]
+__all__ = ["Detection", "DetectionParams", "FreeSpace", "detect"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -69,6 +69,21 @@ class DetectionParams:
 
 
 @dataclass(frozen=True, slots=True, eq=False)
+class FreeSpace:
+    """What one scan saw free, from the sensor at ``origin``: the ray of bin k (bearing
+    ``bearing0 + k * resolution`` rad, k = 0 .. n - 1 round the full circle) went through
+    free space up to ``ranges[k]`` (m): its nearest return, or the sensor's range when the
+    bin is empty. 0 where nothing is known (an empty bin that may be a dropout). Built by
+    ``detect`` from the returns alone, so it assumes a full 360 deg field of view (as the
+    silhouette edges do)."""
+
+    origin: tuple[float, float]
+    bearing0: float
+    resolution: float
+    ranges: FloatArray
+
+
+@dataclass(frozen=True, slots=True, eq=False)
 class Detection:
     """One detected object: its fitted ``box`` and the returns (K, 2) it was fitted to, and
     the sensor ``origin`` they were seen from (``None`` when unknown). ``edge_points``
@@ -76,12 +91,16 @@ class Detection:
     sensor saw past the object, to free space or a farther surface: there the outline of
     the object ends (within one bin). An end next to a nearer return (an occluder), an
     empty bin that may be a dropout, or an empty bin next to a return within ``max_gap_m``
-    of the sensor's range is not an edge: the object may go on behind it or out of range."""
+    of the sensor's range is not an edge: the object may go on behind it or out of range.
+    ``free_space`` is what the whole scan saw free (the same object for every detection of
+    one scan; ``None`` without a sensor origin): the tracker grows a partly seen car only
+    into space the sensor did not see (``Track.full_box``)."""
 
     box: OrientedBox
     points: FloatArray
     origin: tuple[float, float] | None = None
     edge_points: FloatArray = field(default_factory=lambda: np.zeros((0, 2)))
+    free_space: FreeSpace | None = None
 
     @property
     def n_points(self) -> int:
@@ -113,7 +132,9 @@ def detect(
     np.cumsum([piece.shape[0] for piece in pieces], out=starts[1:])
     coarse, offsets = _grid(float(prm.angle_step_deg), prm.refine)
     fits = fit_pieces(p, idx, starts, coarse, _coarse_trig(float(prm.angle_step_deg)), offsets)
-    ends = _Edges(p, o, prm).ends(idx, starts) if o is not None else None
+    edges = _Edges(p, o, prm) if o is not None else None
+    ends = edges.ends(idx, starts) if edges is not None else None
+    free = edges.free_space() if edges is not None else None
     out: list[Detection] = []
     for k, piece in enumerate(pieces):
         pts = p[piece]  # a new array: made read-only in place
@@ -123,7 +144,8 @@ def detect(
         if ends is not None and (ends[k, 0] >= 0 or ends[k, 1] >= 0):
             edge = p[ends[k][ends[k] >= 0]]
             edge.setflags(write=False)
-        out.append(Detection(box=box, points=pts, origin=o_t, edge_points=edge))
+        out.append(Detection(box=box, points=pts, origin=o_t, edge_points=edge,
+                             free_space=free))
     return tuple(out)
 
 
@@ -161,6 +183,23 @@ class _Edges:
         self.bearing = np.arctan2(rel[:, 1], rel[:, 0])
         self.range = np.hypot(rel[:, 0], rel[:, 1])
         self.res = math.radians(prm.cluster.resolution_deg)
+
+    def free_space(self) -> FreeSpace | None:
+        """The scan's free space (``FreeSpace``): bins counted from the first return's
+        bearing (every return lies on its bin's ray); ``None`` when the bin width does not
+        divide the full circle."""
+        res_deg = self.prm.cluster.resolution_deg
+        n = round(360.0 / res_deg)
+        if n < 1 or abs(n * res_deg - 360.0) > 1e-6 or self.bearing.shape[0] == 0:
+            return None
+        b0 = float(self.bearing[0])
+        k = np.rint((self.bearing - b0) / self.res).astype(np.int64) % n
+        unknown = self.prm.cluster.max_missing_bins > 0  # an empty bin may be a dropout
+        ranges = np.full(n, 0.0 if unknown else self.prm.range_m)
+        ranges[k] = np.inf
+        np.minimum.at(ranges, k, self.range)
+        ranges.setflags(write=False)
+        return FreeSpace((float(self.o[0]), float(self.o[1])), b0, self.res, ranges)
 
     def ends(self, idx: NDArray[np.int64], starts: NDArray[np.int64]) -> NDArray[np.int64]:
         """For each piece ``p[idx[starts[k]:starts[k + 1]]]``: the index of its first and of

@@ -95,6 +95,10 @@ class TrackerParams:
     motion_t_min: float = 4.0
     hidden_depth_m: float = 1.7
     hidden_min_face_m: float = 2.5
+    car_length_m: float = 4.0
+    car_width_m: float = 1.7
+    car_min_face_m: float = 1.0
+    free_margin_m: float = 0.1
 
     def __post_init__(self) -> None:
         for name in (
@@ -121,7 +125,8 @@ class TrackerParams:
         if not (0 < self.heading_gain <= 1):
             raise ValueError("heading_gain must lie in (0, 1]")
         for name in ("gate_margin_m", "motion_noise_m", "motion_t_min", "hidden_depth_m",
-                     "hidden_min_face_m"):
+                     "hidden_min_face_m", "car_length_m", "car_width_m", "car_min_face_m",
+                     "free_margin_m"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"{name} must be >= 0")
@@ -158,6 +163,7 @@ class Track:
     is_structure: bool = False
     raw_velocity: tuple[float, float] = (0.0, 0.0)
     motion_confidence: float = 0.0
+    full_box: OrientedBox | None = None
 
     @property
     def age(self) -> float:
@@ -188,6 +194,10 @@ class _State:
     both_ends: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(2, dtype=bool))
     # which ends (u low, u high, v low, v high) the last detection showed (1.0: seen)
     ends_real: FloatArray = field(default_factory=lambda: np.zeros(4))
+    # per axis (u, v): whether one detection ever showed both ends (the full box's test)
+    seen_both: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(2, dtype=bool))
+    # the full box (Track.full_box): centre offset along u and v from the box's, extents
+    full: tuple[float, float, float, float] | None = None
 
 
 def _wrap(a: float) -> float:
@@ -305,6 +315,16 @@ class Tracker:
         s.hits += 1
         s.points = det.points
         s.confidence = self._confidence(stat)
+        s.seen_both |= m[_tk.M_BOTH:_tk.M_BOTH + 2] != 0.0
+        free = det.free_space
+        if free is not None and prm.car_length_m > 0:
+            s.full = _tk.full_extent(
+                float(s.x[0]), float(s.x[1]), s.yaw, s.length, s.width, s.seen_both,
+                s.ends_real, free.origin[0], free.origin[1], free.ranges, free.bearing0,
+                free.resolution, prm.car_length_m, prm.car_width_m, prm.hidden_min_face_m,
+                prm.car_min_face_m, prm.free_margin_m)
+        else:
+            s.full = None
         self._classify(s)
 
     def _confidence(self, stat: float) -> float:
@@ -336,9 +356,16 @@ class Tracker:
                 # The length axis of a vehicle is the one it moves along.
                 s.length, s.width = s.width, s.length
                 s.yaw = _wrap(s.yaw + _HALF_PI)
+                s.seen_both = s.seen_both[::-1].copy()
+                if s.full is not None:  # the new u is the old v, the new v the old -u
+                    du, dv, fu, fv = s.full
+                    s.full = (dv, -du, fv, fu)
             if abs(_wrap(heading - s.yaw)) > _HALF_PI:
                 # Point the heading along the motion (a box is symmetric under a half turn).
                 s.yaw = _wrap(s.yaw + math.pi)
+                if s.full is not None:
+                    du, dv, fu, fv = s.full
+                    s.full = (-du, -dv, fu, fv)
 
     def _adopt(self, s: _State, det: Detection, t: float) -> None:
         """Structure: the latest detection, standing still."""
@@ -378,9 +405,17 @@ class Tracker:
     def _export(self, s: _State, t: float) -> Track:
         raw = (0.0, 0.0) if s.structure else (float(s.x[2]), float(s.x[3]))
         vx, vy = raw if s.moving else (0.0, 0.0)
+        box = OrientedBox((float(s.x[0]), float(s.x[1])), s.length, s.width, s.yaw)
+        full = box
+        if s.full is not None and not s.structure:
+            du, dv, fu, fv = s.full
+            if du != 0.0 or dv != 0.0 or fu != s.length or fv != s.width:
+                c, sn = math.cos(s.yaw), math.sin(s.yaw)
+                full = OrientedBox((float(s.x[0]) + du * c - dv * sn,
+                                    float(s.x[1]) + du * sn + dv * c), fu, fv, s.yaw)
         return Track(
             id=s.id,
-            box=OrientedBox((float(s.x[0]), float(s.x[1])), s.length, s.width, s.yaw),
+            box=box,
             velocity=(vx, vy),
             speed=math.hypot(vx, vy),
             is_moving=s.moving,
@@ -391,6 +426,7 @@ class Tracker:
             is_structure=s.structure,
             raw_velocity=raw,
             motion_confidence=s.confidence,
+            full_box=full,
         )
 
 
