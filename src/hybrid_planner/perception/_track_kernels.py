@@ -418,6 +418,9 @@ def strip_reach(fx: float, fy: float, ax: float, ay: float, half_b: float, grow:
     k_hi = math.floor((base + hi) / res)
     a0 = (ox - fx) * ax + (oy - fy) * ay
     c0 = (ox - fx) * bx + (oy - fy) * by
+    # a ray through the strip's sides within the margin does not count: the corners of the
+    # box seen lie within about a bin and the heading error of the car's
+    half_b = max(0.0, half_b - margin)
     reach = grow
     if 0.0 <= a0 <= grow and abs(c0) <= half_b:
         reach = a0  # the sensor stands in the strip's way
@@ -467,17 +470,23 @@ def full_extent(cx: float, cy: float, yaw: float, eu: float, ev: float, measured
     ext[0] = eu
     ext[1] = ev
     off = np.zeros(2)
-    if max(eu, ev) < min_face or (measured[0] and measured[1]):
+    # An extent counts as measured when one detection showed both its ends and it is at
+    # least min_face long: a car is not narrower, so a shorter "measured" side is a face
+    # seen edge-on whose silhouette edge lies at the far side by the noise.
+    known = np.empty(2, dtype=np.bool_)
+    known[0] = measured[0] and eu >= min_face
+    known[1] = measured[1] and ev >= min_face
+    if max(eu, ev) < min_face or (known[0] and known[1]):
         return 0.0, 0.0, eu, ev
-    if max(eu, ev) >= long_face or measured[0] == measured[1]:
+    if max(eu, ev) >= long_face or known[0] == known[1]:
         length_axis = 0 if eu >= ev else 1
     else:
-        length_axis = 1 if measured[0] else 0
+        length_axis = 1 if known[0] else 0
     ux, uy = math.cos(yaw), math.sin(yaw)
     axes = ((ux, uy), (-uy, ux))
     for step in range(2):
         a = 1 - length_axis if step == 0 else length_axis
-        if measured[a]:
+        if known[a]:
             continue
         target = car_length if a == length_axis else car_width
         grow = target - ext[a]
