@@ -183,7 +183,8 @@ def test_full_extent_grows_a_face_to_a_car_away_from_its_seen_end_within_unseen_
     assert 2.0 <= eu < 2.1 and ev == pytest.approx(1.7)
     assert (3.0 + du - 0.5 * eu, 3.05 + dv - 0.5 * ev) == pytest.approx((2.0, 3.0))
     # Seen from the origin, beside the face's near end: a car 1.7 m deep there would have
-    # shown its end face to the rays that passed beside the face, so nothing grows there.
+    # shown its end face to the rays that passed beside the face, so the depth stops where
+    # the first of them (beyond free_margin_m of the face's end) passes behind the face.
     free0 = np.full(360, 10.0)
     for k in range(360):
         a = math.radians(k)
@@ -192,7 +193,7 @@ def test_full_extent_grows_a_face_to_a_car_away_from_its_seen_end_within_unseen_
     _, _, eu, ev = tk.full_extent(3.0, 3.05, 0.0, 2.0, 0.1, np.zeros(2, dtype=bool), ends,
                                   0.0, 0.0, free0, 0.0, math.radians(1.0), 4.0, 1.7, 2.5,
                                   1.0, 0.1)
-    assert ev < 0.2
+    assert ev < 0.4
     # Both ends of both axes seen: the box stands as measured.
     assert tk.full_extent(3.0, 3.05, 0.0, 2.0, 0.1, np.ones(2, dtype=bool), ends, 0.0, 0.0,
                           unknown, 0.0, math.radians(1.0), 4.0, 1.7, 2.5, 1.0,
