@@ -195,6 +195,13 @@ def test_full_extent_grows_a_face_to_a_car_away_from_its_seen_end_within_unseen_
                                   1.0, 0.1)
     assert ev < 0.4
     # Both ends of both axes seen: the box stands as measured.
-    assert tk.full_extent(3.0, 3.05, 0.0, 2.0, 0.1, np.ones(2, dtype=bool), ends, 0.0, 0.0,
+    assert tk.full_extent(3.0, 3.9, 0.0, 2.0, 1.8, np.ones(2, dtype=bool), ends, 0.0, 0.0,
                           unknown, 0.0, math.radians(1.0), 4.0, 1.7, 2.5, 1.0,
-                          0.1) == (0.0, 0.0, 2.0, 0.1)
+                          0.1) == (0.0, 0.0, 2.0, 1.8)
+    # ... unless a side so "measured" is narrower than any car (car_min_face_m): the 2.0 m
+    # face seen whole is then a car's end, and the car's length goes on behind it.
+    du, dv, eu, ev = tk.full_extent(3.0, 3.05, 0.0, 2.0, 0.1, np.ones(2, dtype=bool), ends,
+                                    0.0, 0.0, unknown, 0.0, math.radians(1.0), 4.0, 1.7, 2.5,
+                                    1.0, 0.1)
+    assert (eu, ev) == pytest.approx((2.0, 4.0))
+    assert 3.05 + dv - 0.5 * ev == pytest.approx(3.0)
