@@ -516,3 +516,19 @@ def full_extent(cx: float, cy: float, yaw: float, eu: float, ev: float, measured
             ext[a] += g
             off[a] += side * 0.5 * g
     return off[0], off[1], ext[0], ext[1]
+
+
+@_jit
+def free_ranges(bearing: np.ndarray, rng: np.ndarray, b0: float, res: float, n: int,
+                fill: float) -> np.ndarray:  # pragma: no cover
+    """``detect.FreeSpace.ranges`` of one scan: the nearest return (``bearing``, ``rng``
+    from the sensor) of each of the n bins counted from bearing b0, ``fill`` where a bin
+    has none."""
+    out = np.full(n, fill)
+    seen = np.zeros(n, dtype=np.bool_)
+    for i in range(bearing.shape[0]):
+        k = int(np.rint((bearing[i] - b0) / res)) % n
+        if not seen[k] or rng[i] < out[k]:
+            out[k] = rng[i]
+            seen[k] = True
+    return out

@@ -18,6 +18,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..geometry import FloatArray, OrientedBox, readonly
 from ._kernels import edge_ends, fit_pieces, trig_table
+from ._track_kernels import free_ranges
 from .clustering import ClusterParams, cluster_points
 from .lshape import _box_from_extents, _grid, fit_lshape
 
@@ -193,11 +194,9 @@ class _Edges:
         if n < 1 or abs(n * res_deg - 360.0) > 1e-6 or self.bearing.shape[0] == 0:
             return None
         b0 = float(self.bearing[0])
-        k = np.rint((self.bearing - b0) / self.res).astype(np.int64) % n
         unknown = self.prm.cluster.max_missing_bins > 0  # an empty bin may be a dropout
-        ranges = np.full(n, 0.0 if unknown else self.prm.range_m)
-        ranges[k] = np.inf
-        np.minimum.at(ranges, k, self.range)
+        ranges = free_ranges(self.bearing, self.range, b0, self.res, n,
+                             0.0 if unknown else self.prm.range_m)
         ranges.setflags(write=False)
         return FreeSpace((float(self.o[0]), float(self.o[1])), b0, self.res, ranges)
 
