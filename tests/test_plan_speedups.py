@@ -118,3 +118,183 @@ def test_pose_valid_inside_a_polygon_is_a_collision() -> None:
                                params.footprint_circles, params.boundary_margin_m)
     assert not checker.pose_valid(np.array([10.0, 10.0, 0.3]))
     assert checker.pose_valid(np.array([2.0, 10.0, 0.0]))
+
+
+# --- the smoother's Voronoi field: our labelling and feature transform against scipy's ---
+
+@st.composite
+def _site_grids(draw: st.DrawFn) -> np.ndarray:
+    h, w = draw(st.integers(1, 30)), draw(st.integers(1, 30))
+    kind = draw(st.sampled_from(["random", "points", "lattice", "walls"]))
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    if kind == "random":
+        sites = rng.random((h, w)) < draw(st.floats(0.001, 0.4))
+    elif kind == "points":
+        sites = np.zeros((h, w), dtype=bool)
+        for _ in range(draw(st.integers(1, 5))):
+            sites[rng.integers(0, h), rng.integers(0, w)] = True
+    elif kind == "lattice":  # many equally near sites: the ties must go scipy's way
+        sites = np.zeros((h, w), dtype=bool)
+        sites[::max(1, h // 3), ::max(1, w // 3)] = True
+    else:
+        sites = np.zeros((h, w), dtype=bool)
+        sites[0, :] = sites[-1, :] = True
+        sites[:, 0] |= rng.random(h) < 0.5
+    if not sites.any():
+        sites[h // 2, w // 2] = True
+    return sites
+
+
+@settings(max_examples=300)
+@given(sites=_site_grids())
+def test_feature_transform_is_scipys(sites: np.ndarray) -> None:
+    from scipy import ndimage
+
+    from hybrid_planner.planning.smoothing import feature_transform
+
+    _, (rows, cols) = ndimage.distance_transform_edt(~sites, return_indices=True)
+    got_rows, got_cols = feature_transform(sites)
+    np.testing.assert_array_equal(got_rows, rows)
+    np.testing.assert_array_equal(got_cols, cols)
+    # and each is a nearest site, checked by brute force
+    sr, sc = np.nonzero(sites)
+    for i in range(0, sites.shape[0], 3):
+        for j in range(0, sites.shape[1], 3):
+            best = ((sr - i) ** 2 + (sc - j) ** 2).min()
+            assert (got_rows[i, j] - i) ** 2 + (got_cols[i, j] - j) ** 2 == best
+            assert sites[got_rows[i, j], got_cols[i, j]]
+
+
+@settings(max_examples=200)
+@given(seed=st.integers(0, 2**32 - 1), h=st.integers(2, 50), w=st.integers(2, 50),
+       discs=st.integers(0, 6), snap=st.booleans())
+def test_voronoi_kernel_gives_scipys_field(seed: int, h: int, w: int, discs: int,
+                                           snap: bool) -> None:
+    """rho_V from the compiled kernel equals the scipy / numpy code bit for bit on fields of
+    distances to random discs (snapped to 0.1 m like the planner's field, or not)."""
+    from hybrid_planner.planning.smoothing import _voronoi_rho, _voronoi_rho_scipy
+
+    rng = np.random.default_rng(seed)
+    yy, xx = np.mgrid[0:h, 0:w] * 0.25
+    d = np.full((h, w), 10.0)
+    for _ in range(discs):
+        cx, cy, r = rng.uniform(0, w * 0.25), rng.uniform(0, h * 0.25), rng.uniform(0.1, 2.0)
+        d = np.minimum(d, np.maximum(np.hypot(xx - cx, yy - cy) - r, 0.0))
+    if snap:
+        d = np.round(d / 0.1) * 0.1
+    want = _voronoi_rho_scipy(d, 0.25, 3.0, 0.3)
+    got = _voronoi_rho(d, 0.125, 0.25, 3.0, 3.0 ** 2, 0.3)
+    if got is not None:  # None only where scipy's path is taken instead
+        assert got.tobytes() == want.tobytes()
+
+
+# --- the consistency check and the respacing: compiled arithmetic, numpy's values ---
+
+def _numpy_arcs(path: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    d = np.diff(path[:, :2], axis=0)
+    chord = np.hypot(d[:, 0], d[:, 1])
+    dtheta = (np.diff(path[:, 2]) + math.pi) % (2 * math.pi) - math.pi
+    half = 0.5 * np.abs(dtheta)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(half > 1e-9, half / np.sin(np.minimum(half, math.pi - 1e-9)), 1.0)
+    return chord, dtheta, chord * ratio
+
+
+@st.composite
+def _arc_paths(draw: st.DrawFn) -> tuple[np.ndarray, np.ndarray]:
+    """Paths of short arcs (some repeated poses, cusps, noisy headings)."""
+    n = draw(st.integers(2, 60))
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    ds = rng.uniform(0.01, 0.3, n - 1)
+    kappa = rng.uniform(-0.5, 0.5, n - 1)
+    dirs = np.where(rng.random(n) < draw(st.floats(0.7, 1.0)), 1.0, -1.0)
+    path = np.zeros((n, 3))
+    path[0] = rng.uniform(-10, 10, 3)
+    for i in range(1, n):
+        yaw = path[i - 1, 2] + kappa[i - 1] * ds[i - 1]
+        mid = 0.5 * (yaw + path[i - 1, 2])
+        path[i] = [path[i - 1, 0] + dirs[i] * ds[i - 1] * math.cos(mid),
+                   path[i - 1, 1] + dirs[i] * ds[i - 1] * math.sin(mid), yaw]
+    if draw(st.booleans()):
+        path[rng.integers(1, n)] = path[rng.integers(0, n)]
+    if draw(st.booleans()):
+        path[:, 2] += rng.normal(0.0, 0.05, n)
+    return path, dirs
+
+
+@settings(max_examples=300)
+@given(case=_arc_paths(), step=st.sampled_from([0.25, 0.1, 0.05]))
+def test_compiled_resample_and_measures_give_numpy_values(
+        case: tuple[np.ndarray, np.ndarray], step: float) -> None:
+    from hybrid_planner.planning.consistency import (
+        _measures_kernel,
+        _resample_numpy,
+        resample_path,
+    )
+
+    path, dirs = case
+    got, got_dirs = resample_path(path, dirs, step)
+    want, want_dirs = _resample_numpy(path, dirs, step)
+    assert got.tobytes() == want.tobytes()
+    assert got_dirs.tobytes() == want_dirs.tobytes()
+    chord, dtheta, arc, kappa, off = _measures_kernel(path, dirs)
+    w_chord, w_dtheta, w_arc = _numpy_arcs(path)
+    for a, b in ((chord, w_chord), (dtheta, w_dtheta), (arc, w_arc)):
+        assert a.tobytes() == b.tobytes()
+    w_kappa = np.abs(w_dtheta) / np.maximum(w_arc, 1e-12)
+    w_kappa[w_chord <= 1e-9] = 0.0
+    d = np.diff(path[:, :2], axis=0)
+    mean = path[:-1, 2] + 0.5 * w_dtheta + np.where(dirs[1:] < 0, math.pi, 0.0)
+    w_off = np.degrees(np.abs((np.arctan2(d[:, 1], d[:, 0]) - mean + math.pi)
+                              % (2 * math.pi) - math.pi))
+    w_off[w_chord <= 1e-9] = 0.0
+    assert kappa.tobytes() == w_kappa.tobytes()
+    assert off.tobytes() == w_off.tobytes()
+
+
+# --- the smoother's candidate poses: one compiled call, the numpy steps' bits ---
+
+def _numpy_spline_poses(pts: np.ndarray, direction: float, head: np.ndarray,
+                        tail: np.ndarray, spacing: float) -> np.ndarray:
+    from hybrid_planner.planning.smoothing import _clamped_spline, _resample_piece
+
+    first, last = head[-1], tail[0]
+    flip = math.pi if direction < 0 else 0.0
+    d = np.diff(pts, axis=0)
+    chord = np.hypot(d[:, 0], d[:, 1])
+    keep = np.concatenate([[True], chord > 1e-9])
+    pts, chord = pts[keep], chord[chord > 1e-9]
+    if len(pts) < 2:
+        pts = np.vstack([np.asarray(first[:2]), np.asarray(last[:2])])
+        chord = np.array([max(float(np.hypot(*(pts[1] - pts[0]))), 1e-9)])
+    u = np.concatenate([[0.0], np.cumsum(chord)])
+    t0 = [math.cos(float(first[2]) + flip), math.sin(float(first[2]) + flip)]
+    t1 = [math.cos(float(last[2]) + flip), math.sin(float(last[2]) + flip)]
+    n = max(2, math.ceil(4.0 * u[-1] / spacing))
+    grid = np.linspace(0.0, u[-1], n + 1)[1:]
+    pos, vel = _clamped_spline(u, np.ascontiguousarray(pts, dtype=float), t0[0], t0[1],
+                               t1[0], t1[1], grid)
+    yaw = np.arctan2(vel[:, 1], vel[:, 0]) - flip
+    curve = np.column_stack([pos, yaw])
+    curve[-1] = last[:3]
+    dense = np.vstack([head, curve, tail[1:]])
+    dense[:, 2] = (dense[:, 2] + math.pi) % (2 * math.pi) - math.pi
+    return np.asarray(_resample_piece(dense, spacing, direction))
+
+
+@settings(max_examples=300)
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 25), direction=st.sampled_from([1.0, -1.0]),
+       spacing=st.sampled_from([0.25, 0.1]), repeat=st.booleans())
+def test_spline_poses_kernel_gives_the_numpy_bits(seed: int, n: int, direction: float,
+                                                  spacing: float, repeat: bool) -> None:
+    from hybrid_planner.planning.smoothing import _spline_poses
+
+    rng = np.random.default_rng(seed)
+    pts = np.cumsum(rng.uniform(0.2, 1.0, (n, 2)), axis=0)
+    if repeat and n > 1:
+        pts[rng.integers(1, n)] = pts[0]
+    head = np.column_stack([pts[0] - [[0.5, 0.1], [0.0, 0.0]], [0.3, 0.4]])
+    tail = np.column_stack([pts[-1] + [[0.0, 0.0], [0.4, 0.6]], [0.9, 1.0]])
+    got = _spline_poses(pts, direction, head, tail, spacing)
+    want = _numpy_spline_poses(pts, direction, head, tail, spacing)
+    assert got.tobytes() == want.tobytes()

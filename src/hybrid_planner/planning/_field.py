@@ -61,24 +61,33 @@ _INF = 1e300
 
 
 @_jit
-def _envelope(f: np.ndarray, n: int, out: np.ndarray, v: np.ndarray, z: np.ndarray) -> None:
+def _envelope(f: np.ndarray, n: int, out: np.ndarray, v: np.ndarray, zn: np.ndarray,
+              zd: np.ndarray, fv: np.ndarray) -> None:
     """out[q] = min over p with finite f[p] of (q - p)^2 + f[p] (inf if none): the exact 1D
-    squared distance transform (lower envelope of parabolas), f of exact integers."""
+    squared distance transform (lower envelope of parabolas), f of exact integers (below
+    ``_INF``). The intersections of the parabolas are kept as fractions zn / zd of integers
+    and compared by cross-multiplication, so every decision is the exact one and no
+    division is made (a float division per step cost half of a 20 m grid's transform).
+    ``v`` holds the hull's sites, ``fv`` their f[p] + p^2; zd = 0 stands for -inf."""
     k = -1
     for q in range(n):
         fq = f[q]
         if fq >= _INF:
             continue
+        a = np.int64(fq) + q * q
         if k < 0:
             k = 0
             v[0] = q
-            z[0] = -_INF
-            z[1] = _INF
+            fv[0] = a
+            zd[0] = 0
             continue
+        num = np.int64(0)
+        den = np.int64(1)
         while True:
-            p = v[k]
-            s = ((fq + q * q) - (f[p] + p * p)) / (2.0 * q - 2.0 * p)
-            if s <= z[k]:
+            num = a - fv[k]
+            den = 2 * (q - v[k])
+            # the intersection with the top site, num / den, at or left of the top's own
+            if zd[k] != 0 and num * zd[k] <= zn[k] * den:
                 k -= 1
                 if k < 0:
                     break
@@ -86,18 +95,21 @@ def _envelope(f: np.ndarray, n: int, out: np.ndarray, v: np.ndarray, z: np.ndarr
                 break
         k += 1
         v[k] = q
-        z[k] = -_INF if k == 0 else s
-        z[k + 1] = _INF
+        fv[k] = a
+        if k == 0:
+            zd[0] = 0
+        else:
+            zn[k], zd[k] = num, den
     if k < 0:
         for q in range(n):
             out[q] = _INF
         return
     j = 0
     for q in range(n):
-        while z[j + 1] < q:
+        while j < k and zn[j + 1] < q * zd[j + 1]:
             j += 1
         p = v[j]
-        out[q] = (q - p) * (q - p) + f[p]
+        out[q] = float((q - p) * (q - p) + (fv[j] - p * p))
 
 
 @_jit
@@ -190,6 +202,18 @@ def squared_edt(occ: np.ndarray) -> np.ndarray:
     """Exact squared Euclidean distance (in cells) from each cell to the nearest occupied one
     (inf when there is none)."""
     h, w = occ.shape
+    d2 = np.empty((h, w))
+    _squared_edt_rows(occ, d2, np.empty((1, 1, 1)), 0.0, 0)
+    return d2
+
+
+@_jit
+def _squared_edt_rows(occ: np.ndarray, d2: np.ndarray, tiles: np.ndarray, res: float,
+                      ntx: int) -> None:
+    """``squared_edt(occ)`` into ``d2`` (ntx == 0), or, with ntx > 0, each row's distances
+    in metres (``sqrt(d2) * res``) straight into the (ntiles, TILE, TILE) ``tiles`` of a
+    grid ``ntx`` tiles wide (``store_all`` without the whole-grid array in between)."""
+    h, w = occ.shape
     g = np.empty((h, w))
     for j in range(w):  # along columns: the distance to the nearest occupied cell
         last = -1
@@ -207,16 +231,23 @@ def squared_edt(occ: np.ndarray) -> np.ndarray:
     f = np.empty(n)
     out = np.empty(n)
     v = np.empty(n, dtype=np.int64)
-    z = np.empty(n + 1)
-    d2 = np.empty((h, w))
+    zn = np.empty(n + 1, dtype=np.int64)
+    zd = np.empty(n + 1, dtype=np.int64)
+    fv = np.empty(n, dtype=np.int64)
     for i in range(h):  # along rows: the lower envelope of the columns' parabolas
         for j in range(w):
             gj = g[i, j]
             f[j] = _INF if gj >= _INF else gj * gj
-        _envelope(f, w, out, v, z)
-        for j in range(w):
-            d2[i, j] = out[j]
-    return d2
+        _envelope(f, w, out, v, zn, zd, fv)
+        if ntx == 0:
+            for j in range(w):
+                d2[i, j] = out[j]
+        else:
+            base = (i // TILE) * ntx
+            r = i % TILE
+            for j in range(w):
+                x = out[j]
+                tiles[base + j // TILE, r, j % TILE] = math.sqrt(x) * res if x < _INF else _INF
 
 
 # Offsets into ``idata`` (the integer blob of ``fld``; ``fdata`` starts with ``fcfg``).
@@ -311,6 +342,15 @@ def rasterise_all(fld: Any) -> np.ndarray:
     return _rasterise(fcfg, poly_xy, poly_start, segments, points,
                       np.arange(poly_start.shape[0] - 1), np.arange(segments.shape[0]),
                       np.arange(points.shape[0]), 0, 0, int(fcfg[F_NY]), int(fcfg[F_NX]))
+
+
+@_jit
+def transform_all(fld: Any, occ: np.ndarray) -> None:
+    """``store_all(fld, squared_edt(occ))``: the whole grid's exact distances in the tiles,
+    written row by row as the transform makes them."""
+    tiles, fcfg, k = fld[0], fld[1], fld[2]
+    _squared_edt_rows(occ, tiles[0], tiles, fcfg[F_RES], int(fcfg[F_NTX]))
+    k[k[I_DONE]:k[I_DONE] + k[I_NTILES]] = 1
 
 
 @_jit

@@ -39,8 +39,9 @@ from ._kernels import (
 
 # numba's disk cache of this file's kernels holds the _field code they call (and its TILE)
 # but is invalidated only when this file changes: bump with every change of _field.py.
-# _field revision 2 (64-cell tiles); the same for _kernels.py: _kernels revision 3 (bare
-# checks, NEED_TILE)
+# _field revision 4 (integer envelope; rows straight into the tiles); the same for
+# _kernels.py:
+# _kernels revision 3 (bare checks, NEED_TILE)
 
 _TWO_PI = 2.0 * math.pi
 _PI = math.pi

@@ -75,7 +75,9 @@ class DistanceField:
         fcfg[_field.F_PAD] = pad
         fcfg[_field.F_CAP] = self.cap
         fcfg[_field.F_X0:_field.F_Y1 + 1] = problem.bounds
-        poly_xy, poly_start, edges, _, poly_boxes = polygon_arrays(problem.obstacles)
+        # The polygons as arrays, kept for the checkers that share this field (same geometry).
+        self.polygons = polygon_arrays(problem.obstacles)
+        poly_xy, poly_start, edges, _, poly_boxes = self.polygons
         segments = _stack_segments([edges] + [polyline_segments(b)
                                               for b in problem.boundaries])
         points = _contiguous(problem.points) if problem.points is not None \
@@ -104,7 +106,7 @@ class DistanceField:
         if self.eager:
             occ = _field.rasterise_all(self.fld)
             t1 = time.perf_counter()
-            _field.store_all(self.fld, _field.squared_edt(occ))
+            _field.transform_all(self.fld, occ)
             self.timings = {"rasterise_s": t1 - t, "distance_s": time.perf_counter() - t1}
 
     @property
@@ -248,7 +250,7 @@ class FootprintChecker:
                             - self.offsets)
         self.hit_distance = (np.minimum(0.5 * v.width, to_end) + m_min
                              - resolution_m * math.sqrt(2.0))
-        poly_xy, _, obstacle_edges, edge_owner, _ = polygon_arrays(problem.obstacles)
+        poly_xy, _, obstacle_edges, edge_owner, _ = self.field.polygons  # same obstacles
         boundary_edges = [polyline_segments(b) for b in problem.boundaries]
         self._obstacle_segments = obstacle_edges
         self._boundary_segments = _stack_segments(boundary_edges)

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..geometry import FloatArray
+from ._compile import _jit
 
 _TWO_PI = 2.0 * math.pi
 
@@ -46,6 +47,126 @@ def _arc_lengths(path: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = np.where(half > 1e-9, half / np.sin(np.minimum(half, math.pi - 1e-9)), 1.0)
     return chord, dtheta, chord * ratio
+
+
+# The per-pose arithmetic of ``check_path`` and ``resample_path`` compiled (the planner runs
+# both on every path it returns: ~0.3 ms each of small numpy calls on a 20 m path). Each is
+# the numpy expression above it written per element, in the same order, so the values are the
+# same bits (tests); the verdicts and messages stay in the Python code below.
+
+@_jit
+def _wrap1(a: float) -> float:
+    return (a + math.pi) % _TWO_PI - math.pi
+
+
+@_jit
+def _arcs_kernel(path: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``_arc_lengths``."""
+    m = path.shape[0] - 1
+    chord = np.empty(m)
+    dtheta = np.empty(m)
+    arc = np.empty(m)
+    for i in range(m):
+        chord[i] = math.hypot(path[i + 1, 0] - path[i, 0], path[i + 1, 1] - path[i, 1])
+        dtheta[i] = _wrap1(path[i + 1, 2] - path[i, 2])
+        half = 0.5 * abs(dtheta[i])
+        ratio = half / math.sin(min(half, math.pi - 1e-9)) if half > 1e-9 else 1.0
+        arc[i] = chord[i] * ratio
+    return chord, dtheta, arc
+
+
+@_jit
+def _measures_kernel(path: np.ndarray, dirs: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``check_path``'s arrays: chords, heading changes, arcs, curvatures (0 at a repeated
+    pose) and chord angles off the mean heading (deg, 0 at a repeated pose)."""
+    chord, dtheta, arc = _arcs_kernel(path)
+    m = chord.shape[0]
+    kappa = np.empty(m)
+    off = np.empty(m)
+    for i in range(m):
+        if chord[i] <= 1e-9:
+            kappa[i] = 0.0
+            off[i] = 0.0
+            continue
+        kappa[i] = abs(dtheta[i]) / max(arc[i], 1e-12)
+        motion = math.atan2(path[i + 1, 1] - path[i, 1], path[i + 1, 0] - path[i, 0])
+        mean = path[i, 2] + 0.5 * dtheta[i] + (math.pi if dirs[i + 1] < 0 else 0.0)
+        off[i] = abs(_wrap1(motion - mean)) * (180.0 / math.pi)
+    return chord, dtheta, arc, kappa, off
+
+
+@_jit
+def _resample_kernel(path: np.ndarray, dirs: np.ndarray, step_m: float
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """``resample_path`` for a path of at least two poses."""
+    n_pose = path.shape[0]
+    _, dtheta, arc = _arcs_kernel(path)
+    cuts = [0]
+    for i in range(1, n_pose - 1):
+        if dirs[i + 1] != dirs[i]:
+            cuts.append(i)
+    cuts.append(n_pose - 1)
+    total_out = 1
+    for c in range(len(cuts) - 1):
+        a, b = cuts[c], cuts[c + 1]
+        total = 0.0
+        any_arc = False
+        for i in range(a, b):
+            total += arc[i]
+            any_arc = any_arc or arc[i] > 1e-12
+        if any_arc:
+            total_out += max(1, math.ceil(total / step_m - 1e-9))
+    out = np.empty((total_out, 3))
+    out_d = np.empty(total_out)
+    out[0] = path[0]
+    out_d[0] = dirs[0]
+    m = 1
+    for c in range(len(cuts) - 1):
+        a, b = cuts[c], cuts[c + 1]
+        k = b - a
+        any_arc = False
+        for i in range(a, b):
+            any_arc = any_arc or arc[i] > 1e-12
+        if not any_arc:
+            continue
+        cum = np.empty(k + 1)
+        cum[0] = 0.0
+        for i in range(k):
+            cum[i + 1] = cum[i] + arc[a + i]
+        total = cum[k]
+        n = max(1, math.ceil(total / step_m - 1e-9))
+        sign = dirs[a + 1]
+        first = total / n
+        step = (total - first) / (n - 1) if n > 1 else 0.0
+        j = 0
+        for q in range(n - 1):
+            s = q * step + first  # np.linspace(total / n, total, n)[:-1]
+            while j < k + 1 and cum[j] <= s:  # searchsorted(cum, s, "right")
+                j += 1
+            jj = min(max(j - 1, 0), k - 1)
+            if not arc[a + jj] > 1e-12:
+                jj = min(max(jj + 1, 0), k - 1)
+            seg = arc[a + jj]
+            t = (s - cum[jj]) / max(seg, 1e-12)
+            turn = t * dtheta[a + jj]
+            p = path[a + jj]
+            mid = p[2] + 0.5 * turn + (math.pi if sign < 0 else 0.0)
+            half = 0.5 * abs(turn)
+            if half > 1e-9:
+                length = 2.0 * math.sin(half) / max(abs(dtheta[a + jj]) / max(seg, 1e-12),
+                                                     1e-12)
+            else:
+                length = t * seg
+            out[m, 0] = p[0] + length * math.cos(mid)
+            out[m, 1] = p[1] + length * math.sin(mid)
+            out[m, 2] = _wrap1(p[2] + turn)
+            out_d[m] = sign
+            m += 1
+        out[m] = path[b]
+        out_d[m] = sign
+        m += 1
+    return out, out_d
 
 
 @dataclass(frozen=True)
@@ -78,7 +199,7 @@ def check_path(path: FloatArray, directions: FloatArray, start: FloatArray, goal
     if len(dirs) != len(path):
         bad.append(f"{len(dirs)} directions for {len(path)} poses")
         dirs = np.resize(dirs, len(path)) if len(dirs) else np.ones(len(path))
-    if not np.isin(dirs, (-1.0, 1.0)).all():
+    if not ((dirs == 1.0) | (dirs == -1.0)).all():
         bad.append("directions must be +1 or -1")
     for name, pose, want in (("start", path[0], start), ("goal", path[-1], goal)):
         want = np.asarray(want, dtype=float)
@@ -86,21 +207,15 @@ def check_path(path: FloatArray, directions: FloatArray, start: FloatArray, goal
         turn = abs(float(_wrap(np.array(pose[2] - want[2]))))
         if off > end_tolerance or turn > end_tolerance:
             bad.append(f"{name}: path ends {off:.3g} m / {math.degrees(turn):.3g} deg off")
-    chord, dtheta, arc = _arc_lengths(path)
+    chord, _, arc, kappa, off_deg = _measures_kernel(np.ascontiguousarray(path),
+                                                     np.ascontiguousarray(dirs))
     if (chord <= 1e-9).any():
         bad.append(f"repeated pose at index {int(np.argmax(chord <= 1e-9)) + 1}")
-    kappa = np.abs(dtheta) / np.maximum(arc, 1e-12)
-    kappa[chord <= 1e-9] = 0.0
     k_worst = float(kappa.max())
     if k_worst > kappa_max * (1.0 + kappa_tolerance):
         i = int(np.argmax(kappa))
         bad.append(f"curvature {k_worst:.3f} 1/m > {kappa_max:.3f} between poses {i} and "
                    f"{i + 1}")
-    d = np.diff(path[:, :2], axis=0)
-    motion = np.arctan2(d[:, 1], d[:, 0])
-    mean = path[:-1, 2] + 0.5 * dtheta + np.where(dirs[1:] < 0, math.pi, 0.0)
-    off_deg = np.degrees(np.abs(_wrap(motion - mean)))
-    off_deg[chord <= 1e-9] = 0.0
     c_worst = float(off_deg.max())
     if c_worst > chord_tolerance_deg:
         i = int(np.argmax(off_deg))
@@ -131,6 +246,16 @@ def resample_path(path: FloatArray, directions: FloatArray, step_m: float
     dirs = np.asarray(directions, dtype=float).reshape(-1)
     if len(path) < 2:
         return path.copy(), dirs.copy()
+    if len(dirs) == len(path):
+        out, out_d = _resample_kernel(np.ascontiguousarray(path), np.ascontiguousarray(dirs),
+                                      float(step_m))
+        return np.asarray(out), np.asarray(out_d)
+    return _resample_numpy(path, dirs, step_m)
+
+
+def _resample_numpy(path: FloatArray, dirs: FloatArray, step_m: float
+                    ) -> tuple[FloatArray, FloatArray]:
+    """``resample_path`` in numpy (the reference of ``_resample_kernel``)."""
     _, dtheta, arc = _arc_lengths(path)
     cuts = np.nonzero(dirs[2:] != dirs[1:-1])[0] + 1
     out_p: list[FloatArray] = [path[:1]]

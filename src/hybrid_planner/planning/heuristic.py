@@ -110,11 +110,13 @@ def centre_passage(problem: PlanningProblem, field: DistanceField, margin_m: flo
                      [problem.goal.x + shift * math.cos(problem.goal.yaw),
                       problem.goal.y + shift * math.sin(problem.goal.yaw)]])
     row, col = field.cell_of(ends)
-    for shift, verdict in ((-math.sqrt(2.0) * field.resolution, "no"),
-                           (0.5 * tolerance_m, "narrow")):
-        if radius + shift > field.reach:
-            raise ValueError("distance field reach below the passage test's threshold")
-        if not _field.connected(field.fld, radius + shift, int(row[0]), int(col[0]),
-                                int(row[1]), int(col[1])):
-            return verdict
-    return "open"
+    proof, wide = radius - math.sqrt(2.0) * field.resolution, radius + 0.5 * tolerance_m
+    if max(proof, wide) > field.reach:
+        raise ValueError("distance field reach below the passage test's threshold")
+    cells = (int(row[0]), int(col[0]), int(row[1]), int(col[1]))
+    # The cells clearing the wider threshold are a subset of those clearing the proof's
+    # (the tolerance is >= 0, PlannerParams): a chain at the wider one is one at both, so an
+    # open world costs one flood; otherwise the proof's threshold decides "narrow" or "no".
+    if _field.connected(field.fld, wide, *cells):
+        return "open"
+    return "narrow" if _field.connected(field.fld, proof, *cells) else "no"

@@ -25,9 +25,13 @@ from numpy.typing import NDArray
 from scipy import ndimage
 
 from ..geometry import FloatArray
+from ._field import squared_edt
 from ._kernels import _jit
 from .collision import FootprintChecker
 from .params import PlannerParams
+
+# numba's disk cache of this file's kernels holds the _field code they call but checks only
+# this file: _field revision 4 (integer envelope; rows straight into the tiles)
 
 
 class VoronoiField:
@@ -40,26 +44,15 @@ class VoronoiField:
         self.origin = (x0, y0)
         nx = max(2, math.ceil((x1 - x0) / cell_m) + 1)
         ny = max(2, math.ceil((y1 - y0) / cell_m) + 1)
-        gx, gy = np.meshgrid(x0 + np.arange(nx) * cell_m, y0 + np.arange(ny) * cell_m)
+        nodes = np.empty((ny, nx, 2))
+        nodes[:, :, 0] = (x0 + np.arange(nx) * cell_m)[None, :]
+        nodes[:, :, 1] = (y0 + np.arange(ny) * cell_m)[:, None]
         # The planner's fine distance field, read at the nodes of this grid.
         # Exact up to the reach (and a bilinear cell beyond it).
-        d_obs = checker.field.at_within(np.stack([gx, gy], axis=-1), reach_m + 2.0 * cell_m)
-        occupied = d_obs <= 0.5 * cell_m
-        labels, count = ndimage.label(occupied)
-        if count >= 2:
-            _, (iy, ix) = ndimage.distance_transform_edt(~occupied, return_indices=True)
-            nearest = labels[iy, ix]
-            edge = np.zeros_like(occupied)
-            edge[:, :-1] |= nearest[:, :-1] != nearest[:, 1:]
-            edge[:-1, :] |= nearest[:-1, :] != nearest[1:, :]
-            edge &= ~occupied
-            d_vor = ndimage.distance_transform_edt(~edge) * cell_m
-        else:  # one obstacle (or none): no Voronoi edge, the field only pushes away
-            d_vor = np.full(d_obs.shape, 1e6)
-        d_o = np.maximum(d_obs, 0.0)
-        rho = (falloff / (falloff + d_o)) * (d_vor / np.maximum(d_o + d_vor, 1e-9)) \
-            * (d_o - reach_m) ** 2 / reach_m ** 2
-        rho[d_o > reach_m] = 0.0
+        d_obs = checker.field.at_within(nodes, reach_m + 2.0 * cell_m)
+        rho = _voronoi_rho(d_obs, 0.5 * cell_m, cell_m, reach_m, reach_m ** 2, falloff)
+        if rho is None:  # no Voronoi edge cell although two obstacles: numpy and scipy
+            rho = _voronoi_rho_scipy(d_obs, cell_m, reach_m, falloff)
         self.rho = rho
         self.d_obs = d_obs
 
@@ -79,6 +72,191 @@ class VoronoiField:
         dx = ((g10 - g00) * (1 - ty) + (g11 - g01) * ty) / self.cell
         dy = ((g01 - g00) * (1 - tx) + (g11 - g10) * tx) / self.cell
         return value, np.stack([dx, dy], axis=1)
+
+
+def _voronoi_rho(d_obs: FloatArray, occupied_below: float, cell_m: float, reach_m: float,
+                 reach_sq: float, falloff: float) -> FloatArray | None:
+    """rho_V on the grid of ``d_obs`` (compiled, ``_voronoi_kernel``); None in the one case
+    the kernel leaves to ``_voronoi_rho_scipy`` (two obstacles, no free cell between them)."""
+    rho, ok = _voronoi_kernel(np.ascontiguousarray(d_obs, dtype=float), occupied_below,
+                              cell_m, reach_m, reach_sq, falloff)
+    return rho if ok else None
+
+
+def _voronoi_rho_scipy(d_obs: FloatArray, cell_m: float, reach_m: float,
+                       falloff: float) -> FloatArray:
+    """rho_V by scipy's labelling and feature transform (the reference of
+    ``_voronoi_kernel``, and its fallback)."""
+    occupied = d_obs <= 0.5 * cell_m
+    labels, count = ndimage.label(occupied)
+    if count >= 2:
+        _, (iy, ix) = ndimage.distance_transform_edt(~occupied, return_indices=True)
+        nearest = labels[iy, ix]
+        edge = np.zeros_like(occupied)
+        edge[:, :-1] |= nearest[:, :-1] != nearest[:, 1:]
+        edge[:-1, :] |= nearest[:-1, :] != nearest[1:, :]
+        edge &= ~occupied
+        d_vor = ndimage.distance_transform_edt(~edge) * cell_m
+    else:  # one obstacle (or none): no Voronoi edge, the field only pushes away
+        d_vor = np.full(d_obs.shape, 1e6)
+    d_o = np.maximum(d_obs, 0.0)
+    rho = (falloff / (falloff + d_o)) * (d_vor / np.maximum(d_o + d_vor, 1e-9)) \
+        * (d_o - reach_m) ** 2 / reach_m ** 2
+    rho[d_o > reach_m] = 0.0
+    return np.asarray(rho)
+
+
+@_jit
+def _label4(occ: np.ndarray) -> tuple[np.ndarray, int]:
+    """4-connected components of ``occ`` (scipy.ndimage.label's default structure): a label
+    >= 1 per occupied cell (0 elsewhere) and their count."""
+    h, w = occ.shape
+    labels = np.zeros((h, w), dtype=np.int64)
+    stack = np.empty(h * w, dtype=np.int64)
+    count = 0
+    for i0 in range(h):
+        for j0 in range(w):
+            if not occ[i0, j0] or labels[i0, j0] != 0:
+                continue
+            count += 1
+            labels[i0, j0] = count
+            top = 0
+            stack[0] = i0 * w + j0
+            while top >= 0:
+                idx = stack[top]
+                top -= 1
+                i, j = idx // w, idx % w
+                for k in range(4):
+                    ii = i + (1 if k == 0 else (-1 if k == 1 else 0))
+                    jj = j + (1 if k == 2 else (-1 if k == 3 else 0))
+                    if 0 <= ii < h and 0 <= jj < w and occ[ii, jj] and labels[ii, jj] == 0:
+                        labels[ii, jj] = count
+                        top += 1
+                        stack[top] = ii * w + jj
+    return labels, count
+
+
+@_jit
+def feature_transform(sites: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Row and column (h, w) of the nearest site of every cell: the indices of
+    ``scipy.ndimage.distance_transform_edt(~sites, return_indices=True)``, the same nearest
+    site among equally near ones (tests). The exact feature transform of Maurer, Qi and
+    Raghavan (2003), first down each column (the nearest site of the column; of two equally
+    near, the upper one), then along each row over the columns' sites: a site leaves the
+    row's hull when the one before it and the new one dominate it (``c vR - b uR - a wR -
+    a b c > 0``), and each cell takes the first hull site at least as near as the next one.
+    Needs at least one site."""
+    h, w = sites.shape
+    fr = np.full((h, w), -1, dtype=np.int64)
+    fc = np.zeros((h, w), dtype=np.int64)
+    for j in range(w):  # down each column: the nearest site above and below
+        above = -1
+        for i in range(h):
+            if sites[i, j]:
+                above = i
+            fr[i, j] = above
+        below = -1
+        for i in range(h - 1, -1, -1):
+            if sites[i, j]:
+                below = i
+            if below >= 0 and (fr[i, j] < 0 or below - i < i - fr[i, j]):
+                fr[i, j] = below
+            if fr[i, j] >= 0:
+                fc[i, j] = j
+    hull = np.empty(w, dtype=np.int64)
+    row_r = np.empty(w, dtype=np.int64)
+    row_c = np.empty(w, dtype=np.int64)
+    for i in range(h):  # then along each row
+        top = -1
+        for j in range(w):
+            if fr[i, j] < 0:
+                continue
+            off = float(fr[i, j] - i)
+            w_r = off * off
+            along = float(fc[i, j])
+            while top >= 1:
+                p1 = hull[top]
+                p2 = hull[top - 1]
+                f1 = float(fc[i, p1])
+                a = f1 - float(fc[i, p2])
+                b = along - f1
+                c = a + b
+                tu = float(fr[i, p2] - i)
+                tv = float(fr[i, p1] - i)
+                if c * (tv * tv) - b * (tu * tu) - a * w_r - a * b * c <= 0.0:
+                    break
+                top -= 1
+            top += 1
+            hull[top] = j
+        if top < 0:
+            continue
+        k = 0
+        for j in range(w):
+            p = hull[k]
+            t0 = float(fr[i, p] - i)
+            t1 = float(fc[i, p] - j)
+            best = t0 * t0 + t1 * t1
+            while k < top:
+                q = hull[k + 1]
+                u0 = float(fr[i, q] - i)
+                u1 = float(fc[i, q] - j)
+                nxt = u0 * u0 + u1 * u1
+                if best <= nxt:
+                    break
+                best = nxt
+                k += 1
+            p = hull[k]
+            row_r[j], row_c[j] = fr[i, p], fc[i, p]
+        for j in range(w):
+            fr[i, j], fc[i, j] = row_r[j], row_c[j]
+    return fr, fc
+
+
+@_jit
+def _voronoi_kernel(d_obs: np.ndarray, occupied_below: float, cell_m: float, reach_m: float,
+                    reach_sq: float, falloff: float) -> tuple[np.ndarray, bool]:
+    """``_voronoi_rho_scipy``'s rho_V with our labelling, feature transform and distance
+    transform (the same values: the labels only meet in comparisons, the nearest sites are
+    scipy's, the distances exact), and the same arithmetic per cell. False where two
+    obstacles leave no edge cell (then the caller asks scipy)."""
+    h, w = d_obs.shape
+    occupied = np.empty((h, w), dtype=np.bool_)
+    for i in range(h):
+        for j in range(w):
+            occupied[i, j] = d_obs[i, j] <= occupied_below
+    labels, count = _label4(occupied)
+    d_vor = np.full((h, w), 1e6)
+    if count >= 2:
+        fr, fc = feature_transform(occupied)
+        edge = np.zeros((h, w), dtype=np.bool_)
+        any_edge = False
+        for i in range(h):
+            for j in range(w):
+                here = labels[fr[i, j], fc[i, j]]
+                e = j + 1 < w and here != labels[fr[i, j + 1], fc[i, j + 1]]
+                if i + 1 < h and here != labels[fr[i + 1, j], fc[i + 1, j]]:
+                    e = True
+                e = e and not occupied[i, j]
+                edge[i, j] = e
+                any_edge = any_edge or e
+        if not any_edge:
+            return d_vor, False
+        d2 = squared_edt(edge)
+        for i in range(h):
+            for j in range(w):
+                d_vor[i, j] = math.sqrt(d2[i, j]) * cell_m
+    rho = np.empty((h, w))
+    for i in range(h):
+        for j in range(w):
+            d_o = max(d_obs[i, j], 0.0)
+            if d_o > reach_m:
+                rho[i, j] = 0.0
+                continue
+            dv = d_vor[i, j]
+            t = d_o - reach_m
+            rho[i, j] = (falloff / (falloff + d_o)) * (dv / max(d_o + dv, 1e-9)) * (t * t) \
+                / reach_sq
+    return rho, True
 
 
 @_jit
@@ -431,36 +609,90 @@ def _clamped_spline(u: np.ndarray, pts: np.ndarray, t0x: float, t0y: float, t1x:
 
 
 def _spline_poses(pts: FloatArray, direction: float, head: FloatArray, tail: FloatArray,
-                   spacing: float) -> FloatArray:
+                  spacing: float) -> FloatArray:
     """Poses (M, 3) every ``spacing`` (arc length, equal steps): the raw poses ``head`` (up to
     the second fixed point ``pts[0]``), the clamped cubic spline through ``pts`` and the raw
     poses ``tail`` (from the last but one fixed point ``pts[-1]``). The spline's end slopes
     lie along the raw headings there (against them when reversing), so it leaves and rejoins
-    the raw path without a kink; headings along its tangent."""
-    first, last = head[-1], tail[0]
+    the raw path without a kink; headings along its tangent. Compiled in one call
+    (``_spline_poses_kernel``; the numpy steps it replaces are in its docstring)."""
+    return np.asarray(_spline_poses_kernel(
+        np.ascontiguousarray(pts, dtype=float), float(direction),
+        np.ascontiguousarray(head, dtype=float), np.ascontiguousarray(tail, dtype=float),
+        float(spacing)))
+
+
+@_jit
+def _spline_poses_kernel(pts: np.ndarray, direction: float, head: np.ndarray,
+                         tail: np.ndarray, spacing: float) -> np.ndarray:
+    """``_spline_poses``: the points with a chord above 1e-9 m to the one before (else the
+    two fixed points), their chord lengths as knots, the end slopes along the raw headings,
+    the C2 clamped spline (``_clamped_spline``) at ``np.linspace(0, u[-1], n + 1)[1:]``,
+    n = ceil(4 u[-1] / spacing), headings arctan2 of its derivative, the last pose the raw
+    one, ``head`` + curve + ``tail[1:]`` wrapped and respaced (``_resample_piece``); the
+    same operations as the numpy code it replaced, the same bits."""
+    first = head[head.shape[0] - 1]
+    last = tail[0]
     flip = math.pi if direction < 0 else 0.0
-    d = np.diff(pts, axis=0)
-    chord = np.hypot(d[:, 0], d[:, 1])
-    keep = np.concatenate([[True], chord > 1e-9])
-    pts, chord = pts[keep], chord[chord > 1e-9]
-    if len(pts) < 2:
-        pts = np.vstack([np.asarray(first[:2]), np.asarray(last[:2])])
-        chord = np.array([max(float(np.hypot(*(pts[1] - pts[0]))), 1e-9)])
-    u = np.concatenate([[0.0], np.cumsum(chord)])
-    t0 = [math.cos(float(first[2]) + flip), math.sin(float(first[2]) + flip)]
-    t1 = [math.cos(float(last[2]) + flip), math.sin(float(last[2]) + flip)]
-    # A C2 cubic spline over the chord length, its end slopes the raw headings (clamped): the
-    # curvature runs continuously through the points, not only the heading.
-    n = max(2, math.ceil(4.0 * u[-1] / spacing))
-    grid = np.linspace(0.0, u[-1], n + 1)[1:]
-    pos, vel = _clamped_spline(u, np.ascontiguousarray(pts, dtype=float), t0[0], t0[1],
-                               t1[0], t1[1], grid)
-    yaw = np.arctan2(vel[:, 1], vel[:, 0]) - flip
-    curve = np.column_stack([pos, yaw])
-    curve[-1] = last[:3]
-    dense = np.vstack([head, curve, tail[1:]])
-    dense[:, 2] = (dense[:, 2] + math.pi) % (2 * math.pi) - math.pi
-    return np.asarray(_resample_piece(dense, spacing, direction))
+    n_in = pts.shape[0]
+    keep = np.empty(n_in, dtype=np.bool_)
+    keep[0] = True
+    count = 1
+    for i in range(n_in - 1):
+        keep[i + 1] = math.hypot(pts[i + 1, 0] - pts[i, 0], pts[i + 1, 1] - pts[i, 1]) > 1e-9
+        if keep[i + 1]:
+            count += 1
+    if count < 2:
+        knots = np.empty((2, 2))
+        knots[0, 0], knots[0, 1] = first[0], first[1]
+        knots[1, 0], knots[1, 1] = last[0], last[1]
+        u = np.empty(2)
+        u[0] = 0.0
+        u[1] = 0.0 + max(math.hypot(knots[1, 0] - knots[0, 0], knots[1, 1] - knots[0, 1]),
+                         1e-9)
+    else:
+        knots = np.empty((count, 2))
+        u = np.empty(count)
+        m = 0
+        for i in range(n_in):
+            if keep[i]:
+                knots[m, 0], knots[m, 1] = pts[i, 0], pts[i, 1]
+                m += 1
+        u[0] = 0.0
+        m = 0
+        for i in range(n_in - 1):
+            if keep[i + 1]:
+                chord = math.hypot(pts[i + 1, 0] - pts[i, 0], pts[i + 1, 1] - pts[i, 1])
+                u[m + 1] = u[m] + chord
+                m += 1
+    total = u[u.shape[0] - 1]
+    n = max(2, math.ceil(4.0 * total / spacing))
+    grid = np.empty(n)
+    step = total / n
+    for i in range(1, n + 1):
+        if i == n:
+            grid[i - 1] = total
+        elif step == 0.0:
+            grid[i - 1] = i / n * total + 0.0
+        else:
+            grid[i - 1] = i * step + 0.0
+    pos, vel = _clamped_spline(u, knots, math.cos(first[2] + flip), math.sin(first[2] + flip),
+                               math.cos(last[2] + flip), math.sin(last[2] + flip), grid)
+    nh, nt = head.shape[0], tail.shape[0]
+    dense = np.empty((nh + n + nt - 1, 3))
+    for i in range(nh):
+        dense[i, 0], dense[i, 1], dense[i, 2] = head[i, 0], head[i, 1], head[i, 2]
+    for i in range(n):
+        dense[nh + i, 0], dense[nh + i, 1] = pos[i, 0], pos[i, 1]
+        dense[nh + i, 2] = math.atan2(vel[i, 1], vel[i, 0]) - flip
+    dense[nh + n - 1, 0], dense[nh + n - 1, 1], dense[nh + n - 1, 2] = last[0], last[1], last[2]
+    for i in range(1, nt):
+        dense[nh + n + i - 1, 0] = tail[i, 0]
+        dense[nh + n + i - 1, 1] = tail[i, 1]
+        dense[nh + n + i - 1, 2] = tail[i, 2]
+    for i in range(dense.shape[0]):
+        dense[i, 2] = (dense[i, 2] + math.pi) % (2 * math.pi) - math.pi
+    return _resample_piece(dense, spacing, direction)
 
 
 @_jit
