@@ -125,7 +125,8 @@ def _straight(oid: int, p0: tuple[float, float], heading: float, speed: float, s
 
 
 def _write(tmp: Path, name: str, arms: str, start_arm: str, goal_arm: str,
-           cars: tuple[Any, ...] = (), before: float = 25.0, after: float = 20.0) -> Path:
+           cars: tuple[Any, ...] = (), before: float = 25.0, after: float = 20.0,
+           speed: float = 3.0) -> Path:
     from commonroad.common.file_writer import CommonRoadFileWriter, OverwriteExistingFile
     from commonroad.common.util import Interval
     from commonroad.geometry.shape import Rectangle
@@ -143,7 +144,7 @@ def _write(tmp: Path, name: str, arms: str, start_arm: str, goal_arm: str,
     sx, sy = p[0] - before * math.cos(h), p[1] - before * math.sin(h)
     q, hq = EXIT[goal_arm]
     gx, gy = q[0] + after * math.cos(hq), q[1] + after * math.sin(hq)
-    init = InitialState(position=np.array([sx, sy]), orientation=h, velocity=3.0, time_step=0,
+    init = InitialState(position=np.array([sx, sy]), orientation=h, velocity=speed, time_step=0,
                         yaw_rate=0.0, slip_angle=0.0, acceleration=0.0)
     goal = GoalRegion([CustomState(position=Rectangle(8.0, W, np.array([gx, gy]), hq),
                                    time_step=Interval(0, 400))])
@@ -279,3 +280,78 @@ def _shift_positions(xml: str, dx: float, dy: float) -> str:
         return re.sub(rf"<{tag}>([-0-9.eE+]+)</{tag}>", one, text)
 
     return shift("y", dy, shift("x", dx, xml))
+
+
+def test_the_lanes_a_left_turn_crosses_and_the_oncoming_one_goes_first(tmp_path: Path
+                                                                       ) -> None:
+    """The converter knows the lanes the route crosses in a 4-way junction: turning left from
+    the south arm to the west one, the oncoming lane from the north (straight on to the south)
+    is crossed and has the right of way; going straight on, nothing has it (no signs)."""
+    from hybrid_planner.convert.commonroad import read_commonroad
+
+    left = _write(tmp_path, "Left", "WESN", "S", "W", before=30.0, after=15.0)
+    s = convert_commonroad(left).scenario
+    cr, _ = read_commonroad(left)
+    # the lanelet from the north arm straight on to the south one
+    ns = next(lt for lt in cr.lanelet_network.lanelets
+              if abs(lt.center_vertices[0, 1] - J) < 1e-6 and abs(lt.center_vertices[-1, 1] + J)
+              < 1e-6)
+    ns_poly = Polygon(np.vstack([ns.left_vertices, ns.right_vertices[::-1]]))
+    centre = LineString(ns.center_vertices)
+    oncoming = [c for c in s.ego.crossings
+                if Polygon(c.zone).buffer(1e-3).within(ns_poly.buffer(0.01))
+                and centre.distance(Point(c.lanes[0][-1])) < 1e-3]
+    assert len(oncoming) == 1 and oncoming[0].right_of_way
+    lane = LineString(oncoming[0].lanes[0])
+    assert lane.length > 40.0  # back through its predecessor, the north arm
+    assert lane.coords[-1][1] < lane.coords[0][1]  # southbound, in its direction of travel
+    straight = _write(tmp_path, "Straight", "WESN", "S", "N", before=30.0, after=15.0)
+    s2 = convert_commonroad(straight).scenario
+    assert s2.ego.crossings and not any(c.right_of_way for c in s2.ego.crossings)
+    # a turn off the same arm (a sibling of the ego's lanelet) is not a crossing
+    for c in s.ego.crossings:
+        assert Polygon(c.zone).area > 0.5
+
+
+def test_a_left_turn_waits_for_the_oncoming_recorded_car(tmp_path: Path) -> None:
+    """Closed loop (recorded replay): the ego turns left across the lane of an oncoming car
+    that does not react. It stops at the line, lets the car pass, then turns; no contact,
+    re-checked on the result's states with shapely footprints."""
+    from hybrid_planner.sim.loop import simulate
+
+    car = _straight(201, (-H, 45.0), -math.pi / 2, 7.0, 150)
+    path = _write(tmp_path, "LeftCar", "WESN", "S", "W", (car,), before=30.0, after=15.0,
+                  speed=6.0)
+    s = convert_commonroad(path).scenario
+    r = simulate(s, seed=0)
+    assert r.outcome == "reached_goal" and r.collision is None
+    g, ego = s.ego.vehicle, r.agents[0].states
+    other = r.agents[1]
+    box = Polygon([(-J, -J), (J, -J), (J, J), (-J, J)])  # the junction
+    lane_x = Polygon([(-W, -J), (0.0, -J), (0.0, J), (-W, J)])  # the southbound lane in it
+    times = {round(t, 6): k for k, t in enumerate(other.states[:, 0])}
+    car_in = []
+    for e in ego:
+        k = times.get(round(e[0], 6))
+        if k is None:
+            continue
+        o = other.states[k]
+        fe = Polygon(g.corners(e[1], e[2], e[3]))
+        fo = Polygon(_corners(o, other.length, other.width, other.rear_overhang))
+        assert fe.distance(fo) > 0.5
+        if fo.intersects(lane_x.intersection(box)):
+            car_in.append(e[0])
+            assert not fe.intersects(lane_x), e[0]  # the ego is out of the car's lane
+    assert car_in
+    # it stood before the junction while the car came through, and turned afterwards
+    assert ego[ego[:, 0] < car_in[0], 4].min() < 0.05 or ego[
+        (ego[:, 0] >= car_in[0]) & (ego[:, 0] <= car_in[-1]), 4].min() < 0.05
+    t_turn = next(e[0] for e in ego if Polygon(g.corners(e[1], e[2], e[3])).intersects(lane_x))
+    assert t_turn > car_in[-1]
+    assert ego[-1, 1] < -J  # out on the west arm
+
+
+def _corners(row: np.ndarray, length: float, width: float, rear: float) -> np.ndarray:
+    from hybrid_planner.geometry import footprint_corners
+
+    return footprint_corners(float(row[1]), float(row[2]), float(row[3]), length, width, rear)

@@ -59,6 +59,7 @@ from ..geometry import FloatArray, Pose, convex_polygons_intersect, readonly, wr
 from ..scenario.model import (
     MAX_SPEED_MPS,  # the format's limit: faster recorded speeds are clipped
     BoxObstacle,
+    Crossing,
     Ego,
     GoalRegion,
     PolygonObstacle,
@@ -136,8 +137,15 @@ class CommonRoadParams:
     min_duration_s: float = 20.0
     max_duration_s: float = 300.0
     planner: Mapping[str, Any] = field(default_factory=_default_planner)
+    crossings: bool = True  # the lanes the route crosses (junctions), for the ego to yield
+    crossing_corridor_m: float = 0.3  # the corridor: the car's half width + this either side
+    crossing_min_area_m2: float = 0.5  # a lane overlapping the corridor by less is not crossed
+    crossing_approach_m: float = 40.0  # each crossed lane reaches back this far before its zone
 
     def __post_init__(self) -> None:
+        for name in ("crossing_corridor_m", "crossing_min_area_m2", "crossing_approach_m"):
+            if not (math.isfinite(getattr(self, name)) and getattr(self, name) >= 0.0):
+                raise ValueError(f"{name}: must be a finite number >= 0")
         if not (math.isfinite(self.margin_m) and self.margin_m >= 0.0):
             raise ValueError("margin_m: must be a finite number >= 0")
         if not self.goal_ahead_m > 0.0:
@@ -1042,6 +1050,12 @@ def convert_commonroad(path: str | Path, planning_problem_id: int | None = None,
     elif gpos is not None:
         notes.append("goal: some goal states have no position; reached at the goal pose")
 
+    crossings: list[Crossing] = []
+    if p.crossings and route is not None and len(route) >= 2 and lanes.ids:
+        crossings = _crossings(cr.lanelet_network, lanes, route, ev, p)
+        if crossings:
+            notes.append(f"junction: the route crosses {len(crossings)} other lane(s); the ego "
+                         "yields there to vehicles on the lanes leading in (ego.crossings)")
     ego = Ego(
         pose=Pose(sx, sy, syaw),
         path=readonly(path_pts),
@@ -1050,6 +1064,7 @@ def convert_commonroad(path: str | Path, planning_problem_id: int | None = None,
         desired_speed=round(min(desired, MAX_SPEED_MPS), 2),
         vehicle=ev,
         goal_regions=regions,
+        crossings=tuple(crossings),
     )
     scenario = Scenario(
         name=f"{Path(path).stem}-pp{pid}",
@@ -1203,3 +1218,100 @@ def _traffic_geometry(ob: Any) -> VehicleGeometry:
     length, width = float(length), float(width)
     return VehicleGeometry(length=length, width=width, wheelbase=0.6 * length,
                            rear_overhang=0.2 * length)
+
+
+def _crossings(network: Any, lanes: _Lanes, route: FloatArray, v: VehicleGeometry,
+               p: CommonRoadParams) -> list[Crossing]:
+    """Where the ego's route crosses other lanes (a junction): for every lanelet that the
+    car's corridor along ``route`` (vehicle centres; the car's half width plus
+    ``crossing_corridor_m`` either side) overlaps by more than ``crossing_min_area_m2``,
+    and that is none of the route's own lanelets, their left and right neighbours, or a
+    lanelet that leaves the same predecessor (a turn off the same lane: traffic there is ahead
+    of or behind the ego, not across its way), the zone (that lanelet within the corridor)
+    and the lanes that lead into it: the lanelet's centreline up to where it leaves the zone,
+    with its predecessors back to ``crossing_approach_m`` before the zone."""
+    from shapely.geometry import LineString, Point
+
+    line = LineString(route)
+    corridor = line.buffer(0.5 * v.width + p.crossing_corridor_m, cap_style="flat")
+    own: set[int] = set()
+    for q in np.linspace(0.0, line.length, max(2, int(line.length / 0.5) + 1)):
+        pt = line.interpolate(float(q))
+        i = lanes.containing(pt.x, pt.y, _heading_at(route, min(float(q), line.length - 1e-6)))
+        if i is not None:
+            own.add(i)
+    by_id = {int(lt.lanelet_id): lt for lt in network.lanelets}
+    skip = set(own)
+    for i in own:
+        lt = by_id[i]
+        for adj in (lt.adj_left, lt.adj_right):
+            if adj is not None:
+                skip.add(int(adj))
+        for pred in {int(q) for q in lt.predecessor or [] if int(q) in by_id} | {
+                k for k, succ in lanes.successors.items() if i in succ}:
+            skip.update(lanes.successors[pred])
+    # a yield or stop sign on the ego's own lanes: every crossed lane goes first
+    signed = False
+    for i in own:
+        for sid in by_id[i].traffic_signs or ():
+            sign = network.find_traffic_sign_by_id(sid)
+            for el in getattr(sign, "traffic_sign_elements", None) or ():
+                name = getattr(getattr(el, "traffic_sign_element_id", None), "name", "")
+                signed |= name in ("YIELD", "STOP")
+    out: list[Crossing] = []
+    for i in lanes.ids:
+        if i in skip:
+            continue
+        zone = lanes.polygons[i].intersection(corridor)
+        if zone.is_empty or zone.area < p.crossing_min_area_m2:
+            continue
+        rings = _polygons_of(zone)
+        if not rings:
+            continue
+        ring = max(rings, key=lambda r: abs(_ring_area(r)))
+        centre = LineString(lanes.centre[i])
+        s_out = max(centre.project(Point(q)) for q in ring)
+        s_in = min(centre.project(Point(q)) for q in ring)
+        lane_lines = _approaches(by_id, lanes, i, s_out, p.crossing_approach_m + s_in)
+        # oncoming traffic that the ego turns left across goes first
+        e_in = min(line.project(Point(q)) for q in ring)
+        e_out = max(line.project(Point(q)) for q in ring)
+        h_before = _heading_at(route, max(e_in - 5.0, 0.0))
+        h_after = _heading_at(route, min(e_out + 5.0, line.length - 1e-6))
+        left_turn = wrap_angle(h_after - h_before) > math.radians(30.0)
+        oncoming = math.cos(_heading_at(lanes.centre[i], s_in) - h_before) < -0.5
+        out.append(Crossing(zone=readonly(_dedupe(ring)), lanes=tuple(
+            readonly(ln) for ln in lane_lines if len(ln) >= 2),
+            right_of_way=bool(signed or (left_turn and oncoming))))
+    return out
+
+
+def _ring_area(ring: FloatArray) -> float:
+    x, y = ring[:, 0], ring[:, 1]
+    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
+
+
+def _approaches(by_id: dict[int, Any], lanes: _Lanes, first: int, s_end: float,
+                back_m: float) -> list[FloatArray]:
+    """Centrelines that end ``s_end`` along lanelet ``first`` and reach back through its
+    predecessors (each branch its own polyline) at least ``back_m`` before its start, or to
+    where the network ends."""
+    head = _polyline_cut(lanes.centre[first], 0.0, s_end)
+    out: list[FloatArray] = []
+    stack: list[tuple[int, FloatArray, float, frozenset[int]]] = [
+        (first, head, s_end, frozenset({first}))]
+    while stack and len(out) < 16:
+        cur, line, length, seen = stack.pop()
+        # (predecessors from the successor lists: some files name only one side)
+        preds = sorted({int(q) for q in by_id[cur].predecessor or [] if int(q) in lanes.centre}
+                       | {k for k, succ in lanes.successors.items() if cur in succ})
+        preds = [q for q in preds if q not in seen]
+        if length >= back_m or not preds:
+            out.append(_dedupe(line))
+            continue
+        for q in preds:
+            piece = lanes.centre[q]
+            joined = np.vstack([piece, line[1:] if np.allclose(piece[-1], line[0]) else line])
+            stack.append((q, joined, length + float(np.hypot(*np.diff(piece, axis=0).T).sum()),
+                          seen | {q}))
+    return out

@@ -3,6 +3,7 @@
 from .io import load_scenario, loads_scenario, scenario_from_dict, write_scenario
 from .model import (
     BoxObstacle,
+    Crossing,
     Ego,
     GoalRegion,
     PolygonObstacle,
@@ -14,7 +15,7 @@ from .model import (
 )
 
 __all__ = [
-    "BoxObstacle", "Ego", "GoalRegion", "PolygonObstacle", "Road", "Scenario", "SensorSpec",
-    "TrafficVehicle", "Uncertainty", "load_scenario", "loads_scenario", "scenario_from_dict",
-    "write_scenario",
+    "BoxObstacle", "Crossing", "Ego", "GoalRegion", "PolygonObstacle", "Road", "Scenario",
+    "SensorSpec", "TrafficVehicle", "Uncertainty", "load_scenario", "loads_scenario",
+    "scenario_from_dict", "write_scenario",
 ]

@@ -35,6 +35,7 @@ from .model import (
     MAX_SPEED_MPS,
     REPLAY_MODES,
     BoxObstacle,
+    Crossing,
     Ego,
     GoalRegion,
     PolygonObstacle,
@@ -309,6 +310,18 @@ def _goal_region(r: _Reader, value: Any, where: str) -> GoalRegion:
     )
 
 
+def _crossing(r: _Reader, value: Any, where: str) -> Crossing:
+    d = r.mapping(value, where, {"zone", "lanes", "right_of_way"}, {"zone"})
+    zone = r.points(d["zone"], where + ".zone", 3, "vertices", MAX_POLYGON_VERTICES)
+    _check_simple_polygon(r, zone, where + ".zone")
+    lanes = tuple(r.points(ln, f"{where}.lanes[{k}]", 2) for k, ln in enumerate(
+        r.sequence(d.get("lanes") or [], where + ".lanes", MAX_OBSTACLES, "lanes")))
+    right = d.get("right_of_way", False)
+    if not isinstance(right, bool):
+        raise r.fail(where + ".right_of_way", f"must be true or false, got {_kind(right)}")
+    return Crossing(zone=zone, lanes=lanes, right_of_way=right)
+
+
 def _join(where: str, key: str) -> str:
     return f"{where}.{key}" if where else key
 
@@ -391,7 +404,8 @@ def scenario_from_dict(doc: Any, source: str = "<scenario>", name_default: str =
 
     # Ego
     e = r.mapping(d["ego"], "ego", {"pose", "speed", "desired_speed", "path", "goal", "vehicle",
-                                    "max_steer_rate_deg_s", "goal_regions"}, {"pose", "path"})
+                                    "max_steer_rate_deg_s", "goal_regions", "crossings"},
+                  {"pose", "path"})
     ego_pose = r.pose(e["pose"], "ego.pose")
     inside(ego_pose.xy, "ego.pose")
     ego_path = path(e["path"], "ego.path")
@@ -413,6 +427,8 @@ def scenario_from_dict(doc: Any, source: str = "<scenario>", name_default: str =
         goal_regions=tuple(_goal_region(r, g, f"ego.goal_regions[{i}]") for i, g in enumerate(
             r.sequence(e.get("goal_regions") or [], "ego.goal_regions", MAX_OBSTACLES,
                        "regions"))),
+        crossings=tuple(_crossing(r, c, f"ego.crossings[{i}]") for i, c in enumerate(
+            r.sequence(e.get("crossings") or [], "ego.crossings", MAX_OBSTACLES, "crossings"))),
     )
 
     # Static obstacles

@@ -156,6 +156,25 @@ class GoalRegion:
 
 
 @dataclass(frozen=True, eq=False)
+class Crossing:
+    """Where the ego's route crosses another lane (in a junction): ``zone`` (N, 2), the part
+    of that lane the ego's corridor covers, and ``lanes``, centrelines (each (M, 2), in the
+    direction of travel) that lead into the zone and end where the lane leaves it. The ego
+    yields there to vehicles on those lanes (sim/junction.py). ``right_of_way``: that lane's
+    traffic goes first (oncoming traffic the ego turns left across, or a yield or stop sign
+    on the ego's lane): the ego stops and looks before it crosses, even with nothing in view."""
+
+    zone: FloatArray
+    lanes: tuple[FloatArray, ...] = ()
+    right_of_way: bool = False
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"zone": points_to_list(self.zone),
+                "lanes": [points_to_list(ln) for ln in self.lanes],
+                "right_of_way": self.right_of_way}
+
+
+@dataclass(frozen=True, eq=False)
 class Ego:
     """The automated vehicle: its start state, reference path (N, 2), goal and geometry."""
 
@@ -170,6 +189,9 @@ class Ego:
     #: the goal as regions (any one of them): the drive reaches its goal in one of them, not
     #: at ``goal`` (which then lies in one: where the ego aims); empty: at ``goal``
     goal_regions: tuple[GoalRegion, ...] = ()
+    #: where the route crosses other lanes (a converted CommonRoad junction): the ego yields
+    #: there to vehicles on the lanes leading in (sim/junction.py); empty: none known
+    crossings: tuple[Crossing, ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
         out = {
@@ -184,6 +206,8 @@ class Ego:
             out["max_steer_rate_deg_s"] = _r(self.max_steer_rate_deg_s)
         if self.goal_regions:  # likewise
             out["goal_regions"] = [g.to_dict() for g in self.goal_regions]
+        if self.crossings:  # likewise
+            out["crossings"] = [c.to_dict() for c in self.crossings]
         return out
 
 

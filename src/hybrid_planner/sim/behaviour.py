@@ -155,6 +155,7 @@ class Observation:
     at_path_end: bool = False  # standing at the end of the path followed, not at the goal
     lane: LaneView = LaneView()  # the other lane along the path (semistructured)
     facing_away: bool = False  # the ego faces more than 90 deg away from its forward path
+    junction_hold: bool = False  # held before a junction's stop line (sim/junction.py)
 
 
 @dataclass(frozen=True)
@@ -297,11 +298,12 @@ def behave(state: BehaviourState, obs: Observation, p: BehaviourParams
     elif state.no_path and waited >= retry:
         reason = ReplanReason.RETRY
     elif (state.held_since is not None and t - state.held_since >= p.stuck_replan_s
-          and waited >= p.stuck_replan_s and state.gate_s == math.inf):
+          and waited >= p.stuck_replan_s and state.gate_s == math.inf
+          and not obs.junction_hold):
         reason = ReplanReason.STUCK  # standing before an object the checks let through
     elif (state.mode in (Behaviour.FOLLOW, Behaviour.MANOEUVRE, Behaviour.CREEP)
           and not obs.at_path_end and standing_for(state, t) >= p.stuck_replan_s
-          and waited >= p.stuck_replan_s):
+          and waited >= p.stuck_replan_s and not obs.junction_hold):
         reason = ReplanReason.STUCK  # standing on a path for whatever reason (a cusp not
         # reached, a guard that holds): plan again from where it stands
     elif obs.at_path_end and waited >= retry:

@@ -69,6 +69,7 @@ from .danger import (
     stopping_speed,
     swept_mask,
 )
+from .junction import JunctionGate, JunctionParams, approach_speed, hold_accel
 from .ladder import LadderParams, LadderResult, MarginLadder
 from .lane import LaneParams, give_way_goals, lane_view, plan_give_way
 from .recording import Frame as StepFrame
@@ -165,6 +166,7 @@ class SimParams:
     end: EndParams = field(default_factory=EndParams)
     lane: LaneParams = field(default_factory=LaneParams)  # the other lane (sim/lane.py)
     replay: ReplayParams = field(default_factory=ReplayParams)  # reactive replay (sim/replay.py)
+    junction: JunctionParams = field(default_factory=JunctionParams)  # sim/junction.py
     arrival_tolerance_m: float = 0.6  # a traffic vehicle this close to its path's end leaves
     record_frames: bool = True
 
@@ -345,6 +347,13 @@ class ClosedLoop:
         self.reference = TrackPath(ref_poses)
         self.follow = _Following(ref_poses)
         self.paths: list[FloatArray] = [ref_poses]
+        # where the route crosses other lanes (a converted junction): GO/STOP at each
+        # passage's stop line (sim/junction.py), on the reference's arc length
+        self.junction = JunctionGate.of(ref_poses, scenario.ego.crossings, ego_geom,
+                                        scenario.sensor.range_m, p.junction) \
+            if scenario.ego.crossings and p.junction.enabled else None
+        self.junction_stop = math.inf
+        self.s_ref = self.reference.project(scenario.ego.pose.x, scenario.ego.pose.y).s
         # d_y of the velocity planner: half width + hard_margin_m, narrower than the danger
         # check's corridor and the planner's clearance R_coll, so that a detour that passes an
         # obstacle at R_coll does not make the ego stop for it.
@@ -627,7 +636,8 @@ class ClosedLoop:
         return Observation(t=self.t, s_m=f.s, lateral_error_m=f.lateral,
                            speed_mps=ego.speed, danger=danger, tracks_settled=settled,
                            traffic_in_view=traffic, at_path_end=at_end, lane=lane,
-                           facing_away=self.facing_away())
+                           facing_away=self.facing_away(),
+                           junction_hold=self.junction_stop < math.inf)
 
     def behave(self) -> None:
         """The behaviour layer at the planning rate, and the plan it asks for."""
@@ -730,6 +740,15 @@ class ClosedLoop:
                                      stopping_speed(gate - self.follow.s, p.danger)
                                      if gate < math.inf else math.inf),
                      self.sensor_speed_limit())
+        if self.junction is not None:
+            # the junction gate: up to the stop line of a passage held (STOP), not past it
+            self.s_ref = self.reference.project(ego.x, ego.y, hint=self.s_ref).s
+            self.junction_stop = self.junction.update(
+                t, self.s_ref, ego.speed, self.scenario.ego.desired_speed, self.tracks,
+                self.limits.max_decel_mps2)
+            if self.junction_stop < math.inf:
+                v_pref = min(v_pref, approach_speed(self.junction_stop - self.s_ref - 0.3,
+                                                    p.junction))
         if self.facing_away():
             v_pref = 0.0  # never forwards along a path the ego faces away from
         # (returns beside the car that the path keeps its distance to are range noise, as
@@ -761,6 +780,11 @@ class ClosedLoop:
             if contact_ahead((ego.x, ego.y, ego.yaw), moving, reach, pts, self.ego_geom):
                 accel = -float(np.sign(v)) * self.limits.max_decel_mps2 if abs(v) > 1e-3 \
                     else 0.0
+        if self.junction_stop < math.inf:
+            cap = hold_accel(v, self.junction_stop - self.s_ref, self.limits.max_decel_mps2,
+                             p.junction)
+            if cap is not None:
+                accel = min(accel, cap)
         if self.goal_hold():
             # In a goal region in all but its speed, which asks for a standstill: stop here
             # (a CommonRoad standstill goal) rather than drive on to the goal pose.
