@@ -114,14 +114,22 @@ def test_wervik_reactive_still_collision_free() -> None:
     assert recheck(s, r) > 0.3
 
 
-def test_reference_crosses_its_junction_zones_in_order() -> None:
-    """Every crossing zone of Wervik lies on the reference path (the car's corridor)."""
+def test_every_crossing_zone_lies_on_the_route_and_its_lanes_lead_into_it() -> None:
+    """Every crossing zone of Wervik lies on the reference path (the car's corridor), and
+    each of its lanes runs through the zone and ends beside its far side (the lane's
+    centreline where the zone's farthest point projects onto it)."""
+    from shapely.geometry import Point
+
     s = convert_commonroad(CR / "BEL_Wervik-4_1_T-1.xml", 1).scenario
     ref = LineString(s.ego.path)
     corridor = ref.buffer(0.5 * s.ego.vehicle.width + 0.5)
+    assert s.ego.crossings
     for c in s.ego.crossings:
-        assert Polygon(c.zone).intersects(corridor)
+        zone = Polygon(c.zone)
+        assert zone.intersects(corridor)
+        assert c.lanes
         for lane in c.lanes:
-            # each lane leads into its zone: it ends at (or just past) the zone
-            assert Polygon(c.zone).buffer(0.5).contains(LineString(lane[-2:]).interpolate(1.0,
-                                                                                  normalized=True))
+            line = LineString(lane)
+            assert line.intersects(zone)
+            assert zone.distance(Point(lane[-1])) < 2.0
+            assert line.length > 20.0  # it reaches back before the zone

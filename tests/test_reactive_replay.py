@@ -259,8 +259,13 @@ def test_the_oncoming_car_at_wervik_sees_the_ego_turn_across_its_lane() -> None:
     from hybrid_planner.convert.commonroad import CommonRoadParams, convert_commonroad
 
     data = Path(__file__).resolve().parents[1] / "benchmarks" / "data" / "commonroad"
+    from hybrid_planner.sim.loop import SimParams
+
     s = convert_commonroad(data / "BEL_Wervik-4_1_T-1.xml", 1, CommonRoadParams()).scenario
-    r = simulate(replace(s, replay="reactive", duration_s=8.0), seed=0)
+    # without the junction gate (sim/junction.py): the ego turns first, the car must wait
+    p = SimParams()
+    r = simulate(replace(s, replay="reactive", duration_s=8.0), seed=0,
+                 params=replace(p, junction=replace(p.junction, enabled=False)))
     assert r.collision is None
     car = next(a for a in r.agents if a.id == "cr317").states
     assert car[:, 4].min() < 0.05  # it waited
