@@ -22,7 +22,7 @@ from hybrid_planner.traffic import (
     circle_swap,
     rollout,
 )
-from hybrid_planner.traffic.yielding import choose_preferred
+from hybrid_planner.traffic.yielding import choose_preferred, frustrated_pairs
 from hybrid_planner.vehicle import VehicleGeometry, VehicleState, step
 
 GEOM = VehicleGeometry()
@@ -115,6 +115,53 @@ def test_swaps_resolve_all_counts_and_seeds(count: int, seed: int) -> None:
     _check_swap(count, seed)
 
 
+def _nudged(count: int, kind: str, size: float) -> list[TrafficAgent]:
+    """The symmetric swap moved by a last-bit amount, the difference another CPU's float
+    arithmetic makes: ``shift`` moves every other vehicle (and its path) by ``size`` m in x,
+    ``rotate`` turns the whole scene by ``size`` rad about its centre, ``yaw`` turns each
+    vehicle's heading by a different multiple of ``size`` rad."""
+    out = []
+    c = np.array([10.0, 10.0])
+    rot = np.array([[math.cos(size), -math.sin(size)], [math.sin(size), math.cos(size)]])
+    for k, a in enumerate(circle_swap(count)):
+        s, path = a.state, np.array(a.path)
+        if kind == "shift":
+            e = size if k % 2 else -size
+            s, path = VehicleState(s.x + e, s.y, s.yaw, s.speed), path + np.array([e, 0.0])
+        elif kind == "rotate":
+            p = rot @ (np.array([s.x, s.y]) - c) + c
+            s, path = VehicleState(p[0], p[1], s.yaw + size, s.speed), (path - c) @ rot.T + c
+        else:
+            s = VehicleState(s.x, s.y, s.yaw + size * (k - count // 2), s.speed)
+        out.append(TrafficAgent(a.id, s, a.geometry, path, a.desired_speed))
+    return out
+
+
+def _check_agents(agents: list[TrafficAgent]) -> None:
+    out = rollout(TrafficModel(agents), SWAP_STEPS, DT)
+    ids = [a.id for a in agents]
+    assert _min_pair_distance(out.states, ids) > 0.0
+    times = _arrival_times(out.states, agents)
+    assert all(math.isfinite(t) for t in times), dict(zip(ids, times, strict=True))
+
+
+def test_nudged_symmetric_swap_resolves() -> None:
+    """A sample of the slow set below: the eight-vehicle swap one last bit off symmetry."""
+    _check_agents(_nudged(8, "shift", 1e-9))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("count", [6, 7, 8])
+@pytest.mark.parametrize(("kind", "size"), [("shift", 1e-9), ("shift", -1e-12),
+                                            ("rotate", 1e-12), ("rotate", -1e-9),
+                                            ("yaw", 1e-12)])
+def test_nudged_symmetric_swaps_resolve(count: int, kind: str, size: float) -> None:
+    """The symmetric scenes are knife edges (an exact tie decides which way each pair
+    turns): a last-bit difference, as another CPU gives, must not decide whether the
+    vehicles arrive."""
+    _check_agents(_nudged(count, kind, size))
+
+
 def test_swap_is_deterministic() -> None:
     one = rollout(TrafficModel(_swap(5, 2)), 300, DT)
     two = rollout(TrafficModel(_swap(5, 2)), 300, DT)
@@ -175,6 +222,45 @@ def test_gives_way_to_the_ego_only_when_asked_and_never_to_a_standing_one() -> N
     assert list(action) == [1]
     _, action = _one_step(pref, ref, yaw, standing, 1, [0], asked)
     assert list(action) == [0]
+
+
+def test_frustrated_pair_lower_rank_gives_way() -> None:
+    """Two vehicles side by side (2.2 m apart, heading east), each wanting to turn across the
+    other (the left one to the right, the right one to the left), each refused its turn by
+    ORCA for 2 s: the lower-ranked one gives way to the other, whichever side it drives on;
+    not before the 2 s, and nobody gives way to a standing vehicle."""
+    ref = np.array([[0.0, 2.2], [0.0, 0.0]])
+    yaw = np.zeros(2)
+    pref = 1.0 * np.array([[math.cos(-1.0), math.sin(-1.0)], [math.cos(1.0), math.sin(1.0)]])
+    chosen = np.array([[0.6, 0.0], [0.6, 0.0]])  # ORCA: straight on
+    speed = np.array([0.6, 0.6])
+    vel = np.array([[0.6, 0.0], [0.6, 0.0]])
+    offs = np.tile(np.array([-1.0, 0.0, 1.0]), (2, 1))
+    rad = np.full(2, 0.95)
+    wedge = np.full(2, math.atan(0.5))
+
+    def call(rank: list[int], memory: float, spd: np.ndarray = speed
+             ) -> tuple[np.ndarray, np.ndarray]:
+        v = vel * (spd / speed)[:, None]
+        return frustrated_pairs(pref, chosen, spd, ref, yaw, v, offs, rad, 2, np.array(rank),
+                                12.0, wedge, np.full(2, memory), 0.05, YieldParams())
+
+    memory, give_way = call([0, 1], 0.0)
+    assert list(give_way) == [-1, -1] and np.allclose(memory, 0.05)
+    memory, give_way = call([0, 1], 2.0)
+    assert list(give_way) == [-1, 0] and np.all(memory == 0.0)
+    _, give_way = call([1, 0], 2.0)
+    assert list(give_way) == [1, -1]
+    # A vehicle whose ORCA velocity is its preferred one, within its turn, is not refused.
+    free = np.array([[math.cos(-math.atan(0.5)), math.sin(-math.atan(0.5))],
+                     [math.cos(math.atan(0.5)), math.sin(math.atan(0.5))]])
+    memory, give_way = frustrated_pairs(pref, free, speed, ref, yaw, vel, offs, rad, 2,
+                                        np.array([0, 1]), 12.0, wedge, np.full(2, 2.0), 0.05,
+                                        YieldParams())
+    assert list(give_way) == [-1, -1] and np.all(memory == 0.0)
+    # The higher-ranked one stands: waiting for it would not help; nobody gives way.
+    _, give_way = call([0, 1], 2.0, np.array([0.0, 0.6]))
+    assert list(give_way) == [-1, -1]
 
 
 def test_disabled_layer_changes_nothing() -> None:

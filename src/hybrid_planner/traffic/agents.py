@@ -38,7 +38,7 @@ from ..geometry import FloatArray, readonly
 from ..vehicle import VehicleGeometry, VehicleLimits, VehicleState, step
 from . import _kernels, borca
 from .orca import halfplane_lines, solve_velocities
-from .yielding import YieldParams, choose_preferred
+from .yielding import YieldParams, choose_preferred, frustrated_pairs
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..scenario.model import Scenario
@@ -439,6 +439,14 @@ class TrafficModel:
         # Memory of the deadlock escape: seconds stood while blocked, seconds of back-up left.
         self._blocked_s = np.zeros(len(self.agents))
         self._escape_s = np.zeros(len(self.agents))
+        # Memory of frustrated pairs: seconds each vehicle has been refused its way, seconds
+        # left that it gives way to a frustrated one, and to which (-1: none).
+        self._frustrated_s = np.zeros(len(self.agents))
+        self._give_way_s = np.zeros(len(self.agents))
+        self._give_way_to = np.full(len(self.agents), -1, np.int64)
+        d_ref = np.array([borca.reference_offset(a.geometry) for a in self.agents])
+        wheel = np.array([a.geometry.wheelbase for a in self.agents])
+        self._wedge = np.arctan(d_ref * np.tan(self._max_steer) / wheel)
         self._escape_time_s = y.escape_time_s
         self._escape_speed = np.array([min(y.escape_speed_mps, lim.max_reverse_speed_mps)
                                        for lim in lims])
@@ -542,6 +550,9 @@ class TrafficModel:
             preferred, _ = choose_preferred(
                 preferred, ref, yaw, vel, offs, rad, np.array([0.5 * g.width for g in geoms]),
                 na, self._rank, p.neighbor_distance_m, right_clear, p.yielding)
+            # Giving way to a frustrated vehicle (``yielding.frustrated_pairs``): stand.
+            wanted = preferred
+            preferred = np.where((self._give_way_s > 0)[:, None], 0.0, preferred)
 
         if backing.any():
             heading = np.stack([np.cos(yaw[:na]), np.sin(yaw[:na])], axis=1)
@@ -572,12 +583,31 @@ class TrafficModel:
             self._max_decel, self._max_steer, dt, backing)
         if p.yielding.enabled:
             self._remember_blocking(preferred, u, speed[:na], backing, dt)
+            self._remember_frustration(wanted, u, speed[:na], ref, yaw, vel, offs, rad, dt)
         controls = {
             a.id: TrafficControl(float(accel[i]), float(steer_cmd[i]))
             for i, a in enumerate(self.agents)
         }
         return TrafficDecision(ids, controls, readonly(u), readonly(preferred),
                                readonly(status, np.int64), readonly(counts, np.int64))
+
+    def _remember_frustration(self, wanted: FloatArray, u: FloatArray, speed: FloatArray,
+                              ref: FloatArray, yaw: FloatArray, vel: FloatArray,
+                              offs: FloatArray, rad: FloatArray, dt: float) -> None:
+        """Count how long each vehicle has been refused its way and start the give-way of
+        the lower-ranked vehicle of a frustrated pair (``yielding.frustrated_pairs``)."""
+        y = self.params.yielding
+        self._give_way_s = np.maximum(self._give_way_s - dt, 0.0)
+        self._give_way_to = np.where(self._give_way_s > 0, self._give_way_to, -1)
+        # A vehicle that gives way or backs up is not refused anything.
+        busy = (self._give_way_s > 0) | (self._escape_s > 0)
+        self._frustrated_s, give_way = frustrated_pairs(
+            np.where(busy[:, None], 0.0, wanted), u, speed, ref, yaw, vel, offs, rad,
+            len(self.agents), self._rank, self.params.neighbor_distance_m, self._wedge,
+            self._frustrated_s, dt, y)
+        start = give_way >= 0
+        self._give_way_s = np.where(start, y.frustrated_give_way_s, self._give_way_s)
+        self._give_way_to = np.where(start, give_way, self._give_way_to)
 
     def _remember_blocking(self, preferred: FloatArray, u: FloatArray, speed: FloatArray,
                            backing: np.ndarray, dt: float) -> None:

@@ -83,8 +83,10 @@ class YieldParams:
     driven round by that vehicle (it waits in front of it until it leaves)."""
     blocked_pref_mps: float = 0.3
     """A vehicle whose preferred speed is above this wants to go ..."""
-    blocked_speed_mps: float = 0.05
-    """... and is blocked when it and its ORCA velocity are slower than this."""
+    blocked_speed_mps: float = 0.15
+    """... and is blocked when it and its ORCA velocity are slower than this: standing, or
+    crawling with its nose close to another body (ORCA lets it close the gap only at the
+    gap's rate, so it never gets through, and backing up is the way out)."""
     escape_after_s: float = 2.0
     """Blocked this long, a vehicle backs up (if its limits let it reverse)."""
     escape_time_s: float = 1.5
@@ -93,13 +95,23 @@ class YieldParams:
     """... at most this fast (and within its reverse limit); ORCA keeps it clear behind."""
     escape_start_s: float = 0.3
     """A back-up that has not got going after this long is given up (blocked behind too)."""
+    frustrated_deg: float = 25.0
+    """A moving vehicle whose ORCA velocity is this far off its preferred one is refused its
+    way (typically its turn towards its goal, by a vehicle beside it) ..."""
+    frustrated_after_s: float = 2.0
+    """... and frustrated once this has lasted this long. The lower-ranked one of it and the
+    vehicle in its way then gives way (see ``frustrated_pairs``)."""
+    frustrated_give_way_s: float = 4.0
+    """How long the vehicle that gives way to a frustrated one stands (preferred velocity 0)
+    so that the other can cross in front of it."""
 
     def __post_init__(self) -> None:
         for name in ("horizon_s", "wait_horizon_s", "keep_right_deg", "max_turn_deg",
                      "standing_speed_mps", "standing_lookahead_m", "goal_occupied_m",
                      "standing_max_turn_deg",
                      "blocked_pref_mps", "blocked_speed_mps", "escape_after_s", "escape_time_s",
-                     "escape_speed_mps", "escape_start_s"):
+                     "escape_speed_mps", "escape_start_s", "frustrated_deg",
+                     "frustrated_after_s", "frustrated_give_way_s"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be > 0")
@@ -111,6 +123,8 @@ class YieldParams:
             raise ValueError("wait_horizon_s must be >= horizon_s")
         if self.keep_right_deg >= 90 or self.max_turn_deg >= 90:
             raise ValueError("keep_right_deg and max_turn_deg must be < 90")
+        if self.frustrated_deg >= 180:
+            raise ValueError("frustrated_deg must be < 180")
 
 
 def choose_preferred(
@@ -195,6 +209,90 @@ def choose_preferred(
     out[wait] = 0.0
     action[wait] = 1
     return out, action
+
+
+def frustrated_pairs(
+    preferred: FloatArray,
+    chosen: FloatArray,
+    speed: FloatArray,
+    ref: FloatArray,
+    yaw: FloatArray,
+    velocity: FloatArray,
+    disc_offsets: FloatArray,
+    disc_radius: FloatArray,
+    n_agents: int,
+    rank: np.ndarray,
+    neighbor_distance_m: float,
+    wedge: FloatArray,
+    frustrated_s: FloatArray,
+    dt: float,
+    params: YieldParams,
+) -> tuple[FloatArray, np.ndarray]:
+    """Who gives way in a frustrated pair: the seconds (A,) each vehicle has been frustrated
+    after this step, and per vehicle the index of the vehicle it must give way to now (-1:
+    none).
+
+    ORCA lets two vehicles that each want to turn across the other's way drive on side by
+    side for ever: each one's turn is refused by the other (both half-planes hold, both move,
+    neither is blocked), and both drive away from their goals. Drivers settle that by
+    priority: the one without the right of way stops so that the other can cross in front.
+    A vehicle is refused its way when it moves (not slower than ``standing_speed_mps``), wants
+    to go (preferred speed above ``blocked_pref_mps``) and its ORCA velocity ``chosen`` is
+    more than ``frustrated_deg`` off the direction it would take alone (its ``preferred``
+    one, turned into its ``wedge``); after ``frustrated_after_s`` of it
+    the vehicle in its way is the traffic vehicle its preferred velocity would touch first
+    within ``horizon_s`` (both translating, the vehicle in that free direction at its
+    preferred speed, the other, a moving one, with its current ``velocity``). Of the
+    two, the lower-ranked one gives way (the other one moves, so standing lets it pass; the
+    two are often closer than the conflict clearance already, side by side, so no test of
+    the kind ``choose_preferred`` makes would let them wait).
+
+    Args:
+        preferred, chosen: (A, 2) preferred and ORCA velocities of the traffic vehicles.
+        speed: (A,) their signed speeds; ``frustrated_s`` (A,) the memory of the last step.
+        wedge: (A,) the largest angle (rad) between the heading and the velocity of each
+            vehicle's reference point (its tightest turn).
+        ref, yaw, velocity, disc_offsets, disc_radius: as in ``choose_preferred`` (B bodies,
+            the A traffic vehicles first).
+    """
+    na = n_agents
+    sp = np.hypot(preferred[:, 0], preferred[:, 1])
+    su = np.hypot(chosen[:, 0], chosen[:, 1])
+    # The direction the vehicle would take alone: its preferred one, within its wedge.
+    ang_p = np.arctan2(preferred[:, 1], preferred[:, 0])
+    off_p = (ang_p - yaw[:na] + math.pi) % (2 * math.pi) - math.pi
+    free_ang = yaw[:na] + np.clip(off_p, -wedge, wedge)
+    free = sp[:, None] * np.stack([np.cos(free_ang), np.sin(free_ang)], axis=1)
+    ang_u = np.arctan2(chosen[:, 1], chosen[:, 0])
+    off_u = np.abs((ang_u - free_ang + math.pi) % (2 * math.pi) - math.pi)
+    refused = ((sp > params.blocked_pref_mps) & (speed >= params.standing_speed_mps)
+               & (su > 1e-9) & (off_u > math.radians(params.frustrated_deg)))
+    frustrated = np.where(refused, frustrated_s + dt, 0.0)
+    give_way = np.full(na, -1, np.int64)
+    due = np.nonzero(frustrated >= params.frustrated_after_s)[0]
+    if len(due) == 0 or na < 2:
+        return frustrated, give_way
+    heading = np.stack([np.cos(yaw[:na]), np.sin(yaw[:na])], axis=1)
+    discs = ref[:na, None, :] + disc_offsets[:na, :, None] * heading[:, None, :]
+    radius = disc_radius[:na] + 0.5 * params.clearance_m
+    own = np.zeros((na, 2))
+    own[due] = free[due]
+    t_go = _contact_times(discs, radius, na, own, velocity[:na], params.horizon_s)
+    gap = np.hypot(*(ref[None, :na] - ref[:na, None]).transpose(2, 0, 1))
+    t_go[gap > neighbor_distance_m] = np.inf
+    t_go[np.arange(na), np.arange(na)] = np.inf
+    # Only a moving vehicle can cross in front; a standing one is a case for the escape.
+    t_go[:, np.abs(speed) < params.standing_speed_mps] = np.inf
+    for a in due.tolist():  # in index order: deterministic
+        b = int(np.argmin(t_go[a]))
+        if not math.isfinite(t_go[a, b]):
+            continue
+        loser, winner = (a, b) if rank[a] > rank[b] else (b, a)
+        if give_way[winner] >= 0:
+            continue
+        give_way[loser] = winner
+        frustrated[[a, b]] = 0.0
+    return frustrated, give_way
 
 
 def _contact_times(discs: FloatArray, radius: FloatArray, na: int, own_velocity: FloatArray,
