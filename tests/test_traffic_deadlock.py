@@ -89,8 +89,8 @@ def test_plain_borca_freezes_in_a_swap_of_six() -> None:
 # --- circle swaps: every vehicle arrives within 40 s, no contact ------------------------------
 
 # The default run keeps a sample (the hardest symmetric case, one perturbed one and one
-# nudged by a last bit); the slow set covers 2-8 vehicles, symmetric and with three
-# perturbed seeds each.
+# nudged by a last bit); the slow sets cover 2-8 vehicles, symmetric and with three
+# perturbed seeds each, and the symmetric 6-8 nudged five ways each.
 @pytest.mark.parametrize("count", [3, 8])
 def test_symmetric_swap_resolves(count: int) -> None:
     _check_swap(count, 0)
@@ -129,8 +129,8 @@ def _nudged(count: int, kind: str, size: float) -> list[TrafficAgent]:
     return out
 
 
-def _check_agents(agents: list[TrafficAgent]) -> None:
-    out = rollout(TrafficModel(agents), SWAP_STEPS, DT)
+def _check_agents(agents: list[TrafficAgent], steps: int = SWAP_STEPS) -> None:
+    out = rollout(TrafficModel(agents), steps, DT)
     ids = [a.id for a in agents]
     assert _min_pair_distance(out.states, ids) > 0.0
     times = _arrival_times(out.states, agents)
@@ -142,6 +142,18 @@ def test_nudged_symmetric_swap_resolves() -> None:
     turns): a last-bit difference, as another CPU gives, must not decide whether the
     vehicles arrive. The eight-vehicle swap, every other vehicle moved by 1e-9 m."""
     _check_agents(_nudged(8, "shift", 1e-9))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("count", [6, 7, 8])
+@pytest.mark.parametrize(("kind", "size"), [("shift", 1e-9), ("shift", -1e-12),
+                                            ("rotate", 1e-12), ("rotate", -1e-9),
+                                            ("yaw", 1e-12)])
+def test_nudged_symmetric_swaps_resolve(count: int, kind: str, size: float) -> None:
+    """Five last-bit nudges of the symmetric swaps of 6, 7 and 8 vehicles: nobody freezes,
+    every vehicle arrives, no contact. Within 80 s: the arrival times are chaotic in the
+    nudge (the last of 8 arrives after 29-60 s; 13 of the 15 scenes are done within 40 s)."""
+    _check_agents(_nudged(count, kind, size), 2 * SWAP_STEPS)
 
 
 def test_swap_is_deterministic() -> None:
