@@ -109,3 +109,51 @@ def test_road_filter_keeps_the_points_points_min_distance_keeps(seed: int) -> No
     segs = np.array([[[-5.0, 0.0], [5.0, 0.0]]])
     assert within_of_segments(np.array([[1.0, 0.3], [1.0, 0.31], [5.2, 0.0]]), segs,
                               0.3).tolist() == [True, False, True]
+
+
+def _approached_reference(now: np.ndarray, ahead: np.ndarray, points: np.ndarray,
+                          margin: float, tolerance_m: float = 0.005) -> np.ndarray:
+    """The numpy original of danger.approached (two box_distance matrices)."""
+    from hybrid_planner.sim.danger import box_distance
+
+    g = GEOM
+    keep = np.ones(len(points), dtype=bool)
+    if len(points) == 0:
+        return keep
+    d_now = box_distance(np.asarray(now, dtype=float).reshape(1, 3), points, g.length,
+                         g.width, g.rear_overhang)[0]
+    near = np.flatnonzero(d_now <= margin)
+    if len(near) == 0 or len(ahead) == 0:
+        return keep
+    d_ahead = box_distance(np.asarray(ahead, dtype=float), points[near], g.length, g.width,
+                           g.rear_overhang).min(axis=0)
+    keep[near] = d_ahead < d_now[near] - tolerance_m
+    return keep
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_approached_equals_the_numpy_original(seed: int) -> None:
+    """The compiled approached (passed_close, the last guard, the danger check) gives the
+    mask of the two box_distance matrices on clouds on and a hair off the footprint's edges,
+    for a path that turns away, one that goes straight on, and no path at all."""
+    from hybrid_planner.sim.danger import approached
+
+    rng = np.random.default_rng(40 + seed)
+    n_poses = int(rng.integers(1, 50))
+    yaw0 = rng.uniform(-np.pi, np.pi)
+    turn = rng.choice([0.0, rng.normal(0.0, 0.05)])
+    yaw = yaw0 + turn * np.arange(n_poses)
+    xy = 10.0 + np.cumsum(0.25 * np.column_stack([np.cos(yaw), np.sin(yaw)]), axis=0)
+    poses = np.column_stack([xy, yaw])
+    kept = dropped = 0
+    for margin in (0.0, 0.02, 0.05):
+        pts = _cloud(rng, poses[:1], 300, margin)
+        for ahead in (poses, poses[:0], poses[: max(1, n_poses // 2)]):
+            for tol in (0.005, 0.0):
+                ref = _approached_reference(poses[0], ahead, pts, margin, tol)
+                got = approached(poses[0], ahead, pts, GEOM, margin, tol)
+                assert got.dtype == np.bool_
+                np.testing.assert_array_equal(got, ref)
+                kept, dropped = kept + int(ref.sum()), dropped + int((~ref).sum())
+    assert approached(poses[0], poses, np.zeros((0, 2)), GEOM, 0.05).shape == (0,)
+    assert kept > 0 and dropped > 0  # both answers tested

@@ -369,6 +369,125 @@ def test_compiled_agent_halfplanes_equal_the_numpy_original(rigid: bool,
     assert calls[0] == 120
 
 
+def static_halfplanes_reference(model: TrafficModel, ref: np.ndarray, yaw: np.ndarray,
+                                d_c: np.ndarray, grow: np.ndarray, bodies: Any) -> Any:
+    """The numpy original of TrafficModel._static_halfplanes (``self`` as ``model``)."""
+    from hybrid_planner.traffic.agents import _closest_on_segments
+
+    self = model
+    p = self.params
+    n_agents = len(ref)
+    segs = self.segments
+    if len(segs) == 0 or n_agents == 0:
+        return np.zeros((0, 2)), np.zeros(0), np.zeros(0, np.int64)
+    corners_body = np.stack([b.corners for b in bodies])
+    c, s = np.cos(yaw), np.sin(yaw)
+    a_b, b_b = corners_body[..., 0], corners_body[..., 1]  # (N, 4)
+    cw = np.stack([ref[:, None, 0] + a_b * c[:, None] - b_b * s[:, None],
+                   ref[:, None, 1] + a_b * s[:, None] + b_b * c[:, None]], axis=-1)
+    seg_a = segs[:, 0]
+    seg_e = segs[:, 1] - segs[:, 0]
+    # Coarse cut by the reference point's distance to each segment.
+    reach = p.obstacle_distance_m + np.array([b.reach for b in bodies])
+    foot = _closest_on_segments(ref[:, None, :], seg_a[None], seg_e[None])  # (N, S, 2)
+    coarse = np.hypot(*(foot - ref[:, None, :]).transpose(2, 0, 1))
+    ia, js = np.nonzero(coarse <= reach[:, None])
+    if len(ia) == 0:
+        return np.zeros((0, 2)), np.zeros(0), np.zeros(0, np.int64)
+    corners = cw[ia]  # (P, 4, 2)
+    sa, se = seg_a[js], seg_e[js]  # (P, 2)
+    # Corner -> segment.
+    on_seg = _closest_on_segments(corners, sa[:, None], se[:, None])  # (P, 4, 2)
+    d1 = np.hypot(*(on_seg - corners).transpose(2, 0, 1))  # (P, 4)
+    # Segment end -> footprint edge.
+    ends = np.stack([sa, sa + se], axis=1)  # (P, 2, 2)
+    edge_a = corners
+    edge_e = np.roll(corners, -1, axis=1) - corners
+    on_edge = _closest_on_segments(ends[:, :, None, :], edge_a[:, None], edge_e[:, None])
+    d2 = np.hypot(*(on_edge - ends[:, :, None, :]).transpose(3, 0, 1, 2))  # (P, 2, 4)
+    k1 = np.argmin(d1, axis=1)
+    best1 = d1[np.arange(len(ia)), k1]
+    flat2 = d2.reshape(len(ia), -1)
+    k2 = np.argmin(flat2, axis=1)
+    best2 = flat2[np.arange(len(ia)), k2]
+    rows = np.arange(len(ia))
+    use1 = best1 <= best2
+    fp_pt = np.where(use1[:, None], corners[rows, k1],
+                     on_edge.reshape(len(ia), -1, 2)[rows, k2])
+    sg_pt = np.where(use1[:, None], on_seg[rows, k1],
+                     np.repeat(ends, 4, axis=1)[rows, k2])
+    dist = np.minimum(best1, best2)
+    sep = sg_pt - fp_pt
+    norm = np.hypot(sep[:, 0], sep[:, 1])
+    # Touching or overlapping already: fall back to the segment's normal facing away
+    # from the reference point.
+    seg_n = np.stack([-se[:, 1], se[:, 0]], axis=1)
+    seg_n /= np.maximum(np.hypot(seg_n[:, 0], seg_n[:, 1]), 1e-12)[:, None]
+    side = np.einsum("ij,ij->i", sa - ref[ia], seg_n)
+    seg_n = np.where((side < 0)[:, None], -seg_n, seg_n)
+    n_unit = np.where((norm > 1e-9)[:, None], sep / np.maximum(norm, 1e-12)[:, None], seg_n)
+    near = dist <= p.obstacle_distance_m
+    ia, n_unit, sg_pt, corners = ia[near], n_unit[near], sg_pt[near], corners[near]
+    if len(ia) == 0:
+        return np.zeros((0, 2)), np.zeros(0), np.zeros(0, np.int64)
+    gaps = np.einsum("pj,pkj->pk", n_unit, sg_pt[:, None, :] - corners)  # (P, 4)
+    rate = 1.0 / (p.static_responsibility * p.obstacle_time_horizon_s)
+    bound = (gaps - grow[ia][:, None]) * rate  # n . V_q <= bound
+    # Only corners that could reach the line within the horizon matter.
+    rel = gaps <= p.obstacle_distance_m
+    pi, ki = np.nonzero(rel)
+    owner = ia[pi]
+    normals_v = -n_unit[pi]  # (-n) . V_q >= -bound
+    normals_u = borca.transform_normals(
+        normals_v, yaw[owner], a_b[owner, ki], b_b[owner, ki], d_c[owner])
+    return normals_u, -bound[pi, ki], owner.astype(np.int64)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_compiled_static_halfplanes_equal_the_numpy_original(seed: int,
+                                                              monkeypatch: pytest.MonkeyPatch
+                                                              ) -> None:
+    """Every decision of rollouts among static obstacles (boxes, a sliver, a zero-length edge,
+    road boundaries and the world's walls; vehicles touching and overlapping them): the
+    compiled static half-planes are the numpy original's bit for bit."""
+    from hybrid_planner.traffic.scenes import circle_swap
+
+    compiled = TrafficModel._static_halfplanes
+    calls, rows = [0], [0]
+
+    def spy(self: TrafficModel, *args: Any) -> Any:
+        fast = compiled(self, *args)
+        slow = static_halfplanes_reference(self, *args)
+        for a, b in zip(fast, slow, strict=True):
+            assert np.asarray(a).dtype == np.asarray(b).dtype
+            assert np.asarray(a).shape == np.asarray(b).shape
+            assert np.asarray(a).tobytes() == np.asarray(b).tobytes()
+        calls[0] += 1
+        rows[0] += len(fast[1])
+        return fast
+
+    monkeypatch.setattr(TrafficModel, "_static_halfplanes", spy)
+    rng = np.random.default_rng(90 + seed)
+    polys = []
+    for _ in range(4):
+        cx, cy = rng.uniform(6.0, 14.0, 2)
+        w, h = rng.uniform(0.3, 1.5, 2)
+        a = rng.uniform(-math.pi, math.pi)
+        box = np.array([[-w, -h], [w, -h], [w, h], [-w, h]])
+        rot = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
+        polys.append(box @ rot.T + [cx, cy])
+    polys.append(np.array([[10.0, 10.0], [10.0, 10.0], [11.0, 10.02]]))  # zero edge, sliver
+    boundaries = [np.array([[0.0, 3.5], [20.0, 3.5]]), np.array([[0.0, 16.5], [9.0, 16.0],
+                                                                 [20.0, 16.5]])]
+    agents = circle_swap(5, radius_m=6.0, rng=rng)
+    model = TrafficModel(agents, polys, boundaries, (0.0, 0.0, 20.0, 20.0),
+                         TrafficParams(bounds_as_walls=True))
+    ego = EgoObservation(VehicleState(3.0, 10.2, 0.05, 1.2, 0.2), GEOM)
+    rollout(model, 80, DT, ego=ego)
+    assert calls[0] == 80
+    assert rows[0] > 0
+
+
 def preferred_many_reference(starts: np.ndarray, vectors: np.ndarray, lengths: np.ndarray,
                              cumulative: np.ndarray, total: np.ndarray, ends: np.ndarray,
                              point: np.ndarray, speed: np.ndarray, desired: np.ndarray,

@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from hybrid_planner.planning._compile import _jit
+from hybrid_planner.planning._compile import _jit, np_max, np_min
 
 
 @_jit
@@ -83,6 +83,40 @@ def first_pose_holding(poses: np.ndarray, c: np.ndarray, s: np.ndarray, points: 
     return -1
 
 
+
+@_jit
+def approached_mask(x0: float, y0: float, c0: float, s0: float, poses: np.ndarray,
+                    c: np.ndarray, s: np.ndarray, points: np.ndarray, lo: float, hi: float,
+                    hw: float, margin: float, tolerance: float) -> np.ndarray:
+    """danger.approached: per point, False when it lies within ``margin`` of the box
+    [lo, hi] x [-hw, hw] at the pose (x0, y0) (cosine, sine c0, s0) and no pose of ``poses``
+    comes closer to it than that by more than ``tolerance``. The distance outside the box is
+    danger.box_distance's, term by term (max(lo - u, u - hi, |v| - hw), numpy's maximum), and
+    so is the minimum over the poses (NaN propagates)."""
+    n = points.shape[0]
+    keep = np.ones(n, dtype=np.bool_)
+    if poses.shape[0] == 0:
+        return keep
+    for j in range(n):
+        px, py = points[j, 0], points[j, 1]
+        dx = px - x0
+        dy = py - y0
+        u = c0 * dx + s0 * dy
+        v = -s0 * dx + c0 * dy
+        d_now = np_max(np_max(lo - u, u - hi), abs(v) - hw)
+        if not d_now <= margin:
+            continue
+        best = np.inf
+        for i in range(poses.shape[0]):
+            dx = px - poses[i, 0]
+            dy = py - poses[i, 1]
+            u = c[i] * dx + s[i] * dy
+            v = -s[i] * dx + c[i] * dy
+            best = np_min(best, np_max(np_max(lo - u, u - hi), abs(v) - hw))
+        keep[j] = best < d_now - tolerance
+    return keep
+
+
 def warm_up() -> None:
     """Load the kernels of the loop's step (numba's disk cache; compiled on the very first
     run): these, the path projection's (control/_project_kernel.py), the LiDAR's
@@ -90,7 +124,12 @@ def warm_up() -> None:
     the loop passes."""
     from ..control.path import TrackPath
     from ..sensing.lidar import cast_rays
-    from ..traffic._kernels import agent_halfplanes, corridor_distances, preferred_many
+    from ..traffic._kernels import (
+        agent_halfplanes,
+        corridor_distances,
+        preferred_many,
+        static_halfplanes,
+    )
 
     path = TrackPath(np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]))
     path.project(0.5, 0.5, hint=0.0)
@@ -107,9 +146,13 @@ def warm_up() -> None:
                    0.5, 2.0, 1.0, 1.0)
     poses = np.zeros((1, 3))
     one = np.ones(1)
+    static_halfplanes(np.zeros((1, 2)), one, one, np.ones((1, 4, 2)), np.ones((1, 2, 2)),
+                      one, one, 1.0, 1.0)
     pts = np.zeros((1, 2))
     inside_any_pose(poses, one, one, pts, -1.0, 1.0, 1.0)
     first_pose_holding(poses, one, one, pts, -1.0, 1.0, 1.0)
+    approached_mask(0.0, 0.0, 1.0, 0.0, poses, one, one, pts, -1.0, 1.0, 1.0, 0.0,
+                    0.0)
     box = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
     footprint_contacts(box, box + 2.0, np.array([0, 4], dtype=np.int64))
     any_box_within(box, np.zeros((1, 4)), 0.0)

@@ -126,19 +126,17 @@ def approached(now: FloatArray, ahead: FloatArray, points: FloatArray, geom: Veh
     for obstacles they stopped the ego beside what it was passing for good (a path followed at
     0.066 m from a box, ``creep`` <-> ``safe_stop`` until the end). Every other point is kept:
     farther than the margin now, or one the path goes into."""
-    keep = np.ones(len(points), dtype=bool)
     if len(points) == 0:
-        return keep
+        return np.ones(0, dtype=bool)
     g = geom
-    d_now = box_distance(np.asarray(now, dtype=float).reshape(1, 3), points, g.length,
-                         g.width, g.rear_overhang)[0]
-    near = np.flatnonzero(d_now <= margin)
-    if len(near) == 0 or len(ahead) == 0:
-        return keep
-    d_ahead = box_distance(np.asarray(ahead, dtype=float), points[near], g.length, g.width,
-                           g.rear_overhang).min(axis=0)
-    keep[near] = d_ahead < d_now[near] - tolerance_m
-    return keep
+    # (compiled: box_distance's values at ``now`` and their minimum over ``ahead``, point by
+    # point, instead of the (poses x points) matrix; the same mask, tests/test_sim_kernels.py)
+    now = np.asarray(now, dtype=float).reshape(1, 3)
+    ahead, c, s, points = _prepared(np.asarray(ahead, dtype=float).reshape(-1, 3), points)
+    return np.asarray(_kernels.approached_mask(
+        float(now[0, 0]), float(now[0, 1]), float(np.cos(now[:, 2])[0]),
+        float(np.sin(now[:, 2])[0]), ahead, c, s, points, -g.rear_overhang,
+        g.length - g.rear_overhang, 0.5 * g.width, float(margin), float(tolerance_m)))
 
 
 def moving_returns(points: FloatArray, tracks: Sequence[Track], track_margin_m: float

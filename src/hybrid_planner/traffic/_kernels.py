@@ -236,3 +236,115 @@ def preferred_many(starts: np.ndarray, vectors: np.ndarray, lengths: np.ndarray,
         out[a, 0] = dx * scale
         out[a, 1] = dy * scale
     return out
+
+
+@_jit
+def _argmin(values: np.ndarray) -> int:
+    """np.argmin of a 1-d array: the first smallest value, or the first NaN."""
+    best = 0
+    for i in range(1, values.shape[0]):
+        if values[best] != values[best]:
+            break
+        if values[i] < values[best] or values[i] != values[i]:
+            best = i
+    return best
+
+
+@_jit
+def _foot(px: float, py: float, ax: float, ay: float, ex: float, ey: float
+          ) -> tuple[float, float]:
+    """agents._closest_on_segments of one point and one segment a + t e."""
+    ee = 0.0 + ex * ex + ey * ey
+    if not ee > 0:
+        ee = 1.0
+    t = _clip01((0.0 + (px - ax) * ex + (py - ay) * ey) / ee)
+    return ax + t * ex, ay + t * ey
+
+
+@_jit
+def static_halfplanes(ref: np.ndarray, c: np.ndarray, s: np.ndarray, corners_body: np.ndarray,
+                      segs: np.ndarray, reach: np.ndarray, grow: np.ndarray,
+                      obstacle_distance: float, rate: float
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``TrafficModel._static_halfplanes`` up to ``borca.transform_normals``: for every
+    vehicle n (reference point ``ref[n]``, heading cosine and sine ``c[n]``, ``s[n]``, numpy's)
+    and every static segment whose foot point lies within ``reach[n]`` of the reference point
+    (pairs in the order (n, segment)), the separating line of the footprint (corners
+    ``corners_body[n]`` in the body frame) and the segment, if they come within
+    ``obstacle_distance``; of each footprint corner k within ``obstacle_distance`` of that
+    line, the constraint (-n) . V_k >= -bound. Returns the normals -n (P, 2), the offsets
+    -bound (P,), the owner n (P,) and the corner k (P,)."""
+    n_agents, n_segs = ref.shape[0], segs.shape[0]
+    cap = n_agents * n_segs * 4
+    normals = np.empty((cap, 2))
+    offsets = np.empty(cap)
+    owner = np.empty(cap, dtype=np.int64)
+    corner = np.empty(cap, dtype=np.int64)
+    cw = np.empty((4, 2))
+    d1 = np.empty(4)
+    on_seg = np.empty((4, 2))
+    d2 = np.empty(8)
+    on_edge = np.empty((8, 2))
+    q = 0
+    for n in range(n_agents):
+        rx, ry, cn, sn = ref[n, 0], ref[n, 1], c[n], s[n]
+        for k in range(4):
+            a, b = corners_body[n, k, 0], corners_body[n, k, 1]
+            cw[k, 0] = rx + a * cn - b * sn
+            cw[k, 1] = ry + a * sn + b * cn
+        for j in range(n_segs):
+            ax, ay = segs[j, 0, 0], segs[j, 0, 1]
+            ex, ey = segs[j, 1, 0] - ax, segs[j, 1, 1] - ay
+            fx, fy = _foot(rx, ry, ax, ay, ex, ey)
+            if not math.hypot(fx - rx, fy - ry) <= reach[n]:
+                continue
+            # corner -> segment
+            for k in range(4):
+                ox, oy = _foot(cw[k, 0], cw[k, 1], ax, ay, ex, ey)
+                on_seg[k, 0], on_seg[k, 1] = ox, oy
+                d1[k] = math.hypot(ox - cw[k, 0], oy - cw[k, 1])
+            # segment end -> footprint edge (ends a and a + e; edges k -> k + 1)
+            for i in range(2):
+                px = ax + ex if i == 1 else ax
+                py = ay + ey if i == 1 else ay
+                for k in range(4):
+                    k2 = k + 1 if k < 3 else 0
+                    gx, gy = cw[k2, 0] - cw[k, 0], cw[k2, 1] - cw[k, 1]
+                    ox, oy = _foot(px, py, cw[k, 0], cw[k, 1], gx, gy)
+                    on_edge[4 * i + k, 0], on_edge[4 * i + k, 1] = ox, oy
+                    d2[4 * i + k] = math.hypot(ox - px, oy - py)
+            k1 = _argmin(d1)
+            best1 = d1[k1]
+            k2 = _argmin(d2)
+            best2 = d2[k2]
+            if best1 <= best2:
+                fpx, fpy = cw[k1, 0], cw[k1, 1]
+                sgx, sgy = on_seg[k1, 0], on_seg[k1, 1]
+            else:
+                fpx, fpy = on_edge[k2, 0], on_edge[k2, 1]
+                sgx = ax + ex if k2 >= 4 else ax
+                sgy = ay + ey if k2 >= 4 else ay
+            dist = np_min(best1, best2)
+            if not dist <= obstacle_distance:
+                continue
+            sepx, sepy = sgx - fpx, sgy - fpy
+            norm = math.hypot(sepx, sepy)
+            # touching or overlapping: the segment's normal facing away from the reference
+            nx, ny = -ey, ex
+            scale = np_max(math.hypot(nx, ny), 1e-12)
+            nx, ny = nx / scale, ny / scale
+            if 0.0 + (ax - rx) * nx + (ay - ry) * ny < 0:
+                nx, ny = -nx, -ny
+            if norm > 1e-9:
+                scale = np_max(norm, 1e-12)
+                nx, ny = sepx / scale, sepy / scale
+            g = grow[n]
+            for k in range(4):
+                gap = 0.0 + nx * (sgx - cw[k, 0]) + ny * (sgy - cw[k, 1])
+                if gap <= obstacle_distance:
+                    normals[q, 0], normals[q, 1] = -nx, -ny
+                    offsets[q] = -((gap - g) * rate)
+                    owner[q] = n
+                    corner[q] = k
+                    q += 1
+    return normals[:q], offsets[:q], owner[:q], corner[:q]

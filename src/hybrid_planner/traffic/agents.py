@@ -739,6 +739,11 @@ class TrafficModel:
         For disjoint convex sets the closest pair defines a separating line; the segment lies
         beyond it and the footprint (the hull of its corners) stays on its side as long as
         each corner q moves with ``n . V_q <= (gap_q - grow) / (resp * tau_obs)``.
+
+        Compiled (traffic/_kernels.py ``static_halfplanes``: the coarse cut by the reference
+        point's distance, the closest pair of footprint and segment, the corners near the
+        line); the numpy original is in tests/test_traffic.py, which checks that both give
+        the same bits.
         """
         p = self.params
         n_agents = len(ref)
@@ -746,66 +751,21 @@ class TrafficModel:
         if len(segs) == 0 or n_agents == 0:
             return np.zeros((0, 2)), np.zeros(0), np.zeros(0, np.int64)
         corners_body = np.stack([b.corners for b in bodies])
-        c, s = np.cos(yaw), np.sin(yaw)
-        a_b, b_b = corners_body[..., 0], corners_body[..., 1]  # (N, 4)
-        cw = np.stack([ref[:, None, 0] + a_b * c[:, None] - b_b * s[:, None],
-                       ref[:, None, 1] + a_b * s[:, None] + b_b * c[:, None]], axis=-1)
-        seg_a = segs[:, 0]
-        seg_e = segs[:, 1] - segs[:, 0]
-        # Coarse cut by the reference point's distance to each segment.
         reach = p.obstacle_distance_m + np.array([b.reach for b in bodies])
-        foot = _closest_on_segments(ref[:, None, :], seg_a[None], seg_e[None])  # (N, S, 2)
-        coarse = np.hypot(*(foot - ref[:, None, :]).transpose(2, 0, 1))
-        ia, js = np.nonzero(coarse <= reach[:, None])
-        if len(ia) == 0:
-            return np.zeros((0, 2)), np.zeros(0), np.zeros(0, np.int64)
-        corners = cw[ia]  # (P, 4, 2)
-        sa, se = seg_a[js], seg_e[js]  # (P, 2)
-        # Corner -> segment.
-        on_seg = _closest_on_segments(corners, sa[:, None], se[:, None])  # (P, 4, 2)
-        d1 = np.hypot(*(on_seg - corners).transpose(2, 0, 1))  # (P, 4)
-        # Segment end -> footprint edge.
-        ends = np.stack([sa, sa + se], axis=1)  # (P, 2, 2)
-        edge_a = corners
-        edge_e = np.roll(corners, -1, axis=1) - corners
-        on_edge = _closest_on_segments(ends[:, :, None, :], edge_a[:, None], edge_e[:, None])
-        d2 = np.hypot(*(on_edge - ends[:, :, None, :]).transpose(3, 0, 1, 2))  # (P, 2, 4)
-        k1 = np.argmin(d1, axis=1)
-        best1 = d1[np.arange(len(ia)), k1]
-        flat2 = d2.reshape(len(ia), -1)
-        k2 = np.argmin(flat2, axis=1)
-        best2 = flat2[np.arange(len(ia)), k2]
-        rows = np.arange(len(ia))
-        use1 = best1 <= best2
-        fp_pt = np.where(use1[:, None], corners[rows, k1],
-                         on_edge.reshape(len(ia), -1, 2)[rows, k2])
-        sg_pt = np.where(use1[:, None], on_seg[rows, k1],
-                         np.repeat(ends, 4, axis=1)[rows, k2])
-        dist = np.minimum(best1, best2)
-        sep = sg_pt - fp_pt
-        norm = np.hypot(sep[:, 0], sep[:, 1])
-        # Touching or overlapping already: fall back to the segment's normal facing away
-        # from the reference point.
-        seg_n = np.stack([-se[:, 1], se[:, 0]], axis=1)
-        seg_n /= np.maximum(np.hypot(seg_n[:, 0], seg_n[:, 1]), 1e-12)[:, None]
-        side = np.einsum("ij,ij->i", sa - ref[ia], seg_n)
-        seg_n = np.where((side < 0)[:, None], -seg_n, seg_n)
-        n_unit = np.where((norm > 1e-9)[:, None], sep / np.maximum(norm, 1e-12)[:, None], seg_n)
-        near = dist <= p.obstacle_distance_m
-        ia, n_unit, sg_pt, corners = ia[near], n_unit[near], sg_pt[near], corners[near]
-        if len(ia) == 0:
-            return np.zeros((0, 2)), np.zeros(0), np.zeros(0, np.int64)
-        gaps = np.einsum("pj,pkj->pk", n_unit, sg_pt[:, None, :] - corners)  # (P, 4)
         rate = 1.0 / (p.static_responsibility * p.obstacle_time_horizon_s)
-        bound = (gaps - grow[ia][:, None]) * rate  # n . V_q <= bound
-        # Only corners that could reach the line within the horizon matter.
-        rel = gaps <= p.obstacle_distance_m
-        pi, ki = np.nonzero(rel)
-        owner = ia[pi]
-        normals_v = -n_unit[pi]  # (-n) . V_q >= -bound
+
+        def c_array(a: FloatArray) -> FloatArray:
+            return np.array(a, dtype=float, order="C")
+
+        normals_v, offsets, owner, corner = _kernels.static_halfplanes(
+            c_array(ref), np.cos(yaw), np.sin(yaw), c_array(corners_body), c_array(segs),
+            reach, c_array(grow), float(p.obstacle_distance_m), float(rate))
+        if len(owner) == 0:
+            return np.zeros((0, 2)), np.zeros(0), np.zeros(0, np.int64)
         normals_u = borca.transform_normals(
-            normals_v, yaw[owner], a_b[owner, ki], b_b[owner, ki], d_c[owner])
-        return normals_u, -bound[pi, ki], owner.astype(np.int64)
+            normals_v, yaw[owner], corners_body[owner, corner, 0],
+            corners_body[owner, corner, 1], d_c[owner])
+        return normals_u, offsets, owner
 
     def _agent_halfplanes(
         self,
