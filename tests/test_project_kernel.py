@@ -256,3 +256,66 @@ def test_scalar_lookups_equal_the_array_originals(seed: int) -> None:
         assert ss.tolist() == [lo, *path.s[mask].tolist(), hi]
         assert kk.tolist() == [abs(path.curvature_at(lo)), *np.abs(path.curvature[mask]).tolist(),
                                abs(path.curvature_at(hi))]
+
+
+def curvature_limit_reference(ss: np.ndarray, kk: np.ndarray, max_lateral_accel: float,
+                              min_curve_speed: float, s_front: float, preview_decel: float
+                              ) -> float:
+    """The numpy original of velocity._curvature_limit after curvature_between."""
+    with np.errstate(divide="ignore"):
+        v_bend = np.sqrt(max_lateral_accel / np.maximum(kk, 1e-12))
+    v_bend = np.maximum(v_bend, min_curve_speed)
+    ahead = np.maximum(ss - s_front, 0.0)
+    v_now = np.sqrt(v_bend**2 + 2.0 * preview_decel * ahead)
+    return float(v_now.min())
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_curvature_speed_equals_the_numpy_original(seed: int) -> None:
+    """The velocity planner's bend limit (compiled) on random vertices: straight ones
+    (curvature 0), sharp ones, vertices behind and ahead of the front axle."""
+    from hybrid_planner.control._project_kernel import curvature_speed
+
+    rng = np.random.default_rng(20 + seed)
+    for _ in range(200):
+        n = int(rng.integers(2, 40))
+        ss = np.sort(rng.uniform(-2.0, 15.0, n))
+        kk = np.abs(rng.normal(0.0, 0.5, n)) * (rng.random(n) < 0.7)
+        s_front = float(rng.uniform(-1.0, 10.0))
+        a, v_min, dec = float(rng.uniform(0.5, 3.0)), float(rng.uniform(0.2, 1.0)), 1.0
+        ref = curvature_limit_reference(ss, kk, a, v_min, s_front, dec)
+        got = curvature_speed(ss, kk, a, v_min, s_front, 2.0 * dec)
+        assert np.float64(got).tobytes() == np.float64(ref).tobytes()
+
+
+def test_curvature_limit_known_answer() -> None:
+    """A circle of radius 2 m at 1 m/s^2 lateral: sqrt(2) m/s in the bend; a straight path
+    is limited only by the floor of the vertices ahead (none): sqrt(a / 1e-12) is huge."""
+    from hybrid_planner.control.velocity import VelocityParams, _curvature_limit
+
+    theta = np.linspace(0.0, math.pi, 200)
+    circle = np.column_stack([2.0 * np.sin(theta), 2.0 - 2.0 * np.cos(theta), theta])
+    p = VelocityParams(max_lateral_accel_mps2=1.0, min_curve_speed_mps=0.3)
+    got = _curvature_limit(TrackPath(circle), 1.0, 3.0, 1.0, p)
+    assert abs(got - math.sqrt(2.0)) < 0.02
+    line = np.column_stack([np.linspace(0, 10, 11), np.zeros(11), np.zeros(11)])
+    assert _curvature_limit(TrackPath(line), 1.0, 3.0, 1.0, p) > 1e5
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_outline_points_equal_box_outline(seed: int) -> None:
+    """The velocity planner's box outline (compiled) is geometry.box_outline's, point for
+    point: boxes of every size (edges shorter than the spacing, exact multiples of it)."""
+    from hybrid_planner.control._project_kernel import outline_points
+    from hybrid_planner.geometry import OrientedBox, box_outline
+
+    rng = np.random.default_rng(30 + seed)
+    for _ in range(200):
+        length = float(rng.choice([0.1, 0.25, 0.5, 1.0, rng.uniform(0.05, 6.0)]))
+        width = float(rng.choice([0.25, 1.5, rng.uniform(0.05, 3.0)]))
+        box = OrientedBox((float(rng.uniform(-20, 20)), float(rng.uniform(-20, 20))), length,
+                          width, float(rng.uniform(-math.pi, math.pi)))
+        ref = box_outline(box)
+        got = outline_points(box.corners(), 0.25)
+        assert got.shape == ref.shape
+        assert got.tobytes() == ref.tobytes()

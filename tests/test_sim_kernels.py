@@ -157,3 +157,18 @@ def test_approached_equals_the_numpy_original(seed: int) -> None:
                 kept, dropped = kept + int(ref.sum()), dropped + int((~ref).sum())
     assert approached(poses[0], poses, np.zeros((0, 2)), GEOM, 0.05).shape == (0,)
     assert kept > 0 and dropped > 0  # both answers tested
+
+
+def test_l1_within_equals_the_numpy_mask() -> None:
+    """The known map's points near the ego (ClosedLoop.near_map): the compiled mask is numpy's
+    ``|x - x_e| + |y - y_e| <= r``, points exactly on the diamond's edge included."""
+    from hybrid_planner.sim._kernels import l1_within
+
+    rng = np.random.default_rng(3)
+    pts = np.concatenate([rng.uniform(-20.0, 40.0, (2000, 2)),
+                          np.round(rng.uniform(-5.0, 25.0, (500, 2)), 1)])
+    for x, y, r in ((10.0, 10.0, 19.5), (0.1, 0.2, 3.0), (7.3, -2.0, 0.0), (10.0, 10.0, 5.0)):
+        ref = np.abs(pts[:, 0] - x) + np.abs(pts[:, 1] - y) <= r
+        np.testing.assert_array_equal(l1_within(pts, x, y, r), ref)
+    ref = np.abs(pts[:, 0] - 10.0) + np.abs(pts[:, 1] - 10.0) <= 5.0
+    assert ref.any() and not ref.all()

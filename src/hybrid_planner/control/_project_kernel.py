@@ -217,3 +217,59 @@ def first_contact_window(points: np.ndarray, s: np.ndarray, seg_dir: np.ndarray,
                 best = hit
         out[q] = best
     return out
+
+
+@_jit
+def outline_points(corners: np.ndarray, spacing: float) -> np.ndarray:
+    """geometry.box_outline of a box's corners (K, 2): the corners, then for every edge
+    a -> b (the last back to the first) cut into n = ceil(|b - a| / spacing) pieces the points
+    a + f (b - a) at f = i * (1 / n), i = 1 .. n - 1 (numpy's linspace without its end)."""
+    k = corners.shape[0]
+    counts = np.empty(k, dtype=np.int64)
+    total = k
+    for e in range(k):
+        f = e + 1 if e + 1 < k else 0
+        dx = corners[f, 0] - corners[e, 0]
+        dy = corners[f, 1] - corners[e, 1]
+        n = math.ceil(math.hypot(dx, dy) / spacing)
+        counts[e] = n
+        if n > 1:
+            total += n - 1
+    out = np.empty((total, 2))
+    for e in range(k):
+        out[e, 0] = corners[e, 0]
+        out[e, 1] = corners[e, 1]
+    q = k
+    for e in range(k):
+        n = counts[e]
+        if n <= 1:
+            continue
+        f = e + 1 if e + 1 < k else 0
+        ax, ay = corners[e, 0], corners[e, 1]
+        dx = corners[f, 0] - ax
+        dy = corners[f, 1] - ay
+        step = 1.0 / n
+        for i in range(1, n):
+            t = i * step + 0.0
+            out[q, 0] = ax + t * dx
+            out[q, 1] = ay + t * dy
+            q += 1
+    return out
+
+
+@_jit
+def curvature_speed(ss: np.ndarray, kk: np.ndarray, max_lateral_accel: float,
+                    min_curve_speed: float, s_front: float, two_decel: float) -> float:
+    """velocity._curvature_limit's numpy on the arc lengths ``ss`` and |curvature| ``kk``:
+    min over the vertices of sqrt(max(sqrt(a / max(k, 1e-12)), v_min)^2
+    + two_decel * max(s - s_front, 0)), numpy's maximum and minimum (NaN propagates)."""
+    best = np.inf
+    for i in range(ss.shape[0]):
+        v_bend = np_max(math.sqrt(max_lateral_accel / np_max(kk[i], 1e-12)), min_curve_speed)
+        ahead = np_max(ss[i] - s_front, 0.0)
+        v_now = math.sqrt(v_bend * v_bend + two_decel * ahead)
+        if i == 0:
+            best = v_now
+        else:
+            best = np_min(best, v_now)
+    return best

@@ -31,8 +31,9 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..geometry import OrientedBox, box_outline
+from ..geometry import OrientedBox
 from ..vehicle import VehicleGeometry, VehicleState
+from ._project_kernel import curvature_speed, outline_points
 from .driving import to_travel_frame
 from .path import TrackPath
 
@@ -167,12 +168,14 @@ def _curvature_limit(
     """Speed allowed now so that every bend in [s_from, s_to] is taken within the lateral
     acceleration bound, braking at ``preview_decel_mps2`` towards bends ahead of s_front."""
     ss, kk = path.curvature_between(s_from, s_to)
-    with np.errstate(divide="ignore"):
-        v_bend = np.sqrt(params.max_lateral_accel_mps2 / np.maximum(kk, 1e-12))
-    v_bend = np.maximum(v_bend, params.min_curve_speed_mps)
-    ahead = np.maximum(ss - s_front, 0.0)
-    v_now = np.sqrt(v_bend**2 + 2.0 * params.preview_decel_mps2 * ahead)
-    return float(v_now.min())
+    # (compiled, _project_kernel.curvature_speed: per vertex
+    #  v_bend = max(sqrt(a_lat / max(k, 1e-12)), v_min), v_now = sqrt(v_bend^2 + 2 a ahead),
+    #  the smallest v_now; numpy's arithmetic, the same bits, tests/test_control.py)
+    return float(curvature_speed(np.ascontiguousarray(ss, dtype=float),
+                                 np.ascontiguousarray(kk, dtype=float),
+                                 float(params.max_lateral_accel_mps2),
+                                 float(params.min_curve_speed_mps), float(s_front),
+                                 2.0 * params.preview_decel_mps2))
 
 
 def velocity_decision(
@@ -242,7 +245,9 @@ def velocity_decision(
             grown = OrientedBox(box.center, box.length + 2 * p.track_margin_m,
                                 box.width + 2 * p.track_margin_m, box.yaw)
             pts = pts[~grown.contains(pts)]
-        s_hit = path.first_contact(box_outline(box), p.lateral_range_m, s_front, s_end)
+        # (the box's outline every 0.25 m, geometry.box_outline's points, compiled)
+        s_hit = path.first_contact(outline_points(box.corners(), 0.25), p.lateral_range_m,
+                                   s_front, s_end)
         s_first = float(s_hit.min()) if s_hit.size else math.inf
         if not math.isfinite(s_first):
             continue

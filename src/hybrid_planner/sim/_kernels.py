@@ -117,6 +117,16 @@ def approached_mask(x0: float, y0: float, c0: float, s0: float, poses: np.ndarra
     return keep
 
 
+
+@_jit
+def l1_within(points: np.ndarray, x: float, y: float, reach: float) -> np.ndarray:
+    """Per point (N, 2): ``|px - x| + |py - y| <= reach``, numpy's arithmetic."""
+    out = np.empty(points.shape[0], dtype=np.bool_)
+    for j in range(points.shape[0]):
+        out[j] = abs(points[j, 0] - x) + abs(points[j, 1] - y) <= reach
+    return out
+
+
 def warm_up() -> None:
     """Load the kernels of the loop's step (numba's disk cache; compiled on the very first
     run): these, the path projection's (control/_project_kernel.py), the LiDAR's
@@ -135,6 +145,10 @@ def warm_up() -> None:
     path.project(0.5, 0.5, hint=0.0)
     path.project_points(np.zeros((1, 2)))
     path.first_contact(np.zeros((1, 2)), 1.0, 0.0, 1.0)
+    from ..control._project_kernel import curvature_speed, outline_points
+
+    outline_points(np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]), 0.25)
+    curvature_speed(np.zeros(2), np.ones(2), 1.0, 0.5, 0.0, 1.0)
     cast_rays((0.0, 0.0), 0.0, 0.1, 4, np.array([[[1.0, -1.0], [1.0, 1.0]]]), 10.0)
     corridor_distances(np.zeros((1, 2)), np.ones((1, 1, 2)), np.zeros((1, 2, 2)),
                        np.zeros((1, 1), dtype=np.bool_))
@@ -157,6 +171,7 @@ def warm_up() -> None:
     footprint_contacts(box, box + 2.0, np.array([0, 4], dtype=np.int64))
     any_box_within(box, np.zeros((1, 4)), 0.0)
     within_of_segments(pts, np.zeros((1, 2, 2)), 0.1)
+    l1_within(pts, 0.0, 0.0, 1.0)
 
 
 # --- footprint against footprints (World.contact's vehicles) --------------------------------

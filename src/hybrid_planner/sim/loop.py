@@ -339,6 +339,8 @@ class ClosedLoop:
         frame = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1], [x0, y0]], dtype=float)
         self.map_pts = sample_polylines([*self.boundaries, frame], p.danger.map_step_m)
         self._near_map: tuple[VehicleState | None, FloatArray] = (None, self.map_pts)
+        self._ahead: tuple[object, float, FloatArray, FloatArray] = (None, math.nan,
+                                                                   self.map_pts, self.map_pts)
         # how far along its path the ego's sensor sees from the rear axle's point of view
         self.sensor_reach_m = (scenario.sensor.range_m + self.lidar.mount_x_m
                                - (ego_geom.length - ego_geom.rear_overhang))
@@ -560,14 +562,23 @@ class ClosedLoop:
         e, reach = self.ego, self.p.danger.lookahead_m + self.ego_geom.length
         if self._near_map[0] is not e:  # once per step (asked up to four times)
             m = self.map_pts
-            self._near_map = (e, m[np.abs(m[:, 0] - e.x) + np.abs(m[:, 1] - e.y) <= 1.5 * reach])
+            # (compiled: the mask |x - x_e| + |y - y_e| <= 1.5 reach, the same arithmetic)
+            self._near_map = (e, m[_kernels.l1_within(m, e.x, e.y, 1.5 * reach)])
         return self._near_map[1]
 
     def ahead(self) -> tuple[FloatArray, FloatArray]:
-        """Poses (and their arc lengths) of the path being followed, over the look-ahead."""
+        """Poses (and their arc lengths) of the path being followed, over the look-ahead
+        (read-only arrays: computed once per path and position, asked up to five times a
+        step)."""
         f = self.follow
+        cached = self._ahead
+        if cached[0] is f and cached[1] == f.s:
+            return cached[2], cached[3]
         sel = (f.s_values >= f.s - 0.5) & (f.s_values <= f.s + self.p.danger.lookahead_m)
-        return f.poses[sel], f.s_values[sel]
+        poses, s_vals = f.poses[sel], f.s_values[sel]
+        poses.flags.writeable = s_vals.flags.writeable = False
+        self._ahead = (f, f.s, poses, s_vals)
+        return poses, s_vals
 
     def now_index(self, s_vals: FloatArray) -> int | None:
         """Index (in ``ahead()``'s arc lengths) of the path's pose nearest the ego."""
