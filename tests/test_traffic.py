@@ -18,6 +18,7 @@ from hybrid_planner.traffic import (
     borca,
     rollout,
 )
+from hybrid_planner.traffic.yielding import _contact_times
 from hybrid_planner.vehicle import VehicleGeometry, VehicleLimits, VehicleState, step
 
 GEOM = VehicleGeometry()
@@ -486,6 +487,101 @@ def test_compiled_static_halfplanes_equal_the_numpy_original(seed: int,
     rollout(model, 80, DT, ego=ego)
     assert calls[0] == 80
     assert rows[0] > 0
+
+
+def choose_preferred_reference(preferred: np.ndarray, ref: np.ndarray, yaw: np.ndarray,
+                               velocity: np.ndarray, disc_offsets: np.ndarray,
+                               disc_radius: np.ndarray, half_width: np.ndarray, n_agents: int,
+                               rank: np.ndarray, neighbor_distance_m: float, right_clear: Any,
+                               params: Any) -> Any:
+    """The numpy original of yielding.choose_preferred."""
+    out = np.array(preferred, dtype=float, copy=True)
+    action = np.zeros(n_agents, np.int64)
+    if not params.enabled or n_agents == 0 or len(ref) < 2:
+        return out, action
+    na, nb = n_agents, len(ref)
+    sp = np.hypot(preferred[:, 0], preferred[:, 1])
+    go = sp > 1e-9
+    h = np.where(go[:, None], preferred / np.where(go, sp, 1.0)[:, None], 0.0)
+    g_speed = np.hypot(velocity[:, 0], velocity[:, 1])
+    rel = ref[None, :, :] - ref[:na, None, :]  # (A, B, 2)
+    gap = np.hypot(rel[..., 0], rel[..., 1])
+    near = (gap <= neighbor_distance_m) & (g_speed >= params.standing_speed_mps)[None, :]
+    near &= go[:, None]
+    near[np.arange(na), np.arange(na)] = False
+    # Keep right: an oncoming body ahead, not yet clearly on the vehicle's left. Where the
+    # others head: the vehicles by their own preferred velocities (also while they stand,
+    # blocked), the passive bodies by their velocities.
+    intent = np.concatenate([preferred, velocity[na:]])
+    i_speed = np.hypot(intent[:, 0], intent[:, 1])
+    along = np.einsum("abj,aj->ab", rel, h)
+    lateral = rel[..., 1] * h[:, None, 0] - rel[..., 0] * h[:, None, 1]
+    opposite = np.einsum("bj,aj->ab", intent, h) < -0.5 * i_speed[None, :]
+    lane = half_width[:na, None] + half_width[None, :] + params.pass_clearance_m
+    reach = (sp[:, None] + i_speed[None, :]) * params.horizon_s
+    meets = (gap <= neighbor_distance_m) & go[:, None] & (i_speed > 1e-9)[None, :]
+    meets[np.arange(na), np.arange(na)] = False
+    oncoming = meets & opposite & (along > 0) & (along <= reach) & (np.abs(lateral) < lane)
+    keep = np.nonzero(oncoming.any(axis=1))[0]
+    if len(keep):
+        base = np.arctan2(preferred[keep, 1], preferred[keep, 0])
+        right = base - math.radians(params.keep_right_deg)
+        if right_clear is not None:
+            free = right_clear(keep, right)
+            keep, right = keep[free], right[free]
+        out[keep] = sp[keep, None] * np.stack([np.cos(right), np.sin(right)], axis=1)
+        action[keep] = 2
+    # Give way: to higher-ranked vehicles (and the passive bodies, if asked), when waiting
+    # lets them pass (judged further ahead: waiting must not merely postpone the meeting).
+    order = np.concatenate([np.asarray(rank),
+                            np.full(nb - na, -1 if params.give_way_to_ego else na)])
+    higher = near & (order[None, :] < np.asarray(rank)[:, None])
+    if not higher.any():
+        return out, action
+    heading = np.stack([np.cos(yaw), np.sin(yaw)], axis=1)
+    discs = ref[:, None, :] + disc_offsets[..., None] * heading[:, None, :]  # (B, m, 2)
+    radius = disc_radius + 0.5 * params.clearance_m
+    t_go = _contact_times(discs, radius, na, out, velocity, params.horizon_s)
+    t_wait = _contact_times(discs, radius, na, np.zeros((na, 2)), velocity,
+                            params.wait_horizon_s)
+    conflict = higher & np.isfinite(t_go)
+    wait = conflict.any(axis=1) & ~np.any(conflict & np.isfinite(t_wait), axis=1)
+    out[wait] = 0.0
+    action[wait] = 1
+    return out, action
+
+
+@pytest.mark.parametrize("give_way_to_ego", [False, True])
+def test_compiled_choose_preferred_equals_the_numpy_original(
+        give_way_to_ego: bool, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Every decision of crowded rollouts (circle swaps of 4 and 6 with an ego driving
+    through, and an oncoming pair on a line): the compiled right-of-way rules give the numpy
+    original's preferred velocities and actions bit for bit; both rules fire."""
+    from hybrid_planner.traffic import agents as agents_module
+    from hybrid_planner.traffic.scenes import circle_swap
+    from hybrid_planner.traffic.yielding import YieldParams, choose_preferred
+
+    seen = {0: 0, 1: 0, 2: 0}
+
+    def spy(*args: Any) -> Any:
+        fast = choose_preferred(*args)
+        slow = choose_preferred_reference(*args)
+        for a, b in zip(fast, slow, strict=True):
+            assert np.asarray(a).dtype == np.asarray(b).dtype
+            assert np.asarray(a).tobytes() == np.asarray(b).tobytes()
+        for k in seen:
+            seen[k] += int(np.sum(fast[1] == k))
+        return fast
+
+    monkeypatch.setattr(agents_module, "choose_preferred", spy)
+    params = TrafficParams(yielding=YieldParams(give_way_to_ego=give_way_to_ego))
+    for seed, n in ((0, 4), (1, 6)):
+        agents = circle_swap(n, radius_m=6.0, rng=np.random.default_rng(seed))
+        ego = EgoObservation(VehicleState(3.0, 10.2, 0.05, 1.2, 0.2), GEOM)
+        rollout(TrafficModel(agents, params=params), 70, DT, ego=ego)
+    line = [_agent("a", (2.0, 10.0), (18.0, 10.3)), _agent("b", (18.0, 10.0), (2.0, 9.8))]
+    rollout(TrafficModel(line, params=params), 70, DT)
+    assert seen[1] > 0 and seen[2] > 0
 
 
 def preferred_many_reference(starts: np.ndarray, vectors: np.ndarray, lengths: np.ndarray,

@@ -348,3 +348,118 @@ def static_halfplanes(ref: np.ndarray, c: np.ndarray, s: np.ndarray, corners_bod
                     corner[q] = k
                     q += 1
     return normals[:q], offsets[:q], owner[:q], corner[:q]
+
+
+@_jit
+def _unit(px: float, py: float) -> tuple[float, float, float]:
+    """yielding.choose_preferred's speed and heading of a preferred velocity: (|p|, p / |p|)
+    when |p| > 1e-9, else (|p|, 0, 0)."""
+    sp = math.hypot(px, py)
+    if sp > 1e-9:
+        return sp, px / sp, py / sp
+    return sp, 0.0, 0.0
+
+
+@_jit
+def oncoming_ahead(preferred: np.ndarray, ref: np.ndarray, velocity: np.ndarray,
+                   half_width: np.ndarray, n_agents: int, neighbor_distance: float,
+                   pass_clearance: float, horizon: float) -> np.ndarray:
+    """yielding.choose_preferred's keep-right test: per vehicle a (A,), whether a body b
+    (the vehicles by their preferred velocities, the passive bodies by their velocities)
+    comes towards it within ``neighbor_distance``: heading against a's preferred direction,
+    ahead of it within the distance both close in ``horizon`` s, and within the lane
+    (half widths + ``pass_clearance``) of its line. numpy's arithmetic term by term (the dot
+    products in einsum's order)."""
+    n_b = ref.shape[0]
+    out = np.zeros(n_agents, dtype=np.bool_)
+    for a in range(n_agents):
+        sp, hx, hy = _unit(preferred[a, 0], preferred[a, 1])
+        if not sp > 1e-9:
+            continue
+        for b in range(n_b):
+            if b == a:
+                continue
+            ix = preferred[b, 0] if b < n_agents else velocity[b, 0]
+            iy = preferred[b, 1] if b < n_agents else velocity[b, 1]
+            i_speed = math.hypot(ix, iy)
+            rx, ry = ref[b, 0] - ref[a, 0], ref[b, 1] - ref[a, 1]
+            if not (math.hypot(rx, ry) <= neighbor_distance and i_speed > 1e-9):
+                continue
+            if not (0.0 + ix * hx + iy * hy) < -0.5 * i_speed:
+                continue
+            along = 0.0 + rx * hx + ry * hy
+            lateral = ry * hx - rx * hy
+            lane = half_width[a] + half_width[b] + pass_clearance
+            reach = (sp + i_speed) * horizon
+            if along > 0 and along <= reach and abs(lateral) < lane:
+                out[a] = True
+                break
+    return out
+
+
+@_jit
+def _may_touch(pax: float, pay: float, pbx: float, pby: float, vx: float, vy: float,
+               reach: float, horizon: float) -> bool:
+    """yielding._contact_times of one pair of discs (b's centre minus a's: pb - pa, relative
+    velocity v): whether the time it gives is finite (closing in while touching, or touching
+    within ``horizon``)."""
+    px, py = pbx - pax, pby - pay
+    pw = 0.0 + px * vx + py * vy
+    ww = 0.0 + vx * vx + vy * vy
+    pp = 0.0 + px * px + py * py
+    rr = reach * reach
+    if pp <= rr:
+        return pw < 0
+    disc = pw * pw - ww * (pp - rr)
+    if not (disc >= 0 and ww > 1e-12):
+        return False
+    t_hit = (-pw - math.sqrt(np_max(disc, 0.0))) / ww
+    return t_hit >= 0 and t_hit <= horizon
+
+
+@_jit
+def give_way(preferred: np.ndarray, chosen: np.ndarray, ref: np.ndarray, cos_h: np.ndarray,
+             sin_h: np.ndarray, velocity: np.ndarray, offs: np.ndarray, radius: np.ndarray,
+             rank: np.ndarray, order: np.ndarray, n_agents: int, neighbor_distance: float,
+             standing_speed: float, horizon: float, wait_horizon: float) -> np.ndarray:
+    """yielding.choose_preferred's give-way test: per vehicle a (A,), whether it waits: a
+    moving body of higher order (``order`` < ``rank[a]``) within ``neighbor_distance`` meets
+    it within ``horizon`` s if it goes on with ``chosen[a]`` (discs ``ref + offs * heading``
+    of ``radius``, translating), and none of those meets it within ``wait_horizon`` s if it
+    stands. ``preferred``: the path's preferred velocities (whether a wants to go at all)."""
+    n_b, m = ref.shape[0], offs.shape[1]
+    out = np.zeros(n_agents, dtype=np.bool_)
+    for a in range(n_agents):
+        if not math.hypot(preferred[a, 0], preferred[a, 1]) > 1e-9:
+            continue
+        conflict = passes = False
+        for b in range(n_b):
+            if b == a or not order[b] < rank[a]:
+                continue
+            if not (math.hypot(ref[b, 0] - ref[a, 0], ref[b, 1] - ref[a, 1])
+                    <= neighbor_distance
+                    and math.hypot(velocity[b, 0], velocity[b, 1]) >= standing_speed):
+                continue
+            reach = radius[a] + radius[b]
+            go_x, go_y = velocity[b, 0] - chosen[a, 0], velocity[b, 1] - chosen[a, 1]
+            st_x, st_y = velocity[b, 0] - 0.0, velocity[b, 1] - 0.0
+            meets_going = meets_standing = False
+            for k in range(m):
+                pax = ref[a, 0] + offs[a, k] * cos_h[a]
+                pay = ref[a, 1] + offs[a, k] * sin_h[a]
+                for l_ in range(m):
+                    pbx = ref[b, 0] + offs[b, l_] * cos_h[b]
+                    pby = ref[b, 1] + offs[b, l_] * sin_h[b]
+                    if not meets_going and _may_touch(pax, pay, pbx, pby, go_x, go_y, reach,
+                                                      horizon):
+                        meets_going = True
+                    if not meets_standing and _may_touch(pax, pay, pbx, pby, st_x, st_y,
+                                                         reach, wait_horizon):
+                        meets_standing = True
+            if meets_going:
+                conflict = True
+                if meets_standing:
+                    passes = True  # waiting does not let this one pass: a goes on
+                    break
+        out[a] = conflict and not passes
+    return out

@@ -41,6 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..geometry import FloatArray
+from . import _kernels
 
 
 @dataclass(frozen=True, slots=True)
@@ -160,52 +161,38 @@ def choose_preferred(
     if not params.enabled or n_agents == 0 or len(ref) < 2:
         return out, action
     na, nb = n_agents, len(ref)
-    sp = np.hypot(preferred[:, 0], preferred[:, 1])
-    go = sp > 1e-9
-    h = np.where(go[:, None], preferred / np.where(go, sp, 1.0)[:, None], 0.0)
-    g_speed = np.hypot(velocity[:, 0], velocity[:, 1])
-    rel = ref[None, :, :] - ref[:na, None, :]  # (A, B, 2)
-    gap = np.hypot(rel[..., 0], rel[..., 1])
-    near = (gap <= neighbor_distance_m) & (g_speed >= params.standing_speed_mps)[None, :]
-    near &= go[:, None]
-    near[np.arange(na), np.arange(na)] = False
+    # Compiled (traffic/_kernels.py ``oncoming_ahead`` and ``give_way``, the same arithmetic
+    # term by term); the numpy original is in tests/test_traffic.py, which checks that both
+    # give the same bits.
+    preferred = np.array(preferred, dtype=float, order="C")
+    ref = np.array(ref, dtype=float, order="C")
+    velocity = np.array(velocity, dtype=float, order="C")
     # Keep right: an oncoming body ahead, not yet clearly on the vehicle's left. Where the
     # others head: the vehicles by their own preferred velocities (also while they stand,
     # blocked), the passive bodies by their velocities.
-    intent = np.concatenate([preferred, velocity[na:]])
-    i_speed = np.hypot(intent[:, 0], intent[:, 1])
-    along = np.einsum("abj,aj->ab", rel, h)
-    lateral = rel[..., 1] * h[:, None, 0] - rel[..., 0] * h[:, None, 1]
-    opposite = np.einsum("bj,aj->ab", intent, h) < -0.5 * i_speed[None, :]
-    lane = half_width[:na, None] + half_width[None, :] + params.pass_clearance_m
-    reach = (sp[:, None] + i_speed[None, :]) * params.horizon_s
-    meets = (gap <= neighbor_distance_m) & go[:, None] & (i_speed > 1e-9)[None, :]
-    meets[np.arange(na), np.arange(na)] = False
-    oncoming = meets & opposite & (along > 0) & (along <= reach) & (np.abs(lateral) < lane)
-    keep = np.nonzero(oncoming.any(axis=1))[0]
+    keep = np.nonzero(_kernels.oncoming_ahead(
+        preferred, ref, velocity, np.array(half_width, dtype=float), na,
+        float(neighbor_distance_m), float(params.pass_clearance_m), float(params.horizon_s)))[0]
     if len(keep):
+        sp = np.hypot(preferred[keep, 0], preferred[keep, 1])
         base = np.arctan2(preferred[keep, 1], preferred[keep, 0])
         right = base - math.radians(params.keep_right_deg)
         if right_clear is not None:
             free = right_clear(keep, right)
-            keep, right = keep[free], right[free]
-        out[keep] = sp[keep, None] * np.stack([np.cos(right), np.sin(right)], axis=1)
+            keep, right, sp = keep[free], right[free], sp[free]
+        out[keep] = sp[:, None] * np.stack([np.cos(right), np.sin(right)], axis=1)
         action[keep] = 2
     # Give way: to higher-ranked vehicles (and the passive bodies, if asked), when waiting
     # lets them pass (judged further ahead: waiting must not merely postpone the meeting).
-    order = np.concatenate([np.asarray(rank),
-                            np.full(nb - na, -1 if params.give_way_to_ego else na)])
-    higher = near & (order[None, :] < np.asarray(rank)[:, None])
-    if not higher.any():
-        return out, action
-    heading = np.stack([np.cos(yaw), np.sin(yaw)], axis=1)
-    discs = ref[:, None, :] + disc_offsets[..., None] * heading[:, None, :]  # (B, m, 2)
-    radius = disc_radius + 0.5 * params.clearance_m
-    t_go = _contact_times(discs, radius, na, out, velocity, params.horizon_s)
-    t_wait = _contact_times(discs, radius, na, np.zeros((na, 2)), velocity,
-                            params.wait_horizon_s)
-    conflict = higher & np.isfinite(t_go)
-    wait = conflict.any(axis=1) & ~np.any(conflict & np.isfinite(t_wait), axis=1)
+    order = np.concatenate([np.asarray(rank, dtype=np.int64),
+                            np.full(nb - na, -1 if params.give_way_to_ego else na, np.int64)])
+    wait = _kernels.give_way(
+        preferred, out, ref, np.cos(yaw), np.sin(yaw), velocity,
+        np.array(disc_offsets, dtype=float, order="C"),
+        np.asarray(disc_radius + 0.5 * params.clearance_m, dtype=float),
+        np.asarray(rank, dtype=np.int64), order, na, float(neighbor_distance_m),
+        float(params.standing_speed_mps), float(params.horizon_s),
+        float(params.wait_horizon_s))
     out[wait] = 0.0
     action[wait] = 1
     return out, action
