@@ -78,6 +78,8 @@ from .replay import REACTIVE, Body, ReactiveReplay, RecordedPath, ReplayParams, 
 from .result import AgentTrack, Frame, Outcome, PlanRecord, SimResult, direction_changes
 from .world import World
 
+_WARMED = False  # the planner's and the loop's kernels are loaded (ClosedLoop, once)
+
 
 def _check(obj: object, positive: tuple[str, ...] = (), non_negative: tuple[str, ...] = ()
            ) -> None:
@@ -294,8 +296,13 @@ class ClosedLoop:
         self.dets: tuple[FloatArray, ...] = ()  # corners of the last sweep's boxes
         self.track_views: tuple[TrackView, ...] = ()
         self.scenario, self.seed = scenario, int(seed)
-        warm_up()  # a once-per-process load of compiled kernels: neither wall nor plan time
-        warm_up_loop()
+        global _WARMED
+        if not _WARMED:
+            # A once-per-process load of compiled kernels: neither wall nor plan time (the
+            # planner's is a tiny plan each way, ~5-10 ms, once per process, not per drive).
+            warm_up()
+            warm_up_loop()
+            _WARMED = True
         self.wall0 = time.perf_counter()
         self.dt = dt = scenario.dt_s
         self.n_steps = math.floor(scenario.duration_s / dt + 1e-9)
