@@ -172,3 +172,43 @@ def test_l1_within_equals_the_numpy_mask() -> None:
         np.testing.assert_array_equal(l1_within(pts, x, y, r), ref)
     ref = np.abs(pts[:, 0] - 10.0) + np.abs(pts[:, 1] - 10.0) <= 5.0
     assert ref.any() and not ref.all()
+
+
+def _contact_ahead_reference(pose: tuple[float, float, float], direction: int,
+                             distance_m: float, points: np.ndarray,
+                             step_m: float = 0.05) -> bool:
+    """The numpy original of danger.contact_ahead (linspace poses, approached, the swept
+    footprint)."""
+    if len(points) == 0 or direction == 0:
+        return False
+    x, y, yaw = pose
+    n = max(1, int(np.ceil(distance_m / step_m)))
+    d = direction * np.linspace(0.0, distance_m, n + 1)
+    poses = np.column_stack([x + d * np.cos(yaw), y + d * np.sin(yaw), np.full(n + 1, yaw)])
+    g = GEOM
+    points = points[_approached_reference(poses[0], poses, points, 0.0)]
+    return points_in_swept_footprint(poses, points, g.length, g.width, g.rear_overhang, 0.0)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_contact_ahead_equals_the_numpy_original(seed: int) -> None:
+    """The last guard (compiled in one pass) answers as the linspace poses, approached and the
+    swept footprint did: forwards and backwards, zero and long reaches, returns inside the car
+    (noise), on its edges and just ahead of it."""
+    from hybrid_planner.sim.danger import contact_ahead
+
+    rng = np.random.default_rng(60 + seed)
+    answers = set()
+    for _ in range(60):
+        pose = (float(rng.uniform(0, 20)), float(rng.uniform(0, 20)),
+                float(rng.uniform(-np.pi, np.pi)))
+        direction = int(rng.choice([-1, 1]))
+        distance = float(rng.choice([0.0, 0.05, 0.3, rng.uniform(0.0, 3.0)]))
+        x, y, yaw = pose
+        line = np.array([[x + direction * t * np.cos(yaw), y + direction * t * np.sin(yaw), yaw]
+                         for t in (0.0, 0.5 * distance, distance + 0.2)])
+        pts = _cloud(rng, line, int(rng.integers(0, 80)), 0.0)
+        got = contact_ahead(pose, direction, distance, pts, GEOM)
+        assert got == _contact_ahead_reference(pose, direction, distance, pts)
+        answers.add(got)
+    assert answers == {True, False}

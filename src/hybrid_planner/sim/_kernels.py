@@ -127,6 +127,53 @@ def l1_within(points: np.ndarray, x: float, y: float, reach: float) -> np.ndarra
     return out
 
 
+
+@_jit
+def straight_contact(x: float, y: float, yaw: float, c: float, s: float, direction: float,
+                     distance: float, n: int, points: np.ndarray, lo: float, hi: float,
+                     hw: float, tolerance: float) -> bool:
+    """danger.contact_ahead after its checks, in one pass: the poses (x, y, yaw) + d (c, s)
+    at d = direction * linspace(0, distance, n + 1) (numpy's linspace: i * (distance / n),
+    the last exactly ``distance``), the points that approached_mask keeps at the first of
+    them with margin 0, and whether one of those lies in the box [lo, hi] x [-hw, hw] at any
+    pose. Points outside the poses' bounding box grown by the box's radius are skipped: they
+    are outside every box, so kept and inside none (the answer is the same)."""
+    m = n + 1
+    poses = np.empty((m, 3))
+    step = distance / n
+    for i in range(m):
+        f = distance if i == n else (i * step if step != 0.0 else (i / n) * distance) + 0.0
+        d = direction * f
+        poses[i, 0] = x + d * c
+        poses[i, 1] = y + d * s
+        poses[i, 2] = yaw
+    cs = np.full(m, c)
+    ss = np.full(m, s)
+    near = _near(poses, points, lo, hi, hw)
+    x0, y0 = poses[0, 0], poses[0, 1]
+    for j in near:
+        px, py = points[j, 0], points[j, 1]
+        dx = px - x0
+        dy = py - y0
+        u = c * dx + s * dy
+        v = -s * dx + c * dy
+        d_now = np_max(np_max(lo - u, u - hi), abs(v) - hw)
+        if d_now <= 0.0:
+            best = np.inf
+            for i in range(m):
+                dx = px - poses[i, 0]
+                dy = py - poses[i, 1]
+                u = cs[i] * dx + ss[i] * dy
+                v = -ss[i] * dx + cs[i] * dy
+                best = np_min(best, np_max(np_max(lo - u, u - hi), abs(v) - hw))
+            if not best < d_now - tolerance:
+                continue  # beside the car where it is, and no closer ahead: range noise
+        for i in range(m):
+            if _hit(cs[i], ss[i], poses[i, 0], poses[i, 1], px, py, lo, hi, hw):
+                return True
+    return False
+
+
 def warm_up() -> None:
     """Load the kernels of the loop's step (numba's disk cache; compiled on the very first
     run): these, the path projection's (control/_project_kernel.py), the LiDAR's
@@ -172,6 +219,7 @@ def warm_up() -> None:
     any_box_within(box, np.zeros((1, 4)), 0.0)
     within_of_segments(pts, np.zeros((1, 2, 2)), 0.1)
     l1_within(pts, 0.0, 0.0, 1.0)
+    straight_contact(0.0, 0.0, 0.0, 1.0, 0.0, 1.0, 1.0, 2, pts, -1.0, 1.0, 1.0, 0.005)
 
 
 # --- footprint against footprints (World.contact's vehicles) --------------------------------

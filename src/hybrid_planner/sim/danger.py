@@ -224,10 +224,13 @@ def contact_ahead(pose: tuple[float, float, float], direction: int, distance_m: 
         return False
     x, y, yaw = pose
     n = max(1, int(np.ceil(distance_m / step_m)))
-    d = direction * np.linspace(0.0, distance_m, n + 1)
-    poses = np.column_stack([x + d * np.cos(yaw), y + d * np.sin(yaw), np.full(n + 1, yaw)])
     g = geom
-    # a return inside the car itself that the motion does not go into is range noise off
-    # something beside it (no real return lies inside the car): not a reason to brake
-    points = points[approached(poses[0], poses, points, g, 0.0)]
-    return points_in_swept_footprint(poses, points, g.length, g.width, g.rear_overhang, 0.0)
+    # The poses direction * linspace(0, distance, n + 1) straight on; a return inside the car
+    # itself that the motion does not go into is range noise off something beside it (no
+    # real return lies inside the car): not a reason to brake (``approached`` with margin 0).
+    # Compiled in one pass (sim/_kernels.straight_contact, the same arithmetic; the numpy
+    # composition it replaces is in tests/test_sim_kernels.py).
+    return bool(_kernels.straight_contact(
+        float(x), float(y), float(yaw), float(np.cos(yaw)), float(np.sin(yaw)),
+        float(direction), float(distance_m), n, np.array(points, dtype=float, order="C"),
+        -g.rear_overhang - 0.0, g.length - g.rear_overhang + 0.0, 0.5 * g.width + 0.0, 0.005))
