@@ -28,6 +28,8 @@ from ..geometry import FloatArray
 from ._field import squared_edt
 from ._kernels import _jit
 from .collision import FootprintChecker
+from .consistency import _arcs_kernel as _arcs
+from .consistency import _wrap1 as _wrap_angle
 from .params import PlannerParams
 
 # numba's disk cache of this file's kernels holds the _field code they call but checks only
@@ -693,27 +695,6 @@ def _spline_poses_kernel(pts: np.ndarray, direction: float, head: np.ndarray,
     for i in range(dense.shape[0]):
         dense[i, 2] = (dense[i, 2] + math.pi) % (2 * math.pi) - math.pi
     return _resample_piece(dense, spacing, direction)
-
-
-@_jit
-def _wrap_angle(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
-
-
-@_jit
-def _arcs(path: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``consistency._arc_lengths``: chords, heading changes and arc lengths (M - 1,)."""
-    m = path.shape[0] - 1
-    chord = np.empty(m)
-    dtheta = np.empty(m)
-    arc = np.empty(m)
-    for i in range(m):
-        chord[i] = math.hypot(path[i + 1, 0] - path[i, 0], path[i + 1, 1] - path[i, 1])
-        dtheta[i] = _wrap_angle(path[i + 1, 2] - path[i, 2])
-        half = 0.5 * abs(dtheta[i])
-        ratio = half / math.sin(min(half, math.pi - 1e-9)) if half > 1e-9 else 1.0
-        arc[i] = chord[i] * ratio
-    return chord, dtheta, arc
 
 
 @_jit
