@@ -7,7 +7,8 @@ before and after a change that must not change any drive (a speed-up).
 The runs: every example and suite scenario (seed 0), and ``--generated`` (default 30) scenes
 of each environment from ``generate`` (``--gen-seed``, default 5), driven with seed index % 3.
 A fingerprint is the ``result.json`` object without its wall-clock fields (``wall_time_s``,
-``plan_time_s``, ``plan_times_s``), plus what ``result.json`` leaves out: every plan's
+``plan_time_s``, ``plan_times_s``, ``plan_call_time_s``, ``plan_call_times_s``,
+``plan_call_cpu_s``), plus what ``result.json`` leaves out: every plan's
 record (reason, status, expansions, start, goal, margin) and every step's LiDAR points,
 track boxes, path index and behaviour, hashed (sha256 of the exact float bytes).
 
@@ -34,7 +35,10 @@ from typing import Any
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-WALL_FIELDS = ("wall_time_s", "plan_time_s", "plan_times_s")
+# (sim/result.py WALL_CLOCK_FIELDS, written out: a tree from before they existed is compared
+# too, and a field it lacks is skipped)
+WALL_FIELDS = ("wall_time_s", "plan_time_s", "plan_times_s", "plan_call_time_s",
+               "plan_call_times_s", "plan_call_cpu_s")
 
 
 def _digest(arrays: list[Any]) -> str:

@@ -115,6 +115,38 @@ def test_regression_an_occupied_goal_is_waited_for_never_a_stop() -> None:
     assert state.mode is Behaviour.FOLLOW
 
 
+def test_regression_waiting_off_road_beside_a_standing_vehicle_gives_way() -> None:
+    """unstructured-s20261224-0049: the ego waited for its goal, on which a B-ORCA car stood;
+    the car stood because the standing ego blocked its way, 0.7 m away: each waited for the
+    other until the time ran out. Off a road, standing without a plan for
+    stalled_give_way_s beside a vehicle that once moved and stands too, the ego gives way
+    (reverse allowed); not before, not while it has a path, not with nobody close."""
+    waiting = BehaviourState(mode=Behaviour.WAIT_FOR_GAP, since_t=0.0, still_since=0.0,
+                             last_try_t=0.0)
+    assert waiting.no_path
+
+    def close(t: float) -> Observation:
+        return replace(obs(t=t, danger=BLOCKED_HARD, traffic=True), speed_mps=0.0,
+                       vehicle_standing_close=True)
+
+    early = P.stalled_give_way_s - 0.2
+    _, action, _ = behave(waiting, close(early), P)
+    assert action.replan is not ReplanReason.GIVE_WAY
+    t = P.stalled_give_way_s + P.wait_retry_period_s
+    state, action, _ = behave(waiting, close(t), P)
+    assert action.replan is ReplanReason.GIVE_WAY and action.reverse
+    state, changes = after_plan(state, close(t), PlanOutcome(found=True, give_way_until_s=3.0),
+                                P)
+    assert state.mode is Behaviour.FOLLOW and state.give_way_until_s == 3.0
+    assert [c.reason for c in changes] == ["giving way: out of the traffic's way"]
+    # nobody close, or a path kept (yielding on it): no give-way
+    _, action, _ = behave(waiting, replace(close(t), vehicle_standing_close=False), P)
+    assert action.replan is not ReplanReason.GIVE_WAY
+    yielding = replace(waiting, mode=Behaviour.YIELD)
+    _, action, _ = behave(yielding, replace(close(t), danger=TRAFFIC), P)
+    assert action.replan is not ReplanReason.GIVE_WAY
+
+
 def test_creep_ends_when_the_path_clears() -> None:
     state = BehaviourState(mode=Behaviour.CREEP, last_try_t=0.0)
     state, action, changes = behave(state, obs(t=2.0), P)

@@ -29,6 +29,7 @@ from hybrid_planner.evaluation.campaign import (
 from hybrid_planner.evaluation.summary import summarize
 from hybrid_planner.planning import PlannerParams
 from hybrid_planner.scenario.generate import write_generated
+from hybrid_planner.sim.result import WALL_CLOCK_FIELDS
 
 from ._paths import ROOT
 
@@ -275,7 +276,7 @@ def test_paper_validation_100_scenarios_collision_free(env: str, tmp_path: Path)
     assert s["plans_over_real_time_limit"] == 0
 
 
-_WALL_CLOCK = ("wall_time_s", "plan_time_s", "plan_times_s")
+_WALL_CLOCK = WALL_CLOCK_FIELDS
 
 
 def test_save_results_keeps_each_full_result_equal_to_a_fresh_drive(tmp_path: Path) -> None:

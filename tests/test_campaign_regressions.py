@@ -31,6 +31,12 @@ drive is the same on a loaded machine as on an idle one; the campaigns ran with 
   moving; every plan INVALID_GOAL, ``safe_stop`` for 10 s, ``stopped`` 1 m short. An occupied
   goal is waited for (sim/behaviour.py ``after_plan``, ``PlanOutcome.goal_occupied``;
   tests/test_behaviour.py). Driven with an expansion budget of 6,000 in place of the deadline.
+- ``unstructured-s20261224-0049`` (``timeout``, the lead's idle baseline of session 6): a
+  B-ORCA car, pushed off its path round a box, stood on the ego's goal; the ego waited for the
+  goal 0.7 m beside it, in the car's way, and the car waited for the ego, from 15 s to the end.
+  Off a road, standing without a plan beside a vehicle that once moved and stands too, the ego
+  gives way back along its trail (sim/behaviour.py ``Observation.vehicle_standing_close``,
+  sim/loop.py ``ClosedLoop.trail_goals``; tests/test_behaviour.py).
 """
 
 from __future__ import annotations
@@ -146,5 +152,27 @@ def test_regression_a_car_standing_on_the_goal_is_waited_for() -> None:
     # (before the fix, the drive ended stopped with this budget, and with 10,000)
     _, r = _drive("unstructured", 429594, 17, max_expansions=6000)
     assert r.outcome == "reached_goal" and r.collision is None and r.min_clearance_m > 0.0
-    waits = [b for b in r.behaviour if b.reason == "goal occupied: waiting"]
-    assert waits and not [b for b in r.behaviour if b.to == "safe_stop"]
+    # it stood waiting (wait_for_gap) while plans found the goal occupied, never safe_stop
+    # (since session 6's planner it was waiting already when the goal became occupied, so
+    # no "goal occupied: waiting" transition is recorded; main 793dc89 asserted one)
+    occupied = [p.t for p in r.plans if p.status == "INVALID_GOAL"]
+    assert occupied and not [b for b in r.behaviour if b.to == "safe_stop"]
+    assert all(any(b.t <= t and b.to == "wait_for_gap" for b in r.behaviour)
+               for t in occupied)
+
+
+def test_regression_ego_waiting_for_its_goal_in_the_way_of_the_car_on_it_gives_way() -> None:
+    scenario, r = _drive("unstructured", 20261224, 49)
+    assert r.outcome == "reached_goal" and r.collision is None
+    assert [p for p in r.plans if p.reason == "give_way" and p.status == "FOUND"]
+    # the car left the goal and drove on to the end of its path (left the scene there)
+    car = next(a for a in r.agents if a.id == "crossing1")
+    end = np.asarray(scenario.vehicles[0].path)[-1]
+    assert math.hypot(*(car.states[-1, 1:3] - end)) < 1.5 + car.length
+    # never touched (shapely footprints at every common step)
+    ego = next(a for a in r.agents if a.id == "ego")
+    n = min(len(ego.states), len(car.states))
+    g, c = scenario.ego.vehicle, scenario.vehicles[0].vehicle
+    gap = min(Polygon(g.corners(*ego.states[i, 1:4])).distance(
+        Polygon(c.corners(*car.states[i, 1:4]))) for i in range(n))
+    assert gap > 0.0

@@ -50,6 +50,7 @@ def _reference_summary(recs: list[Mapping[str, Any]]) -> dict[str, Any]:
     other = n - sum(count.values())
     ran = n - count["error"] - other
     times = [float(t) for r in recs for t in r.get("plan_times_s") or []]
+    calls = [float(t) for r in recs for t in r.get("plan_call_times_s") or []]
     clear = [float(r["min_clearance_m"]) for r in recs if r.get("outcome") != "error"
              and isinstance(r.get("min_clearance_m"), (int, float))]
     walls = [float(r["wall_time_s"]) for r in recs if "wall_time_s" in r]
@@ -62,6 +63,8 @@ def _reference_summary(recs: list[Mapping[str, Any]]) -> dict[str, Any]:
         "reached_goal_rate": round(count["reached_goal"] / ran, 6) if ran else None,
         "plan_time_s": _reference_stats(times),
         "plans_over_real_time_limit": sum(t >= REAL_TIME_LIMIT_S for t in times),
+        "plan_call_time_s": _reference_stats(calls),
+        "plan_calls_over_real_time_limit": sum(t >= REAL_TIME_LIMIT_S for t in calls),
         "min_clearance_m": _reference_stats(clear, 4),
         "scenario_wall_time_s": _reference_stats(walls, 4), "environments": envs}
     if len(envs) > 1:
@@ -81,6 +84,8 @@ def _synthetic(n: int, seed: int = 3) -> list[dict[str, Any]]:
                                "environment": ("unstructured", "semistructured")[i % 2]}
         if rng.random() < 0.9:
             rec["plan_times_s"] = [float(x) for x in rng.exponential(0.05, rng.integers(0, 6))]
+            rec["plan_call_times_s"] = [float(x) for x in rng.exponential(0.1,
+                                                                        rng.integers(0, 4))]
         if rng.random() < 0.8:
             rec["min_clearance_m"] = float(rng.uniform(-0.1, 2.0))
         if rng.random() < 0.9:
@@ -91,6 +96,7 @@ def _synthetic(n: int, seed: int = 3) -> list[dict[str, Any]]:
             rec["error"] = "ValueError: boom"
         recs.append(rec)
     recs[7]["plan_times_s"] = [1.5, 0.2]  # one plan over the real-time bound
+    recs[9]["plan_call_times_s"] = [1.2]  # one plan call over it
     return recs
 
 

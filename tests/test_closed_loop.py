@@ -14,6 +14,7 @@ import hybrid_planner as hp
 from hybrid_planner.cli import main
 from hybrid_planner.planning import PlannerParams
 from hybrid_planner.sim.loop import SimParams
+from hybrid_planner.sim.result import WALL_CLOCK_FIELDS
 
 from ._paths import ROOT
 
@@ -142,9 +143,8 @@ def test_deterministic_for_a_seed(results: dict) -> None:
     again = hp.simulate(scenario, seed=0)
     a, b = first.to_dict(), again.to_dict()
     for d in (a, b):
-        d.pop("wall_time_s")
-        d.pop("plan_time_s")
-        d.pop("plan_times_s")
+        for key in WALL_CLOCK_FIELDS:
+            d.pop(key)
     assert a == b
 
 
@@ -296,7 +296,7 @@ def test_deterministic_with_reverse_manoeuvres(name: str, results: dict) -> None
     again = hp.simulate(scenario, seed=0)
     a, b = first.to_dict(), again.to_dict()
     for d in (a, b):
-        for key in ("wall_time_s", "plan_time_s", "plan_times_s"):
+        for key in WALL_CLOCK_FIELDS:
             d.pop(key)
     assert a == b
 

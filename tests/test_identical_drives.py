@@ -20,6 +20,7 @@ from hybrid_planner.planning import PlannerParams
 from hybrid_planner.sensing import _kernels as lidar_kernels
 from hybrid_planner.sim import danger, world
 from hybrid_planner.sim.loop import SimParams, TimingParams
+from hybrid_planner.sim.result import WALL_CLOCK_FIELDS
 from hybrid_planner.traffic import TrafficModel
 from hybrid_planner.traffic import _kernels as traffic_kernels
 from hybrid_planner.traffic import agents as traffic_agents
@@ -103,7 +104,7 @@ def _fingerprint(scenario: hp.Scenario) -> tuple[dict[str, Any], list[np.ndarray
                     planner_params=PlannerParams.from_overrides(
                         scenario.planner_overrides).replace(time_limit_s=3600.0))
     d = r.to_dict()
-    for k in ("wall_time_s", "plan_time_s", "plan_times_s"):
+    for k in WALL_CLOCK_FIELDS:
         d.pop(k)
     d["plans"] = [(p.t, p.reason, p.status, p.expanded_nodes, p.start, p.goal, p.margin_m)
                   for p in r.plans]

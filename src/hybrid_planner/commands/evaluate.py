@@ -346,6 +346,7 @@ def _evaluate(args: argparse.Namespace, tasks: Sequence[Any], what: str, out: Pa
         f"{summary['count']} scenarios: {summary['reached_goal']} reached the goal, "
         f"{summary['collisions']} collisions, {summary['timeouts']} timeouts, "
         f"{summary['stopped']} stopped, {summary['errors']} errors; plan time p95 "
-        f"{summary['plan_time_s']['p95']} s, max {summary['plan_time_s']['max']} s; "
+        f"{summary['plan_time_s']['p95']} s, max {summary['plan_time_s']['max']} s (a plan "
+        f"call, all its requests: max {summary['plan_call_time_s']['max']} s); "
         f"{wall:.1f} s -> {out / 'report.md'}, {out / 'report.html'}\n")
     return 0

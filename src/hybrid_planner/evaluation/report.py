@@ -192,7 +192,7 @@ class ReportBuilder:
             "## Plan time", "",
             f"Every plan of every scenario ({pt['count']} plans); the paper's real-time bound is "
             f"{REAL_TIME_LIMIT_S:g} s, exceeded by {s.get('plans_over_real_time_limit', 0)} plans.",
-            "",
+            *_call_line(s), "",
             "| mean | p50 | p95 | p99 | max |", "|---:|---:|---:|---:|---:|",
             f"| {_fmt(pt['mean'], 4)} | {_fmt(pt['p50'], 4)} | {_fmt(pt['p95'], 4)} | "
             f"{_fmt(pt['p99'], 4)} | {_fmt(pt['max'], 4)} |", "",
@@ -251,3 +251,14 @@ def write_report(out_dir: str | Path, records: Iterable[Mapping[str, Any]],
         builder.close()
         raise
     return builder.finish(summary, title=title, notes=notes)
+
+
+def _call_line(s: Mapping[str, Any]) -> list[str]:
+    """The plan calls of the closed loop (each call's requests, rungs and retries share one
+    real-time budget): their count, largest wall time and how many reached the bound."""
+    pc = s.get("plan_call_time_s")
+    if not pc or not pc.get("count"):
+        return []
+    return [f"Plan calls of the closed loop (every request, rung and retry of one call "
+            f"together): {pc['count']}, max {_fmt(pc['max'], 4)} s, "
+            f"{s.get('plan_calls_over_real_time_limit', 0)} of 1 s or more."]

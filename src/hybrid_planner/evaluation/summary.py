@@ -3,7 +3,9 @@
 Rates are taken over the scenarios that ran to an outcome (``count - errors``): a scenario that
 crashed or hung says nothing about collisions, and counting it as collision-free would flatter
 the planner. Plan-time percentiles pool every plan of every scenario (``plan_times_s`` of each
-result line), linear interpolation between order statistics (numpy's default).
+result line), linear interpolation between order statistics (numpy's default); plan-call
+percentiles pool every plan call of the closed loop (``plan_call_times_s``: all the requests,
+rungs and retries of one call, which share one real-time budget).
 """
 
 from __future__ import annotations
@@ -18,9 +20,10 @@ OUTCOMES = ("reached_goal", "collision", "timeout", "stopped", "error")
 REAL_TIME_LIMIT_S = 1.0  # the paper's real-time bound on one plan
 
 
-def plan_times(record: Mapping[str, Any]) -> list[float]:
-    """Every plan time (s) of one result line; empty if it holds none."""
-    values = record.get("plan_times_s")
+def plan_times(record: Mapping[str, Any], key: str = "plan_times_s") -> list[float]:
+    """Every plan time (s) of one result line (``key``: ``plan_call_times_s`` for the plan
+    calls); empty if it holds none."""
+    values = record.get(key)
     if not isinstance(values, list):
         return []
     return [float(v) for v in values if isinstance(v, (int, float)) and not isinstance(v, bool)]
@@ -52,6 +55,7 @@ class SummaryBuilder:
         self.other = 0
         self.n = 0
         self.times = array("d")
+        self.calls = array("d")
         self.clearances = array("d")
         self.walls = array("d")
         self.by_env: dict[str, SummaryBuilder] = {}
@@ -65,6 +69,7 @@ class SummaryBuilder:
             self.other += 1
         self.n += 1
         self.times.extend(plan_times(r))
+        self.calls.extend(plan_times(r, "plan_call_times_s"))
         if r.get("outcome") != "error" and isinstance(r.get("min_clearance_m"), (int, float)):
             self.clearances.append(float(r["min_clearance_m"]))
         if isinstance(r.get("wall_time_s"), (int, float)):
@@ -78,6 +83,7 @@ class SummaryBuilder:
         counts, n = self.counts, self.n
         ran = n - counts["error"] - self.other
         times = np.frombuffer(self.times, dtype=float)
+        calls = np.frombuffer(self.calls, dtype=float)
         envs = sorted(self.by_env)
         out: dict[str, Any] = {
             "count": n,
@@ -90,6 +96,9 @@ class SummaryBuilder:
             "reached_goal_rate": _rate(counts["reached_goal"], ran),
             "plan_time_s": _stats(times),
             "plans_over_real_time_limit": int(np.count_nonzero(times >= REAL_TIME_LIMIT_S)),
+            "plan_call_time_s": _stats(calls),
+            "plan_calls_over_real_time_limit": int(np.count_nonzero(
+                calls >= REAL_TIME_LIMIT_S)),
             "min_clearance_m": _stats(np.frombuffer(self.clearances, dtype=float), 4),
             "scenario_wall_time_s": _stats(np.frombuffer(self.walls, dtype=float), 4),
             "environments": envs,

@@ -170,7 +170,9 @@ def plan_path(problem: PlanningProblem, params: PlannerParams | None = None) -> 
     if checker.motion_free_within(even, _RESPACE_SLACK_M):
         raw, directions = even, even_dirs
     path, smoothed = raw, False
-    if params.smoothing and len(raw) > 4:
+    # Smoothing only inside the deadline: a path found as the time ran out is given raw (it
+    # is collision-free and consistent as it is), so that no stage runs on past the deadline.
+    if params.smoothing and len(raw) > 4 and time.perf_counter() < deadline:
         from .smoothing import smooth_path
 
         t = time.perf_counter()

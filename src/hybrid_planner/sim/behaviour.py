@@ -156,6 +156,9 @@ class Observation:
     lane: LaneView = LaneView()  # the other lane along the path (semistructured)
     facing_away: bool = False  # the ego faces more than 90 deg away from its forward path
     junction_hold: bool = False  # held before a junction's stop line (sim/junction.py)
+    # off a road (no lane): a vehicle that once moved stands close to the ego where it stands
+    # (sim/lane.py ``standing_close``): waiting for the ego, as the ego may wait for it
+    vehicle_standing_close: bool = False
 
 
 @dataclass(frozen=True)
@@ -259,10 +262,15 @@ def behave(state: BehaviourState, obs: Observation, p: BehaviourParams
     # pass, as B-ORCA judges it). The ego gives way: back along its lane, out of the way.
     # (Or, without a path into the other lane, e.g. after a plan failed, a vehicle that once
     # moved stands right beside the ego: semistructured-s147535-0031.)
+    # Off a road, waiting without a plan (the goal occupied, no way round) beside a vehicle
+    # that once moved and stands too: the same, each waiting for the other (B-ORCA holds a
+    # car that the standing ego blocks: unstructured-s20261224-0049 stood 25 s so, the car on
+    # the ego's goal): the ego gives way, back along the way it came.
     stalled = (not lane.in_other_lane and not giving_way and not state.gave_way
                and standing_for(state, t) >= p.stalled_give_way_s
                and ((lane.leaves_lane and lane.conflict and lane.conflict_standing)
-                    or lane.standing_close))
+                    or lane.standing_close
+                    or (obs.vehicle_standing_close and state.no_path)))
     # A give-way is planned from where the ego stands: a path that starts at a moving pose is
     # overshot while braking for its first cusp (steered for reverse while still rolling on)
     moving = abs(obs.speed_mps) > p.give_way_speed_mps
@@ -428,7 +436,7 @@ def after_plan(state: BehaviourState, obs: Observation, outcome: PlanOutcome,
             state = _to(state, Behaviour.MANOEUVRE, t, why, out)
         elif gave_way:
             state = replace(state, thin_until_s=-math.inf)
-            state = _to(state, Behaviour.FOLLOW, t, "giving way: into the own lane", out)
+            state = _to(state, Behaviour.FOLLOW, t, "giving way: out of the traffic's way", out)
         elif outcome.thin:
             state = replace(state, thin_until_s=outcome.s_m + p.thin_slow_m)
             state = _to(state, Behaviour.MANOEUVRE, t, "planned with a thin margin", out)

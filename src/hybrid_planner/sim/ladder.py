@@ -11,17 +11,27 @@ the boxes within that margin of it left out too (their farther returns stay), an
 ``tight_start_margin_m`` towards the bounds and road boundaries (known exactly; less where
 the start itself is closer, :func:`start_map_margin`); every other return and every box
 keeps the fallback margin. Every rung runs inside what is
-left of the same real-time budget. :meth:`MarginLadder.plan` returns the planner's answer,
-the margin that gave it and the total planning time."""
+left of the same real-time budget (:class:`PlanBudget`, one for a whole plan call of the
+loop: every request, rung and retry of it). :meth:`MarginLadder.plan` returns the planner's
+answer, the margin that gave it and the total planning time."""
 
 from __future__ import annotations
 
+import time
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
 
 from ..geometry import polygon_distance, polygon_polyline_distance
-from ..planning import PlannerParams, PlanningProblem, PlanResult, PlanStatus, plan_path
+from ..planning import (
+    FailureReason,
+    PlannerParams,
+    PlanningProblem,
+    PlanResult,
+    PlanStatus,
+    plan_path,
+)
 from .danger import box_distance
 
 
@@ -40,6 +50,46 @@ def start_map_margin(problem: PlanningProblem, margin: float) -> float:
     for line in problem.boundaries:
         clear = min(clear, polygon_polyline_distance(fp, line))
     return margin if clear <= 0.0 else min(margin, 0.5 * clear)
+
+
+class PlanBudget:
+    """The real-time budget of one plan call of the loop, shared by everything the call does:
+    every planning request (the start/goal pairs of Fig. 4, the give-way goals), every rung
+    of the ladder and every retry (the reverse alternative to a long loop). It starts when
+    made; each planner run gets at most what is left (the planner checks it between search
+    steps and before smoothing), and nothing new starts with ``min_s`` or less left.
+    ``clock`` (wall, default ``time.perf_counter``, the planner's own) and ``cpu_clock``
+    (default ``time.process_time``) can be replaced, e.g. by a fake clock in tests."""
+
+    def __init__(self, limit_s: float, clock: Callable[[], float] = time.perf_counter,
+                 cpu_clock: Callable[[], float] = time.process_time) -> None:
+        if not limit_s > 0:
+            raise ValueError(f"limit_s: must be > 0, got {limit_s!r}")
+        self.limit_s, self.clock, self.cpu_clock = float(limit_s), clock, cpu_clock
+        self.t0, self.cpu0 = clock(), cpu_clock()
+
+    def elapsed_s(self) -> float:
+        """Wall time since the budget started."""
+        return self.clock() - self.t0
+
+    def cpu_s(self) -> float:
+        """CPU time of this process since the budget started."""
+        return self.cpu_clock() - self.cpu0
+
+    def left_s(self) -> float:
+        """Wall time left (0 once spent)."""
+        return max(self.limit_s - self.elapsed_s(), 0.0)
+
+    def allows(self, min_s: float) -> bool:
+        """Whether more than ``min_s`` is left: enough to start one more stage."""
+        return self.left_s() > min_s
+
+
+def spent(margin_m: float) -> LadderResult:
+    """The answer of a request that the budget did not leave time to start."""
+    reason = FailureReason.DEADLINE
+    return LadderResult(PlanResult(status=reason.status, reason=reason, message=reason.text),
+                        margin_m, 0.0, False, skipped=True)
 
 
 @dataclass(frozen=True)
@@ -82,6 +132,7 @@ class LadderResult:
     margin_m: float  # the margin of the rung that gave ``result``
     plan_time_s: float  # of all rungs tried
     thin: bool  # the margin is thinner than R_coll
+    skipped: bool = False  # not planned at all: the budget was spent (``spent``)
 
 
 class MarginLadder:
@@ -96,37 +147,45 @@ class MarginLadder:
 
     def plan(self, problem: PlanningProblem, optional: bool = False,
              standing_s: float = 0.0, reverse: bool = False,
-             time_limit_s: float | None = None) -> LadderResult:
+             budget: PlanBudget | None = None) -> LadderResult:
         """Plan ``problem``; ``optional`` plans get a small expansion budget and no last resort;
         ``standing_s`` is how long the ego has stood still; ``reverse`` allows reverse
-        driving (Reeds-Shepp, the planner's reverse costs) on every rung; ``time_limit_s``,
-        when given, is what is left of the real-time budget (at most the base's)."""
+        driving (Reeds-Shepp, the planner's reverse costs) on every rung; ``budget`` is the
+        plan call's real-time budget (a new one of the base's ``time_limit_s`` when None):
+        every rung gets at most what is left of it, and none starts with ``min_budget_s``
+        or less left (then the answer is ``spent``)."""
         p, prm = self.p, self.base
-        if time_limit_s is not None:
-            prm = prm.replace(time_limit_s=max(min(prm.time_limit_s, time_limit_s), 1e-3))
+        if budget is None:
+            budget = PlanBudget(prm.time_limit_s)
         if reverse:
             prm = prm.replace(reverse=True,
                               max_expansions=min(prm.max_expansions, p.reverse_expansions))
         if optional:
             prm = prm.replace(max_expansions=min(prm.max_expansions, p.optional_expansions))
-        res = plan_path(problem, prm)
+
+        def run(pr: PlanningProblem, rung_params: PlannerParams) -> PlanResult:
+            # at most what is left (the planner's limit has a floor of 1 ms)
+            limit = max(min(rung_params.time_limit_s, budget.left_s()), 1e-3)
+            return plan_path(pr, rung_params.replace(time_limit_s=limit))
+
+        if not budget.allows(p.min_budget_s):
+            return spent(prm.safety_margin_m)
+        res = run(problem, prm)
         total, margin = res.plan_time_s, prm.safety_margin_m
-        left = prm.time_limit_s - total
         rung: float | None = None
         if res.status == PlanStatus.INVALID_START and margin > p.fallback_margin_m \
-                and left > p.min_budget_s:
+                and budget.allows(p.min_budget_s):
             rung = p.fallback_margin_m
         elif res.status in (PlanStatus.NO_PATH, PlanStatus.TIMEOUT) and not optional \
-                and margin > p.degraded_margin_m and left > p.min_budget_s \
+                and margin > p.degraded_margin_m and budget.allows(p.min_budget_s) \
                 and standing_s >= p.degraded_after_s:
             rung = p.degraded_margin_m
         if rung is None:
             return LadderResult(res, margin, total, False)
-        res = plan_path(problem, prm.replace(safety_margin_m=rung, time_limit_s=left))
+        res = run(problem, prm.replace(safety_margin_m=rung))
         total += res.plan_time_s
-        left = prm.time_limit_s - total
         if res.status == PlanStatus.INVALID_START and rung == p.fallback_margin_m \
-                and left > p.min_budget_s:
+                and budget.allows(p.min_budget_s):
             # Still too close at the fallback margin, where the ego stands untouched: to
             # returns within it (range noise off what it stands beside scatters them into any
             # margin of a few cm), or to the bounds / a road boundary (known exactly). Out of
@@ -144,10 +203,10 @@ class MarginLadder:
             # (unstructured-s980061-0018: a creep ended 0.05 m from a track box, every plan
             # from there INVALID_START).
             obstacles = tuple(o for o in problem.obstacles if polygon_distance(o, fp) > rung)
-            res = plan_path(replace(problem, points=pts, obstacles=obstacles),
-                            prm.replace(safety_margin_m=rung, time_limit_s=left,
-                                        boundary_margin_m=start_map_margin(
-                                            problem, min(prm.boundary_margin_m,
-                                                         p.tight_start_margin_m))))
+            res = run(replace(problem, points=pts, obstacles=obstacles),
+                      prm.replace(safety_margin_m=rung,
+                                  boundary_margin_m=start_map_margin(
+                                      problem, min(prm.boundary_margin_m,
+                                                   p.tight_start_margin_m))))
             total += res.plan_time_s
         return LadderResult(res, rung, total, True)

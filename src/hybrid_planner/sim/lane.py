@@ -129,11 +129,7 @@ def lane_view(poses: FloatArray, s_values: FloatArray, ego_pose: tuple[float, fl
     front = s_values >= ego_s
     poses, s_values = poses[front], s_values[front]
     out = out_of_lane(poses, reference, half_lane_m, geom, p)
-    # a vehicle that once moved standing close beside (or before) the ego where it stands:
-    # waiting for the ego, as the ego may be waiting for it
-    standing = [tr for tr in tracks if not tr.is_moving and tr.id in ever_moved]
-    close, _ = _meets(np.asarray([ego_pose], dtype=float), np.zeros(1), geom, standing,
-                      ever_moved, p)
+    close = standing_close(ego_pose, geom, tracks, ever_moved, p)
     if not in_other and not out.any():
         return LaneView(traffic_ahead=ahead, standing_close=close)
     first = 0 if in_other else int(np.argmax(out))
@@ -156,6 +152,18 @@ def lane_view(poses: FloatArray, s_values: FloatArray, ego_pose: tuple[float, fl
                     exit_ahead_m=exit_ahead, conflict=conflict, visible=visible,
                     traffic_ahead=ahead, conflict_standing=standing_conflict,
                     standing_close=close)
+
+
+def standing_close(ego_pose: tuple[float, float, float], geom: VehicleGeometry,
+                   tracks: Sequence[Track], ever_moved: Collection[int], p: LaneParams
+                   ) -> bool:
+    """Whether a vehicle that once moved stands close beside (or before) the ego where it
+    stands (within ``clearance_m`` of its discs): waiting for the ego, as the ego may be
+    waiting for it. On a road and in an open area alike (``LaneView.standing_close``)."""
+    standing = [tr for tr in tracks if not tr.is_moving and tr.id in ever_moved]
+    close, _ = _meets(np.asarray([ego_pose], dtype=float), np.zeros(1), geom, standing,
+                      ever_moved, p)
+    return close
 
 
 def _traffic_ahead(reference: TrackPath, ego_s: float, half_lane_m: float,

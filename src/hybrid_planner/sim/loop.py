@@ -70,8 +70,8 @@ from .danger import (
     swept_mask,
 )
 from .junction import JunctionGate, JunctionParams, approach_speed, hold_accel
-from .ladder import LadderParams, LadderResult, MarginLadder
-from .lane import LaneParams, give_way_goals, lane_view, plan_give_way
+from .ladder import LadderParams, LadderResult, MarginLadder, PlanBudget, spent
+from .lane import LaneParams, give_way_goals, lane_view, plan_give_way, standing_close
 from .recording import Frame as StepFrame
 from .recording import PlanFrame, Recorder, TrackView, track_view
 from .replay import REACTIVE, Body, ReactiveReplay, RecordedPath, ReplayParams, interp_trajectory
@@ -416,6 +416,13 @@ class ClosedLoop:
         self.frames: list[Frame] = []
         self.plans: list[PlanRecord] = []
         self.plan_times: list[float] = []
+        # One real-time budget per plan call of the loop (behave's plan: every request,
+        # rung and retry of it); its wall and CPU times, one entry per call
+        self.budget: PlanBudget | None = None
+        self.clock: Callable[[], float] = time.perf_counter  # (tests put a fake clock here)
+        self.cpu_clock: Callable[[], float] = time.process_time
+        self.call_times: list[float] = []
+        self.call_cpu: list[float] = []
         self.traffic_contacts: list[dict[str, object]] = []
         self.touched_pairs: set[tuple[str, str]] = set()
         self.min_clear = math.inf
@@ -463,15 +470,18 @@ class ClosedLoop:
                                   bounds=self.scenario.bounds, obstacles=tuple(obstacles),
                                   boundaries=tuple(self.boundaries), points=points)
         optional, standing = reason is ReplanReason.TRAFFIC, standing_for(self.state, self.t)
+        budget = self.budget if self.budget is not None else self.new_budget()
+        min_s = self.p.ladder.min_budget_s
+        if not budget.allows(min_s):
+            # the plan call's budget is spent: no request is started (none is recorded)
+            return spent(self.ladder.base.safety_margin_m)
         out = self.ladder.plan(problem, optional=optional, standing_s=standing,
-                               reverse=self.allow_reverse)
-        left = self.ladder.base.time_limit_s - out.plan_time_s
+                               reverse=self.allow_reverse, budget=budget)
         if out.result.found and not self.allow_reverse and not optional \
-                and left > self.p.ladder.min_budget_s \
-                and self.detour(out.result.length_m, start, goal_pose):
+                and budget.allows(min_s) and self.detour(out.result.length_m, start, goal_pose):
             # a long loop forwards: a manoeuvre with reverse may be the shorter way (planned
             # in what is left of the same real-time budget)
-            alt = self.ladder.plan(problem, standing_s=standing, reverse=True, time_limit_s=left)
+            alt = self.ladder.plan(problem, standing_s=standing, reverse=True, budget=budget)
             took = alt.result.found and self.manoeuvre_cost(alt.result) < out.result.length_m
             out = replace(alt if took else out, plan_time_s=out.plan_time_s + alt.plan_time_s)
         res = out.result
@@ -486,6 +496,11 @@ class ClosedLoop:
                                             self.plans[-1].start, self.plans[-1].goal,
                                             np.asarray(res.path) if res.found else None, res.tree))
         return out
+
+    def new_budget(self) -> PlanBudget:
+        """A real-time budget for one plan call: the loop's ``plan_time_limit_s`` (or the
+        planner's own ``time_limit_s`` when that is shorter), on the loop's clocks."""
+        return PlanBudget(self.ladder.base.time_limit_s, self.clock, self.cpu_clock)
 
     def detour(self, length_m: float, start: Pose, goal: Pose) -> bool:
         """Whether a forward path of ``length_m`` from ``start`` to ``goal`` is a long way
@@ -643,8 +658,11 @@ class ClosedLoop:
         traffic = any(tr.is_moving or tr.id in self.ever_moved for tr in self.tracks)
         at_end = (f.s >= f.length - p.end.goal_tolerance_m
                   and abs(ego.speed) < p.end.stop_speed_mps)
-        lane = LaneView()
-        if self.half_lane is not None:
+        lane, close = LaneView(), False
+        if self.half_lane is None:
+            close = standing_close((ego.x, ego.y, ego.yaw), self.ego_geom, self.tracks,
+                                   self.ever_moved, p.lane)
+        else:
             poses, s_vals = self.ahead()
             lane = lane_view(poses, s_vals, (ego.x, ego.y, ego.yaw), f.s, self.reference,
                              self.half_lane, self.ego_geom, self.tracks, self.ever_moved,
@@ -655,7 +673,8 @@ class ClosedLoop:
                            speed_mps=ego.speed, danger=danger, tracks_settled=settled,
                            traffic_in_view=traffic, at_path_end=at_end, lane=lane,
                            facing_away=self.facing_away(),
-                           junction_hold=self.junction_stop < math.inf)
+                           junction_hold=self.junction_stop < math.inf,
+                           vehicle_standing_close=close)
 
     def behave(self) -> None:
         """The behaviour layer at the planning rate, and the plan it asks for."""
@@ -679,12 +698,22 @@ class ClosedLoop:
                                 p.danger.block_margin_m)
             known = m[in_way]
         give_way_s = 0.0
-        if reason is ReplanReason.GIVE_WAY:
-            planned, give_way_s = self.give_way(in_lane=not obs.lane.in_other_lane)
-        else:
-            planned = _replan(self.scenario, p.prediction, ego, self.tracks, pts,
-                              self.reference, self.semi, self.goal, self.run_planner, reason,
-                              known)
+        # one budget for the whole call: every request of it (Fig. 4's start/goal pairs, the
+        # give-way goals), every rung and retry
+        self.budget = budget = self.new_budget()
+        n_plans = len(self.plans)
+        try:
+            if reason is ReplanReason.GIVE_WAY:
+                planned, give_way_s = self.give_way(in_lane=not obs.lane.in_other_lane)
+            else:
+                planned = _replan(self.scenario, p.prediction, ego, self.tracks, pts,
+                                  self.reference, self.semi, self.goal, self.run_planner,
+                                  reason, known)
+        finally:
+            self.budget = None
+        if len(self.plans) > n_plans:
+            self.call_times.append(budget.elapsed_s())
+            self.call_cpu.append(budget.cpu_s())
         thin, refused = self.last_thin, False
         new: _Following | None = None
         if planned is not None:
@@ -718,14 +747,16 @@ class ClosedLoop:
         ``in_lane``: the ego is still in its own lane, before the other lane, and the vehicle
         it waits for stands too: back along the lane (``give_way_goals``)."""
         p, ego = self.p, self.ego
-        assert self.half_lane is not None
-        vehicles = [tr for tr in self.tracks if tr.is_moving or tr.id in self.ever_moved]
-        own = self.static_pts
-        for tr in vehicles:  # a standing vehicle's returns are not the obstacle passed
-            own = own[~tr.box.contains(own, tol=self.velocity_params.track_margin_m)]
-        goals = give_way_goals(self.reference, self.reference.project(ego.x, ego.y).s, own,
-                               self.half_lane, self.ego_geom, p.danger.lookahead_m, p.lane,
-                               in_lane=in_lane)
+        if self.half_lane is None:
+            goals = self.trail_goals()
+        else:
+            vehicles = [tr for tr in self.tracks if tr.is_moving or tr.id in self.ever_moved]
+            own = self.static_pts
+            for tr in vehicles:  # a standing vehicle's returns are not the obstacle passed
+                own = own[~tr.box.contains(own, tol=self.velocity_params.track_margin_m)]
+            goals = give_way_goals(self.reference, self.reference.project(ego.x, ego.y).s,
+                                   own, self.half_lane, self.ego_geom, p.danger.lookahead_m,
+                                   p.lane, in_lane=in_lane)
         obstacles = [_swept_box(tr.box.corners(), tr.velocity,
                                 p.lane.give_way_horizon_s) if tr.is_moving
                      else tr.box.corners() for tr in self.tracks]
@@ -738,9 +769,33 @@ class ClosedLoop:
             path, dirs = np.asarray(res.path), np.asarray(res.directions, dtype=float)
             return path, dirs if len(dirs) == len(path) else np.ones(len(path))
 
+        if self.half_lane is None:
+            # off a road: the give-way piece alone; at its end the ego waits, then plans on
+            for goal, _ in goals:
+                piece = planner(Pose(ego.x, ego.y, ego.yaw), goal, obstacles, self.pts)
+                if piece is not None:
+                    path, dirs = piece
+                    return (np.column_stack([path, dirs]),
+                            float(np.hypot(*np.diff(path[:, :2], axis=0).T).sum()))
+            return None, 0.0
         got = plan_give_way(self.reference, Pose(ego.x, ego.y, ego.yaw), goals, obstacles,
                             self.pts, planner)
         return (None, 0.0) if got is None else got
+
+    def trail_goals(self) -> list[tuple[Pose, float]]:
+        """Give-way goals off a road: poses of the ego's own trail (where it drove, so free
+        of static objects when it passed) two, three and one ``lane.give_way_step_m`` behind
+        where it stands, along the trail, each with its distance back."""
+        rows = np.asarray(self.rows["ego"], dtype=float)[::-1, 1:4]  # newest first
+        back = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(rows[:, :2], axis=0).T))])
+        step = self.p.lane.give_way_step_m
+        out = []
+        for k in (2, 3, 1):
+            i = int(np.searchsorted(back, k * step))
+            if i < len(rows):
+                x, y, yaw = rows[i]
+                out.append((Pose(float(x), float(y), float(yaw)), k * step))
+        return out
 
     @property
     def last_thin(self) -> bool:
@@ -989,7 +1044,8 @@ class ClosedLoop:
             scenario=sc.name, environment=sc.environment, seed=self.seed,
             outcome=self.outcome, collision=self.collision, sim_time_s=self.t,
             wall_time_s=time.perf_counter() - self.wall0, min_clearance_m=self.min_clear,
-            plan_times_s=tuple(self.plan_times), path_length_m=self.driven,
+            plan_times_s=tuple(self.plan_times), plan_call_times_s=tuple(self.call_times),
+            plan_call_cpu_s=tuple(self.call_cpu), path_length_m=self.driven,
             max_lateral_error_m=self.max_lat, agents=tuple(agents), plans=tuple(self.plans),
             paths=tuple(self.paths), frames=tuple(self.frames),
             traffic_contacts=tuple(self.traffic_contacts), stop_reason=self.stop_reason,

@@ -22,6 +22,12 @@ class Outcome(StrEnum):
     STOPPED = "stopped"  # standing, safe, no way left with what is known (``stop_reason``)
 
 
+# The fields of result.json that hold wall-clock (or CPU) times: all else is the same for a
+# (scenario, seed) on any machine when the plans run without the deadline
+WALL_CLOCK_FIELDS = ("wall_time_s", "plan_time_s", "plan_times_s", "plan_call_time_s",
+                     "plan_call_times_s", "plan_call_cpu_s")
+
+
 def direction_changes(speeds: FloatArray, stop_speed_mps: float) -> int:
     """How often the driving direction changes (forwards <-> backwards) over a speed series;
     speeds within ``stop_speed_mps`` of 0 are standing and do not count as a direction."""
@@ -114,6 +120,10 @@ class SimResult:
     stop_reason: StopReason | None = None  # why, when outcome is STOPPED
     behaviour: tuple[Transition, ...] = ()  # every change of the ego's Behaviour
     direction_changes: int = 0  # changes of driving direction of the ego
+    # one entry per plan call of the loop (all its requests, rungs and retries, one shared
+    # real-time budget): wall and CPU time; plan_times_s has one entry per request
+    plan_call_times_s: tuple[float, ...] = ()
+    plan_call_cpu_s: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "outcome", Outcome(self.outcome))
@@ -147,6 +157,9 @@ class SimResult:
             "replans": self.replans,
             "plan_time_s": stats(list(self.plan_times_s)),
             "plan_times_s": [round(t, 6) for t in self.plan_times_s],
+            "plan_call_time_s": stats(list(self.plan_call_times_s)),
+            "plan_call_times_s": [round(t, 6) for t in self.plan_call_times_s],
+            "plan_call_cpu_s": [round(t, 6) for t in self.plan_call_cpu_s],
             "path_length_m": round(self.path_length_m, 6),
             "max_lateral_error_m": round(self.max_lateral_error_m, 6),
             "traffic_contacts": list(self.traffic_contacts),
