@@ -28,7 +28,13 @@ from hybrid_planner.sim.behaviour import (
     is_stopped,
     preferred_speed,
 )
-from hybrid_planner.sim.lane import LaneParams, give_way_goals, lane_view, out_of_lane
+from hybrid_planner.sim.lane import (
+    LaneParams,
+    give_way_goals,
+    lane_view,
+    out_of_lane,
+    standing_close,
+)
 from hybrid_planner.vehicle import VehicleGeometry
 
 P = BehaviourParams()
@@ -435,3 +441,32 @@ def test_standing_close_is_a_vehicle_that_once_moved_standing_beside_the_ego_now
     assert not _view([far], ever=(3,), ego=ego).standing_close
     moving = _track(3, 3.0, 0.75 + 0.37 + 0.75, 1.0, moving=True)
     assert not _view([moving], ever=(3,), ego=ego).standing_close
+
+
+def test_standing_close_off_a_road_is_the_same_test_and_the_give_way_goals_are_the_trail() -> None:
+    """Off a road (no lane) the loop asks ``standing_close`` itself (the behaviour layer's
+    ``vehicle_standing_close``); a give-way there goes to poses of the ego's own trail,
+    3 m, 4.5 m and 1.5 m back along it (ClosedLoop.trail_goals)."""
+    from hybrid_planner.scenario.generate import generate_scenario
+    from hybrid_planner.sim.loop import ClosedLoop
+
+    ego = (2.0, 0.0, 0.0)
+    beside = _track(3, 3.0, 0.75 + 0.37 + 0.75, 0.0, moving=False)
+    far = _track(3, 3.0, 0.75 + 1.5 + 0.75, 0.0, moving=False)
+    assert standing_close(ego, GEOM, [beside], {3}, LP)
+    assert not standing_close(ego, GEOM, [beside], set(), LP)
+    assert not standing_close(ego, GEOM, [far], {3}, LP)
+
+    loop = ClosedLoop(generate_scenario("unstructured", 5, 0), 0)
+    # a trail along y = 2 at x = 0.0, 0.1, ... 8.0, standing at its end for a while, yaw 0
+    rows = [[0.1 * k, 0.1 * k, 2.0, 0.0, 1.0] for k in range(81)]
+    rows += [[8.1 + 0.1 * k, 8.0, 2.0, 0.0, 0.0] for k in range(10)]
+    loop.rows["ego"] = rows
+    goals = loop.trail_goals()
+    assert [d for _, d in goals] == [3.0, 4.5, 1.5]
+    for goal, d in goals:
+        assert goal.x == pytest.approx(8.0 - d, abs=0.1 + 1e-9) and goal.y == 2.0
+        assert goal.yaw == 0.0
+    # a trail shorter than a goal's distance gives no goal that far
+    loop.rows["ego"] = rows[-30:]
+    assert [d for _, d in loop.trail_goals()] == [1.5]

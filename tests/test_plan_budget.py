@@ -26,7 +26,6 @@ from hybrid_planner.planning import (
     PlanningProblem,
     PlanResult,
     PlanStatus,
-    plan_path,
     warm_up,
 )
 from hybrid_planner.scenario.generate import generate_scenario
@@ -217,7 +216,7 @@ def test_the_planner_does_not_smooth_past_its_deadline(monkeypatch: pytest.Monke
     problem = PlanningProblem(start=Pose(1.0, 4.0, 0.0), goal=Pose(13.0, 4.5, 0.0),
                               bounds=(0.0, 0.0, 20.0, 10.0), obstacles=(box,))
     params = PlannerParams(time_limit_s=600.0)
-    on_time = plan_path(problem, params)
+    on_time = planner_module.plan_path(problem, params)
     assert on_time.found and on_time.smoothed and "smoothing_s" in on_time.timings
 
     jump = {"s": 0.0}
@@ -231,7 +230,7 @@ def test_the_planner_does_not_smooth_past_its_deadline(monkeypatch: pytest.Monke
 
     monkeypatch.setattr(planner_module, "time", shim)
     monkeypatch.setattr(planner_module, "run_search", search_then_late)
-    late = plan_path(problem, params)
+    late = planner_module.plan_path(problem, params)
     assert late.found and not late.smoothed and "smoothing_s" not in late.timings
     assert late.consistent
     np.testing.assert_array_equal(late.path, late.raw_path)
