@@ -29,6 +29,29 @@ def _hit(c: float, s: float, x: float, y: float, px: float, py: float, lo: float
 
 
 @_jit
+def _gap(c: float, s: float, x: float, y: float, px: float, py: float, lo: float, hi: float,
+         hw: float) -> float:
+    """How far the point (px, py) lies outside the box [lo, hi] x [-hw, hw] at the pose (x, y)
+    (cosine, sine c, s): danger.box_distance's max(lo - u, u - hi, |v| - hw), term by term
+    with numpy's maximum (negative inside; NaN propagates)."""
+    dx = px - x
+    dy = py - y
+    u = c * dx + s * dy
+    v = -s * dx + c * dy
+    return np_max(np_max(lo - u, u - hi), abs(v) - hw)
+
+
+@_jit
+def _closest_gap(poses: np.ndarray, c: np.ndarray, s: np.ndarray, px: float, py: float,
+                 lo: float, hi: float, hw: float) -> float:
+    """The least _gap of the point over the poses (numpy's minimum: NaN propagates)."""
+    best = np.inf
+    for i in range(poses.shape[0]):
+        best = np_min(best, _gap(c[i], s[i], poses[i, 0], poses[i, 1], px, py, lo, hi, hw))
+    return best
+
+
+@_jit
 def _near(poses: np.ndarray, points: np.ndarray, lo: float, hi: float, hw: float
           ) -> np.ndarray:
     """Indices of the points inside the poses' bounding box grown by the box's radius (a
@@ -99,21 +122,10 @@ def approached_mask(x0: float, y0: float, c0: float, s0: float, poses: np.ndarra
         return keep
     for j in range(n):
         px, py = points[j, 0], points[j, 1]
-        dx = px - x0
-        dy = py - y0
-        u = c0 * dx + s0 * dy
-        v = -s0 * dx + c0 * dy
-        d_now = np_max(np_max(lo - u, u - hi), abs(v) - hw)
+        d_now = _gap(c0, s0, x0, y0, px, py, lo, hi, hw)
         if not d_now <= margin:
             continue
-        best = np.inf
-        for i in range(poses.shape[0]):
-            dx = px - poses[i, 0]
-            dy = py - poses[i, 1]
-            u = c[i] * dx + s[i] * dy
-            v = -s[i] * dx + c[i] * dy
-            best = np_min(best, np_max(np_max(lo - u, u - hi), abs(v) - hw))
-        keep[j] = best < d_now - tolerance
+        keep[j] = _closest_gap(poses, c, s, px, py, lo, hi, hw) < d_now - tolerance
     return keep
 
 
@@ -153,19 +165,9 @@ def straight_contact(x: float, y: float, yaw: float, c: float, s: float, directi
     x0, y0 = poses[0, 0], poses[0, 1]
     for j in near:
         px, py = points[j, 0], points[j, 1]
-        dx = px - x0
-        dy = py - y0
-        u = c * dx + s * dy
-        v = -s * dx + c * dy
-        d_now = np_max(np_max(lo - u, u - hi), abs(v) - hw)
+        d_now = _gap(c, s, x0, y0, px, py, lo, hi, hw)
         if d_now <= 0.0:
-            best = np.inf
-            for i in range(m):
-                dx = px - poses[i, 0]
-                dy = py - poses[i, 1]
-                u = cs[i] * dx + ss[i] * dy
-                v = -ss[i] * dx + cs[i] * dy
-                best = np_min(best, np_max(np_max(lo - u, u - hi), abs(v) - hw))
+            best = _closest_gap(poses, cs, ss, px, py, lo, hi, hw)
             if not best < d_now - tolerance:
                 continue  # beside the car where it is, and no closer ahead: range noise
         for i in range(m):
