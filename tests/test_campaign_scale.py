@@ -233,3 +233,24 @@ def test_one_pass_writes_the_files_of_the_separate_passes(tmp_path: Path) -> Non
     assert page.read_text() == page3.read_text()
     for png in (PLAN_TIME_PNG, CLEARANCE_PNG):
         assert (tmp_path / "one" / png).stat().st_size > 0
+
+
+def test_the_scale_benchmark_measures_the_evaluate_command_on_the_pool() -> None:
+    """benchmarks/campaign_scale.py --evaluate pool: the whole command at two sizes, every
+    scenario answered (the canned records renamed per task), the parent's memory printed."""
+    import json
+    import subprocess
+    import sys
+
+    root = Path(__file__).resolve().parents[1]
+    out = subprocess.run(
+        [sys.executable, str(root / "benchmarks" / "campaign_scale.py"), "--evaluate", "pool",
+         "--sizes", "12", "30", "--templates", "1"],
+        check=True, capture_output=True, text=True, timeout=600).stdout
+    report = json.loads(out)
+    assert [r["scenarios"] for r in report["runs"]] == [12, 30]
+    for r in report["runs"]:
+        assert r["rc"] == 0 and r["count"] == r["scenarios"]
+        assert r["peak_rss_mb"] > 10
+        assert r["run_wall_s"] <= r["wall_s"]
+    assert report["peak_rss_ratio_30_vs_12"] > 0
