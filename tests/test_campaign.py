@@ -346,3 +346,54 @@ def test_no_plan_deadline_drives_with_expansion_budgets_only(tmp_path: Path) -> 
             d.pop(key)
     assert saved == fresh and saved["outcome"] == "reached_goal"
     assert "without the wall-clock deadline" in (out / "report.md").read_text()
+
+
+# --- a worker's figure and replay sent back with its record (Dask) ---------------------------
+
+
+def test_store_artifacts_writes_the_files_and_strips_the_bytes(tmp_path: Path) -> None:
+    from hybrid_planner.evaluation.campaign import ARTIFACTS_KEY, store_artifacts
+
+    rec = {"scenario": "s", "seed": 0, "outcome": "stopped",
+           ARTIFACTS_KEY: {"figure": ("figures/s-seed0.png", b"\x89PNG fake"),
+                           "replay": ("../outside.html", b"<html>")}}
+    out = store_artifacts(rec, tmp_path)
+    assert ARTIFACTS_KEY not in out
+    assert out["figure"] == "figures/s-seed0.png"
+    assert (tmp_path / "figures" / "s-seed0.png").read_bytes() == b"\x89PNG fake"
+    # a path leaving the campaign's folder is refused, noted, and nothing is written
+    assert "replay" not in out and "outside" in out["replay_error"]
+    assert not (tmp_path.parent / "outside.html").exists()
+    json.dumps(out)  # what is left is one JSON line
+
+
+def test_dask_workers_send_a_failures_figure_and_replay_back(tmp_path: Path) -> None:
+    """The road_closed suite scene stops (its right answer): on Dask the worker draws its
+    figure and replay and sends them with the record; the parent writes them into the
+    campaign's folder and results.jsonl holds only their names."""
+    distributed = pytest.importorskip("distributed")
+    pytest.importorskip("matplotlib")
+    from hybrid_planner.evaluation.campaign import (
+        ARTIFACTS_KEY,
+        SimulateRunner,
+        tasks_from_directory,
+    )
+
+    folder = tmp_path / "scenes"
+    folder.mkdir()
+    (folder / "road_closed.yaml").write_text(
+        (ROOT / "examples" / "suite" / "road_closed.yaml").read_text())
+    tasks = tasks_from_directory(folder)
+    out = tmp_path / "out"
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cluster, \
+            distributed.Client(cluster) as client:
+        run_campaign([t.with_text() for t in tasks], out, dask_client=client,
+                     runner=SimulateRunner(inline_artifacts=True, plan_deadline=False))
+    (line,) = _lines(out)
+    assert line["outcome"] == "stopped"
+    assert ARTIFACTS_KEY not in line
+    figure, replay = out / line["figure"], out / line["replay"]
+    assert figure.parent.name == "figures" and figure.read_bytes()[:4] == b"\x89PNG"
+    assert replay.parent.name == "replays" and b"<html" in replay.read_bytes()[:2000].lower()
+    assert not list(out.glob("**/*.tmp*"))

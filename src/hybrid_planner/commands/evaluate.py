@@ -286,7 +286,8 @@ def _evaluate(args: argparse.Namespace, tasks: Sequence[Any], what: str, out: Pa
     from ..evaluation.report import FIGURES_DIR
     from ..fileio import TMP_SUFFIX
 
-    # Workers on a cluster may not see this folder; their figures are drawn afterwards.
+    # Workers on a cluster may not see this folder: they send a failure's figure and replay
+    # back with its record (inline_artifacts), and the parent writes them here.
     results_dir = None
     if args.save_results:
         results_dir = out / RESULTS_DIR
@@ -296,7 +297,8 @@ def _evaluate(args: argparse.Namespace, tasks: Sequence[Any], what: str, out: Pa
     runner = SimulateRunner(None if args.dask else str((out / FIGURES_DIR).resolve()),
                             None if results_dir is None else str(results_dir.resolve()),
                             replay_dir=None if args.dask else str((out / REPLAYS_DIR).resolve()),
-                            plan_deadline=not args.no_plan_deadline)
+                            plan_deadline=not args.no_plan_deadline,
+                            inline_artifacts=bool(args.dask))
     progress = _Progress(enabled=not args.no_progress and sys.stderr.isatty())
     t0 = time.perf_counter()
     try:
@@ -328,7 +330,7 @@ def _evaluate(args: argparse.Namespace, tasks: Sequence[Any], what: str, out: Pa
     # report.md and report.html together.
     outputs = CampaignOutputs(out, figure_maker=_figure_maker(tasks, not args.no_plan_deadline))
     records: Iterable[Any] = result.stream
-    if args.dask:  # the workers could not write here: replay the failures now
+    if args.dask:  # a failure whose worker sent no replay (an older line): make it now
         records = _make_replays(tasks, records, out / REPLAYS_DIR,
                                 plan_deadline=not args.no_plan_deadline)
     try:

@@ -51,6 +51,10 @@ RESULTS_DIR = "results"  # evaluate --save-results: one full result per run, gzi
 SCENARIO_SUFFIXES = (".yaml", ".yml", ".json")
 # Fields of a result too bulky for one line per scenario (every agent's state every dt_s).
 BULKY_FIELDS = ("agents",)
+# A record's files made by a worker that cannot write into the campaign's folder (a Dask
+# worker on another machine): {"figure" | "replay": (path relative to the folder, bytes)}.
+# run_campaign writes them there and names them in the record; never in results.jsonl.
+ARTIFACTS_KEY = "_artifacts"
 
 
 @dataclass(frozen=True)
@@ -234,15 +238,22 @@ class SimulateRunner:
     :func:`result_filename` (``result_file`` in the record names it). With ``replay_dir``
     set, a run that did not reach its goal also writes its ``replay.html`` there (``replay``
     in the record names it; a failure is noted as ``replay_error``). With ``plan_deadline``
-    False, the plans have no wall-clock deadline (:func:`simulate_kwargs`).
+    False, the plans have no wall-clock deadline (:func:`simulate_kwargs`). With
+    ``inline_artifacts`` (Dask: the workers may not share the campaign's folder), a run that
+    did not reach its goal draws its figure and replay in a temporary folder of the worker and
+    returns their bytes under :data:`ARTIFACTS_KEY`; :func:`run_campaign` writes them into the
+    campaign's folder, so the parent never re-runs a failure to draw it.
     """
 
     figure_dir: str | None = None
     results_dir: str | None = None
     replay_dir: str | None = None
     plan_deadline: bool = True
+    inline_artifacts: bool = False
 
     def __call__(self, scenario: Scenario, seed: int) -> Record:
+        if self.inline_artifacts:
+            return self._with_artifacts(scenario, seed)
         from ..sim.loop import simulate
         from ..sim.recording import Recording
 
@@ -284,7 +295,48 @@ class SimulateRunner:
         return rec
 
 
+    def _with_artifacts(self, scenario: Scenario, seed: int) -> Record:
+        import tempfile
+
+        from .html_report import REPLAYS_DIR
+        from .report import FIGURES_DIR
+
+        with tempfile.TemporaryDirectory(prefix="hybrid-planner-") as tmp:
+            inner = replace(self, figure_dir=str(Path(tmp) / FIGURES_DIR),
+                            replay_dir=str(Path(tmp) / REPLAYS_DIR), inline_artifacts=False)
+            rec = inner(scenario, seed)
+            files = {kind: (str(rec[kind]), (Path(tmp) / str(rec[kind])).read_bytes())
+                     for kind in ("figure", "replay") if rec.get(kind)}
+        if files:
+            rec[ARTIFACTS_KEY] = files
+        return rec
+
+
 simulate_runner = SimulateRunner()
+
+
+def store_artifacts(rec: Record, out_dir: Path) -> Record:
+    """Write the files a worker returned under :data:`ARTIFACTS_KEY` into ``out_dir`` (each at
+    its relative path, which must stay inside it) and name them in the record; a file that
+    cannot be written is noted (``figure_error``, ``replay_error``), never an error of the
+    scenario. The record is returned without the bytes."""
+    files = rec.pop(ARTIFACTS_KEY, None)
+    if not isinstance(files, Mapping):
+        return rec
+    for kind, item in files.items():
+        try:
+            rel, data = item
+            rel_path = Path(str(rel))
+            if rel_path.is_absolute() or ".." in rel_path.parts or not isinstance(data, bytes):
+                raise ValueError(f"not a file of the campaign's folder: {rel!r}")
+            path = out_dir / rel_path
+            path.parent.mkdir(parents=True, exist_ok=True)
+            atomic_write_bytes(path, data)
+            rec[str(kind)] = rel_path.as_posix()
+        except (OSError, ValueError, TypeError) as exc:
+            rec.pop(str(kind), None)
+            rec[f"{kind}_error"] = f"{type(exc).__name__}: {exc}"
+    return rec
 
 
 class TimeLimitExceeded(Exception):
@@ -365,8 +417,11 @@ def execute(task: Task, runner: Runner = simulate_runner,
         result = _call_with_limit(runner, scenario, task.seed, time_limit_s)
         if not isinstance(result, Mapping):
             raise TypeError(f"the runner returned {type(result).__name__}, not a mapping")
-        rec = compact_result(result)
+        artifacts = result.get(ARTIFACTS_KEY)  # bytes for the parent, not for the line
+        rec = compact_result({k: v for k, v in result.items() if k != ARTIFACTS_KEY})
         dumps_json(rec)
+        if artifacts is not None:
+            rec[ARTIFACTS_KEY] = artifacts
     except TimeLimitExceeded:
         return error_record(task, f"exceeded the time limit of {time_limit_s:g} s",
                             time.perf_counter() - t0)
@@ -597,6 +652,7 @@ def run_campaign(tasks: Sequence[Task], out_dir: str | Path, *, runner: Runner =
         on_start(len(tasks), RecordStream(path, keys, dict(offsets)))
     with ResultWriter(path) as writer:
         def emit(rec: Record) -> None:
+            rec = store_artifacts(rec, out)
             offset = writer.append(rec)
             k = key_of(rec)
             if k is not None:
