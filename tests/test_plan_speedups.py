@@ -18,6 +18,8 @@ from hybrid_planner.planning import PlannerParams, PlanningProblem, warm_up
 from hybrid_planner.planning.collision import FootprintChecker
 from hybrid_planner.planning.curves import CurvePath, arc_points
 
+from ._bits import assert_same_bits, assert_same_poses
+
 
 @pytest.fixture(autouse=True, scope="module")
 def _warm_kernels() -> None:
@@ -249,7 +251,7 @@ def test_compiled_resample_and_measures_give_numpy_values(
                               % (2 * math.pi) - math.pi))
     w_off[w_chord <= 1e-9] = 0.0
     assert kappa.tobytes() == w_kappa.tobytes()
-    assert off.tobytes() == w_off.tobytes()
+    assert_same_bits(off, w_off)  # degrees; bit for bit unless numpy's arctan2 is not libm's
 
 
 # --- the smoother's candidate poses: one compiled call, the numpy steps' bits ---
@@ -297,4 +299,4 @@ def test_spline_poses_kernel_gives_the_numpy_bits(seed: int, n: int, direction: 
     tail = np.column_stack([pts[-1] + [[0.0, 0.0], [0.4, 0.6]], [0.9, 1.0]])
     got = _spline_poses(pts, direction, head, tail, spacing)
     want = _numpy_spline_poses(pts, direction, head, tail, spacing)
-    assert got.tobytes() == want.tobytes()
+    assert_same_poses(got, want)  # bit for bit unless numpy's arctan2 is not libm's here
