@@ -244,16 +244,17 @@ def test_the_compiled_association_equals_its_plain_python_form() -> None:
         tracker.update(dets, 0.1 * i)
     states = tracker._states
     table = np.array([[st.x[0], st.x[1], st.length, st.width, st.yaw, float(st.structure),
-                       float(st.hits), *st.ends_real] for st in states])
+                       float(st.hits), *st.anchor] for st in states])
     args = (table, *_detection_tables(dets), 1.5, 0.3, math.cos(math.radians(40)), 3.0, 0.3,
-            0.3, 1e9)
+            0.3, 0.1, 1e9)
     cost, meas = tk.associate(*args)
     if not hasattr(tk.associate, "py_func"):
         pytest.skip("numba is not installed: the kernels are the plain Python form")
-    tk_py = {name: getattr(tk, name).py_func for name in ("associate", "measure")}
+    tk_py = {name: getattr(tk, name).py_func for name in ("associate", "measure", "end_gap")}
     import unittest.mock as mock
 
-    with mock.patch.object(tk, "measure", tk_py["measure"]):
+    with mock.patch.object(tk, "measure", tk_py["measure"]), \
+            mock.patch.object(tk, "end_gap", tk_py["end_gap"]):
         cost_py, meas_py = tk_py["associate"](*args)
     np.testing.assert_allclose(cost_py, cost, rtol=0, atol=1e-12)
     np.testing.assert_allclose(meas_py, meas, rtol=0, atol=1e-12)

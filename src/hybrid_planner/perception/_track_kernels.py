@@ -38,11 +38,14 @@ M_HI = 9  # 2
 M_BOTH = 11  # 2
 M_RESIZE = 13  # 4: new_u, side_u, new_v, side_v
 M_ENDS = 17  # 4: u_low, u_high, v_low, v_high
-M_SIZE = 21
+M_TARGET = 21  # 4: re-anchored centre on u (NaN: none), its extent, the same on v
+M_VAR = 25  # 2: the variance the sampling adds to the measured centre on u, v (m^2)
+M_ANCHOR = 27  # 2: the anchor end on u, v after the detection (0 low, 1 high, -1 none)
+M_SIZE = 29
 
 # Columns of the track table given to ``associate``.
-T_X, T_Y, T_LEN, T_WID, T_YAW, T_STRUCT, T_HITS, T_KNOWN = 0, 1, 2, 3, 4, 5, 6, 7  # 4 known
-T_SIZE = 11
+T_X, T_Y, T_LEN, T_WID, T_YAW, T_STRUCT, T_HITS, T_ANCHOR = 0, 1, 2, 3, 4, 5, 6, 7  # 2 anchors
+T_SIZE = 9
 # Columns of the detection table.
 D_X, D_Y, D_LEN, D_WID, D_YAW, D_HAS_ORIGIN, D_OX, D_OY = 0, 1, 2, 3, 4, 5, 6, 7
 D_SIZE = 8
@@ -58,13 +61,37 @@ def wrap(a: float) -> float:  # pragma: no cover
 
 
 @_jit
+def end_gap(proj: np.ndarray, a: int, end: float, low: bool) -> float:  # pragma: no cover
+    """How far (m) the second outermost return at the end ``end`` of axis ``a`` lies inward
+    of it (``proj``: the returns' coordinates on the axes, (K, 2)); 0 for a single return,
+    about 0 where a face at the end holds several returns."""
+    outer = -1
+    for i in range(proj.shape[0]):
+        if proj[i, a] == end:
+            outer = i
+            break
+    gap = 0.0
+    first = True
+    for i in range(proj.shape[0]):
+        if i == outer:
+            continue
+        d = proj[i, a] - end if low else end - proj[i, a]
+        if first or d < gap:
+            gap = d
+            first = False
+    return gap
+
+
+@_jit
 def measure(sx: float, sy: float, s_len: float, s_wid: float, s_yaw: float,
-            known: np.ndarray, det: np.ndarray, pts: np.ndarray, edges: np.ndarray,
-            thin_m: float, full_tol: float, out: np.ndarray) -> None:  # pragma: no cover
+            anchors: np.ndarray, det: np.ndarray, pts: np.ndarray, edges: np.ndarray,
+            thin_m: float, full_tol: float, noise_m: float, out: np.ndarray
+            ) -> None:  # pragma: no cover
     """A detection in a track's axes (``Tracker._measure`` of the module docstring of
-    ``tracking``) written into ``out`` (``M_SIZE``,). ``known``: the ends (u low, u high,
-    v low, v high) the track's previous detection showed; ``det`` a row of the detection
-    table, ``pts`` its returns (K, 2), ``edges`` its silhouette edges (E, 2)."""
+    ``tracking``) written into ``out`` (``M_SIZE``,). ``anchors``: the track's anchor end
+    on u and v (0 low, 1 high, -1 none); ``det`` a row of the detection table, ``pts`` its
+    returns (K, 2), ``edges`` its silhouette edges (E, 2); ``noise_m`` the measurement
+    noise: an anchor sampled more finely than that is never switched."""
     k = np.rint(wrap(s_yaw - det[D_YAW]) / _HALF_PI)
     yaw = wrap(det[D_YAW] + k * _HALF_PI)
     ux, uy = math.cos(yaw), math.sin(yaw)
@@ -98,6 +125,14 @@ def measure(sx: float, sy: float, s_len: float, s_wid: float, s_yaw: float,
     for j in range(4):
         out[M_RESIZE + j] = 0.0
         out[M_ENDS + j] = 0.0
+    out[M_TARGET] = np.nan
+    out[M_TARGET + 1] = 0.0
+    out[M_TARGET + 2] = np.nan
+    out[M_TARGET + 3] = 0.0
+    out[M_VAR] = 0.0
+    out[M_VAR + 1] = 0.0
+    out[M_ANCHOR] = -1.0
+    out[M_ANCHOR + 1] = -1.0
     if det[D_HAS_ORIGIN] == 0.0:
         odd = int(k) % 2 == 1
         along = det[D_WID] if odd else det[D_LEN]
@@ -155,27 +190,63 @@ def measure(sx: float, sy: float, s_len: float, s_wid: float, s_yaw: float,
             else:
                 real1 = face or edge
         out[M_BOTH + a] = 1.0 if (real0 and real1) else 0.0
+        # The anchor (``Tracker`` 's module docstring): the end of this axis the position is
+        # measured from. It stays while the detections show it; when they stop, before any
+        # was chosen, or when the other end is shown far more precisely, an end the
+        # detection shows becomes the anchor and the box is moved there instead of
+        # measured (the side of that end moves to it, the centre with it, never the
+        # velocity): a newly seen end, or a switch to the other end while the extent is
+        # only known to a tolerance, would read as motion.
+        p_lo = pred[a] - 0.5 * prev[a]
+        p_hi = pred[a] + 0.5 * prev[a]
+        z[a] = np.nan
+        out[M_TARGET + 2 * a] = np.nan
+        out[M_TARGET + 2 * a + 1] = 0.0
+        gap0 = end_gap(proj, a, lo[a], True) if real0 else math.inf
+        gap1 = end_gap(proj, a, hi[a], False) if real1 else math.inf
+        was = anchors[a]
+        anchor = -1  # the end measured: 0 low, 1 high
+        if was == 0.0 and real0 and not (gap0 > noise_m and gap1 < 0.5 * gap0):
+            anchor = 0
+        elif was == 1.0 and real1 and not (gap1 > noise_m and gap0 < 0.5 * gap1):
+            anchor = 1
+        new_anchor = -1
+        if anchor < 0 and (real0 or real1):
+            new_anchor = 0 if gap0 <= gap1 else 1  # the more precise end seen
         if real0 and real1:
-            p_lo = pred[a] - 0.5 * prev[a]
-            p_hi = pred[a] + 0.5 * prev[a]
             new = ext if abs(ext - prev[a]) > full_tol else max(ext, prev[a])
-            out[M_RESIZE + 2 * a] = new
-            if abs(lo[a] - p_lo) <= abs(hi[a] - p_hi):
-                z[a] = lo[a] + 0.5 * prev[a]
-                out[M_RESIZE + 2 * a + 1] = 1.0
+            if anchor >= 0:
+                out[M_RESIZE + 2 * a] = new
+                out[M_RESIZE + 2 * a + 1] = 1.0 if anchor == 0 else -1.0
+            elif new_anchor == 0:  # the box takes the detection's place, from its anchor
+                out[M_TARGET + 2 * a] = lo[a] + 0.5 * new
+                out[M_TARGET + 2 * a + 1] = new
             else:
-                z[a] = hi[a] - 0.5 * prev[a]
-                out[M_RESIZE + 2 * a + 1] = -1.0
-        else:
-            extent = prev[a]
-            if real0 and (known[2 * a] != 0.0
-                          or lo[a] >= pred[a] - 0.5 * extent - full_tol):
-                z[a] = lo[a] + 0.5 * extent
-            elif real1 and (known[2 * a + 1] != 0.0
-                            or hi[a] <= pred[a] + 0.5 * extent + full_tol):
-                z[a] = hi[a] - 0.5 * extent
+                out[M_TARGET + 2 * a] = hi[a] - 0.5 * new
+                out[M_TARGET + 2 * a + 1] = new
+        elif new_anchor >= 0:
+            # The side of the new anchor moves to it and the other side stays (the box grows
+            # to an end beyond it, shrinks to one inside it), never thinner than thin_m (or
+            # than it was); an end at or beyond the far side restarts the box there.
+            floor = min(prev[a], thin_m)
+            if new_anchor == 0:
+                top = max(hi[a], p_hi if lo[a] < p_hi else lo[a] + prev[a], lo[a] + floor)
+                out[M_TARGET + 2 * a] = 0.5 * (lo[a] + top)
+                out[M_TARGET + 2 * a + 1] = top - lo[a]
             else:
-                z[a] = np.nan
+                bottom = min(lo[a], p_lo if hi[a] > p_lo else hi[a] - prev[a],
+                             hi[a] - floor)
+                out[M_TARGET + 2 * a] = 0.5 * (bottom + hi[a])
+                out[M_TARGET + 2 * a + 1] = hi[a] - bottom
+        out[M_ANCHOR + a] = float(anchor if anchor >= 0 else new_anchor)
+        if anchor >= 0:
+            z[a] = lo[a] + 0.5 * prev[a] if anchor == 0 else hi[a] - 0.5 * prev[a]
+            # The end lies between its outermost return and where the next ray would have
+            # met the object: within the gap to the next return inward on this axis (the
+            # bin width at that range over the face's incidence; about 0 for an end face,
+            # whose returns all lie at the end), a uniform error of variance gap^2 / 12.
+            gap = gap0 if anchor == 0 else gap1
+            out[M_VAR + a] = gap * gap / 12.0
         out[M_ENDS + 2 * a] = 1.0 if real0 else 0.0
         out[M_ENDS + 2 * a + 1] = 1.0 if real1 else 0.0
         out[M_EXTENT + a] = prev[a]
@@ -190,7 +261,7 @@ def measure(sx: float, sy: float, s_len: float, s_wid: float, s_yaw: float,
 def associate(tracks: np.ndarray, dets: np.ndarray, pts: np.ndarray, pstart: np.ndarray,
               edges: np.ndarray, estart: np.ndarray, gate_m: float, gate_margin_m: float,
               cos_gate: float, min_hits_confirmed: float, thin_m: float, full_tol: float,
-              big: float) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover
+              noise_m: float, big: float) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover
     """The association costs of every track (rows of ``tracks``, columns ``T_*``) with every
     detection (rows of ``dets``, columns ``D_*``; returns ``pts[pstart[j]:pstart[j + 1]]``,
     silhouette edges ``edges[estart[j]:estart[j + 1]]``) and their measurements
@@ -236,8 +307,8 @@ def associate(tracks: np.ndarray, dets: np.ndarray, pts: np.ndarray, pstart: np.
                         and abs(math.cos(2.0 * (dets[j, D_YAW] - s_yaw))) < cos_gate):
                     continue  # the heading (mod 90 deg) disagrees
             m = meas[i, j]
-            measure(sx, sy, s_len, s_wid, s_yaw, tracks[i, T_KNOWN:T_KNOWN + 4], dets[j],
-                    pts[a:b], edges[estart[j]:estart[j + 1]], thin_m, full_tol, m)
+            measure(sx, sy, s_len, s_wid, s_yaw, tracks[i, T_ANCHOR:T_ANCHOR + 2], dets[j],
+                    pts[a:b], edges[estart[j]:estart[j + 1]], thin_m, full_tol, noise_m, m)
             d = math.hypot(m[M_CENTER] - sx, m[M_CENTER + 1] - sy)
             if d > gate_m:
                 continue
@@ -245,9 +316,9 @@ def associate(tracks: np.ndarray, dets: np.ndarray, pts: np.ndarray, pstart: np.
                 cost[i, j] = d
             else:
                 blind = 0.0
-                if math.isnan(m[M_Z]):
+                if math.isnan(m[M_Z]) and math.isnan(m[M_TARGET]):
                     blind += 1.0
-                if math.isnan(m[M_Z + 1]):
+                if math.isnan(m[M_Z + 1]) and math.isnan(m[M_TARGET + 2]):
                     blind += 1.0
                 cost[i, j] = d + (1.0 - share + 0.5 * blind) * gate_m
     return cost, meas
@@ -281,6 +352,16 @@ def predict(x: np.ndarray, P: np.ndarray, F: np.ndarray, Q: np.ndarray
 
 
 @_jit
+def _axis_gain(P: np.ndarray, hx: float, hy: float) -> tuple[np.ndarray, float
+                                                              ]:  # pragma: no cover
+    """P h and h^T P h for the position along the axis (hx, hy): h = (hx, hy, 0, 0)."""
+    ph = np.empty(4)
+    for r in range(4):
+        ph[r] = P[r, 0] * hx + P[r, 1] * hy
+    return ph, hx * ph[0] + hy * ph[1]
+
+
+@_jit
 def correct(x: np.ndarray, P: np.ndarray, m: np.ndarray, r2: float, tol: float,
             hidden_depth: float, hidden_min_face: float, has_origin: bool, ox: float,
             oy: float, both_ends: np.ndarray, hist_t: np.ndarray, hist_c: np.ndarray,
@@ -296,16 +377,26 @@ def correct(x: np.ndarray, P: np.ndarray, m: np.ndarray, r2: float, tol: float,
     ux, uy = math.cos(m[M_YAW]), math.sin(m[M_YAW])
     axes = ((ux, uy), (-uy, ux))
     for a in range(2):
+        if math.isnan(m[M_TARGET + 2 * a]):
+            continue
+        # Re-anchored on this axis (the box moves to a newly seen end below): the position
+        # along it starts again, known to the measurement noise and uncorrelated with the
+        # rest of the state (the velocity keeps its estimate and its variance).
+        hx, hy = axes[a]
+        ph, hph = _axis_gain(P, hx, hy)
+        e = (hx, hy, 0.0, 0.0)
+        for r in range(4):  # P <- (I - e e^T) P (I - e e^T) + r2 e e^T
+            for col in range(4):
+                P[r, col] = (P[r, col] - e[r] * ph[col] - ph[r] * e[col]
+                             + e[r] * e[col] * (hph + r2))
+    for a in range(2):
         z = m[M_Z + a]
         if math.isnan(z):
             continue
         hx, hy = axes[a]
-        ph = np.empty(4)
-        for r in range(4):
-            ph[r] = P[r, 0] * hx + P[r, 1] * hy
-        hph = hx * ph[0] + hy * ph[1]
+        ph, hph = _axis_gain(P, hx, hy)
         innov = z - (hx * x[0] + hy * x[1])
-        den = hph + r2
+        den = hph + r2 + m[M_VAR + a]
         for r in range(4):
             g = ph[r] / den
             x[r] = x[r] + g * innov
@@ -331,6 +422,13 @@ def correct(x: np.ndarray, P: np.ndarray, m: np.ndarray, r2: float, tol: float,
             gx += f * axes[a][0]
             gy += f * axes[a][1]
             ext[a] = new
+        target = m[M_TARGET + 2 * a]
+        if not math.isnan(target):  # re-anchored at a newly seen end: a shift, no motion
+            ax, ay = axes[a]
+            f = target - (ax * x[0] + ay * x[1])
+            gx += f * ax
+            gy += f * ay
+            ext[a] = m[M_TARGET + 2 * a + 1]
     for a in range(2):
         ax, ay = axes[a]
         c = ax * (x[0] + gx) + ay * (x[1] + gy)
@@ -376,17 +474,25 @@ def correct(x: np.ndarray, P: np.ndarray, m: np.ndarray, r2: float, tol: float,
         first += 1
     k = n - first + 1
     new_t = np.empty(k)
-    new_c = np.empty((k, 2))
+    new_c = np.empty((k, 3))
     for i in range(first, n):
         new_t[i - first] = hist_t[i]
         new_c[i - first, 0] = hist_c[i, 0] + gx
         new_c[i - first, 1] = hist_c[i, 1] + gy
+        new_c[i - first, 2] = hist_c[i, 2]
     new_t[k - 1] = t
     new_c[k - 1, 0] = sx
     new_c[k - 1, 1] = sy
+    new_c[k - 1, 2] = max(m[M_VAR], m[M_VAR + 1])
     stat = 0.0
     if k >= 6 and new_t[k - 1] - new_t[0] >= min_span_s - 1e-9:
-        stat = motion_statistic(new_t, new_c, moving_speed, motion_noise)
+        # The scatter floor of the fits: the motion noise and the sampling variance of the
+        # ends the centres were measured from (their mean over the window).
+        var = 0.0
+        for i in range(k):
+            var += new_c[i, 2]
+        noise = math.sqrt(motion_noise * motion_noise + var / k)
+        stat = motion_statistic(new_t, new_c, moving_speed, noise)
     return ext[0], ext[1], new_t, new_c, stat
 
 

@@ -12,11 +12,20 @@ ego moves, or as occluders pass in front of it; taken as is, that would read as 
 Each detection is therefore measured per axis of the track (u along its heading, v across):
 an end of the object is seen on an axis where a face towards the sensor shows there, or a
 silhouette edge of the detection (``Detection.edge_points``: the sensor saw past the object
-there) lies there. A seen end gives the centre half the track's extent from it (the
-anchor; with both ends seen, the end that agrees with the prediction, and the extent is
-corrected afterwards as a shift); an end seen for the first time beyond the track's box is
-newly revealed and only grows the box; an axis on which the object runs into occluders at
-both ends gets no position measurement at all. After the update, the
+there) lies there. Each axis has an anchor: one end, from which the centre is measured
+(half the track's extent from it; with both ends seen the extent is corrected afterwards as
+a shift away from the anchor). The anchor stays while the detections show that end; when
+they stop (or before any was chosen, or when the other end is seen at least twice as
+precisely while the anchor's sampling gap exceeds ``measurement_std_m``), an end the
+detection shows becomes the anchor (the more precisely seen one) and the box is re-anchored
+instead of measured: the side of that end moves to it (the box grows to an end beyond it,
+shrinks to one inside it) and the position on that axis restarts (its covariance reset to
+the measurement noise), the velocity untouched. A newly seen end, or a switch to the other
+end while the extent is known only to a tolerance, would otherwise read as motion. How
+precisely an end is seen is the gap from its outermost return to the next one inward on
+the axis (the bin width at that range over the face's incidence; about 0 for a face at the
+end): its variance gap^2 / 12 is added to the measurement's. An axis on which the object
+runs into occluders at both ends gets no position measurement at all. After the update, the
 box grows to cover every return and its centre moves with the growth, without touching the
 velocity: growing knowledge of the size never reads as motion. A side never seen from its
 far end, on an object with a face of at least ``hidden_min_face_m`` (a car's long side), is
@@ -31,11 +40,13 @@ detection outside every gate starts a new track: a jump is never given to a trac
 velocity.
 
 Motion needs evidence: the measured centres of the last ``motion_window_s`` are fitted with
-straight lines, over the whole window and over each half. A track is moving when both halves
-move the same way, the fitted speed exceeds ``moving_speed_mps`` by ``motion_t_min``
-standard errors, the filter speed exceeds it too, and the track has ``min_hits_moving``
-detections; ``velocity`` is reported only for moving tracks ((0, 0) otherwise, the filter
-estimate is ``raw_velocity``).
+straight lines, over the whole window and over each half (the fits' scatter at least the
+motion noise and the ends' sampling variance). A track is moving when both halves move the
+same way, the fitted speed exceeds ``moving_speed_mps`` by ``motion_t_min`` standard errors,
+the filter speed exceeds it too and is ``motion_filter_sigmas`` of its own standard
+deviations clear of zero, and the track has ``min_hits_moving`` detections; ``velocity``
+is reported only for moving tracks ((0, 0) otherwise, the filter estimate is
+``raw_velocity``).
 
 Headings are stable: a detection's yaw (known modulo 90 deg) is turned by the multiple of
 90 deg closest to the track's heading and then smoothed. Once a track moves, its length axis
@@ -93,6 +104,7 @@ class TrackerParams:
     motion_min_span_s: float = 0.4
     motion_noise_m: float = 0.05
     motion_t_min: float = 4.0
+    motion_filter_sigmas: float = 3.0
     hidden_depth_m: float = 1.7
     hidden_min_face_m: float = 2.5
     car_length_m: float = 4.0
@@ -124,7 +136,8 @@ class TrackerParams:
             raise ValueError("min_hits_moving must be >= 1")
         if not (0 < self.heading_gain <= 1):
             raise ValueError("heading_gain must lie in (0, 1]")
-        for name in ("gate_margin_m", "motion_noise_m", "motion_t_min", "hidden_depth_m",
+        for name in ("gate_margin_m", "motion_noise_m", "motion_t_min", "motion_filter_sigmas",
+                     "hidden_depth_m",
                      "hidden_min_face_m", "car_length_m", "car_width_m", "car_min_face_m",
                      "free_margin_m"):
             value = getattr(self, name)
@@ -188,12 +201,14 @@ class _State:
     structure: bool
     points: FloatArray
     hist_t: FloatArray  # (K,) times of the motion window
-    hist_c: FloatArray  # (K, 2) measured centres of the motion window
+    hist_c: FloatArray  # (K, 3) measured centres of the motion window, sampling variance
     confidence: float = 0.0
     # per axis (u, v): whether both ends have ever been seen (the hidden depth's test)
     both_ends: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(2, dtype=bool))
     # which ends (u low, u high, v low, v high) the last detection showed (1.0: seen)
     ends_real: FloatArray = field(default_factory=lambda: np.zeros(4))
+    # per axis (u, v): the end the position is measured from (0 low, 1 high, -1 none)
+    anchor: FloatArray = field(default_factory=lambda: np.full(2, -1.0))
     # per axis (u, v): whether one detection ever showed both ends (the full box's test)
     seen_both: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(2, dtype=bool))
     # the full box (Track.full_box): centre offset along u and v from the box's, extents
@@ -244,14 +259,15 @@ class Tracker:
             big = 1e9
             table = np.empty((len(self._states), _tk.T_SIZE))
             for i, s in enumerate(self._states):
-                table[i, :_tk.T_KNOWN] = (s.x[0], s.x[1], s.length, s.width, s.yaw,
-                                          float(s.structure), float(s.hits))
-                table[i, _tk.T_KNOWN:] = s.ends_real
+                table[i, :_tk.T_ANCHOR] = (s.x[0], s.x[1], s.length, s.width, s.yaw,
+                                           float(s.structure), float(s.hits))
+                table[i, _tk.T_ANCHOR:] = s.anchor
             det_table, pts, pstart, edges, estart = _detection_tables(dets)
             cost, meas = _tk.associate(
                 table, det_table, pts, pstart, edges, estart, prm.gate_m, prm.gate_margin_m,
                 math.cos(2.0 * math.radians(prm.gate_heading_deg)),
-                float(prm.min_hits_confirmed), prm.thin_m, prm.full_side_tolerance_m, big)
+                float(prm.min_hits_confirmed), prm.thin_m, prm.full_side_tolerance_m,
+                prm.measurement_std_m, big)
             from scipy.optimize import linear_sum_assignment
 
             rows, cols = linear_sum_assignment(cost)
@@ -310,11 +326,12 @@ class Tracker:
             prm.motion_window_s, prm.motion_min_span_s, prm.moving_speed_mps,
             prm.motion_noise_m)
         s.ends_real = m[_tk.M_ENDS:_tk.M_ENDS + 4]
+        s.anchor = m[_tk.M_ANCHOR:_tk.M_ANCHOR + 2]
         s.yaw = _wrap(s.yaw + prm.heading_gain * _wrap(float(m[_tk.M_YAW]) - s.yaw))
         s.last_t = t
         s.hits += 1
         s.points = det.points
-        s.confidence = self._confidence(stat)
+        s.confidence = self._confidence(stat, s)
         s.seen_both |= m[_tk.M_BOTH:_tk.M_BOTH + 2] != 0.0
         free = det.free_space
         if free is not None and prm.car_length_m > 0:
@@ -327,16 +344,28 @@ class Tracker:
             s.full = None
         self._classify(s)
 
-    def _confidence(self, stat: float) -> float:
+    def _confidence(self, stat: float, s: _State) -> float:
         """The motion test's statistic over its threshold (module docstring; the fits are
         compiled: ``_kernels.motion_statistic``): moving needs the same motion in both halves
         of the window (a parked car's centre jumps once when a new face shows, it does not
         drift) and a fitted speed above ``moving_speed_mps`` that is ``motion_t_min``
-        standard errors clear of zero (0 when a condition fails or the window is short)."""
+        standard errors clear of zero (0 when a condition fails or the window is short);
+        and the filter's own speed ``motion_filter_sigmas`` of its standard deviations
+        (along the velocity, from the covariance) clear of zero. The smaller of the two
+        ratios."""
         if stat <= 0.0:
             return 0.0
-        t_min = self.params.motion_t_min
-        return stat / t_min if t_min > 0 else math.inf
+        prm = self.params
+        t_min = prm.motion_t_min
+        window = stat / t_min if t_min > 0 else math.inf
+        vx, vy = float(s.x[2]), float(s.x[3])
+        speed = math.hypot(vx, vy)
+        if prm.motion_filter_sigmas <= 0 or speed <= 0.0:
+            return window if prm.motion_filter_sigmas <= 0 else 0.0
+        ux, uy = vx / speed, vy / speed
+        var = (ux * (s.P[2, 2] * ux + s.P[2, 3] * uy) + uy * (s.P[3, 2] * ux + s.P[3, 3] * uy))
+        filt = speed / (prm.motion_filter_sigmas * math.sqrt(max(var, 1e-18)))
+        return min(window, filt)
 
     def _classify(self, s: _State) -> None:
         prm = self.params
@@ -357,12 +386,19 @@ class Tracker:
                 s.length, s.width = s.width, s.length
                 s.yaw = _wrap(s.yaw + _HALF_PI)
                 s.seen_both = s.seen_both[::-1].copy()
+                # the new u is the old v, the new v the old -u (its low end the old high)
+                au, av = s.anchor
+                s.anchor = np.array([av, 1.0 - au if au >= 0 else -1.0])
+                eu_lo, eu_hi, ev_lo, ev_hi = s.ends_real
+                s.ends_real = np.array([ev_lo, ev_hi, eu_hi, eu_lo])
                 if s.full is not None:  # the new u is the old v, the new v the old -u
                     du, dv, fu, fv = s.full
                     s.full = (dv, -du, fv, fu)
             if abs(_wrap(heading - s.yaw)) > _HALF_PI:
                 # Point the heading along the motion (a box is symmetric under a half turn).
                 s.yaw = _wrap(s.yaw + math.pi)
+                s.anchor = np.where(s.anchor >= 0, 1.0 - s.anchor, -1.0)
+                s.ends_real = s.ends_real[[1, 0, 3, 2]].copy()
                 if s.full is not None:
                     du, dv, fu, fv = s.full
                     s.full = (-du, -dv, fu, fv)
@@ -395,10 +431,34 @@ class Tracker:
             structure=b.length > prm.max_length_m,
             points=det.points,
             hist_t=np.array([t], dtype=float),
-            hist_c=np.array([b.center], dtype=float),
+            hist_c=np.array([[b.center[0], b.center[1], 0.0]], dtype=float),
         )
         if s.structure:
             s.P[2:, 2:] = np.diag([1e-6, 1e-6])
+        elif det.origin is not None and det.points.shape[0] > 0:
+            # The anchors (module docstring) are the ends this first detection shows, so
+            # that the next one is already a measurement of position.
+            row = np.empty(_tk.M_SIZE)
+            d_table, pts, _, edges, _ = _detection_tables([det])
+            _tk.measure(float(s.x[0]), float(s.x[1]), s.length, s.width, s.yaw, s.anchor,
+                        d_table[0], pts, edges, prm.thin_m, prm.full_side_tolerance_m,
+                        prm.measurement_std_m, row)
+            s.anchor = row[_tk.M_ANCHOR:_tk.M_ANCHOR + 2].copy()
+            s.ends_real = row[_tk.M_ENDS:_tk.M_ENDS + 4].copy()
+            # The box's anchored sides on the ends (the fitted box may be wider than its
+            # returns: ``min_extent_m`` widens it to both sides).
+            c, sn = math.cos(s.yaw), math.sin(s.yaw)
+            for a, (ax, ay) in enumerate(((c, sn), (-sn, c))):
+                target = row[_tk.M_TARGET + 2 * a]
+                if not math.isnan(target):
+                    f = target - (ax * s.x[0] + ay * s.x[1])
+                    s.x[0] += f * ax
+                    s.x[1] += f * ay
+                    s.hist_c[0, :2] += (f * ax, f * ay)
+                    if a == 0:
+                        s.length = float(row[_tk.M_TARGET + 1])
+                    else:
+                        s.width = float(row[_tk.M_TARGET + 3])
         self._next_id += 1
         return s
 
