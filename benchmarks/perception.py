@@ -300,6 +300,8 @@ def bench_scenes(n_seeds: int, seed: int, tparams: TrackerParams | None = None) 
     low_info: list[tuple[float, float, bool, float]] = []
     overreach: list[float] = []
     parked_speeds: list[float] = []
+    parked_confidence: list[float] = []  # the motion test's statistic over its threshold
+    parked_raw: list[float] = []  # the filter's speed (reported only once moving)
     parked_moving = 0
     mover_errors: list[float] = []
     mover_speed_errors: list[float] = []
@@ -364,6 +366,8 @@ def bench_scenes(n_seeds: int, seed: int, tparams: TrackerParams | None = None) 
                 if lab < len(parked):
                     parked_speeds.append(tr.speed)
                     parked_moving += int(tr.is_moving)
+                    parked_confidence.append(getattr(tr, "motion_confidence", 0.0))
+                    parked_raw.append(math.hypot(*getattr(tr, "raw_velocity", (0.0, 0.0))))
                     if tr.hits >= 5:
                         full = getattr(tr, "full_box", None) or tr.box  # older: no full_box
                         seen = Polygon(tr.box.corners())
@@ -444,6 +448,8 @@ def bench_scenes(n_seeds: int, seed: int, tparams: TrackerParams | None = None) 
         "parked_max_speed_mps": round(float(speeds.max()), 3),
         "parked_share_above_0.5_mps": round(float(np.mean(speeds > 0.5)), 4),
         "parked_reported_moving": parked_moving,
+        "parked_max_motion_confidence": round(float(max(parked_confidence)), 3),
+        "parked_filter_speed_mps": _stats(parked_raw, 3),
         "mover_velocity_error_after_1s_mps": _stats(mover_errors, 3),
         "mover_speed_error_after_1s_mps": _stats(mover_speed_errors, 3),
         "movers_without_track_after_1s": mover_missing,

@@ -49,6 +49,7 @@ from shapely.geometry import Polygon
 
 from hybrid_planner.planning import PlannerParams
 from hybrid_planner.scenario.generate import generate_scenario
+from hybrid_planner.sim.lane import LaneParams
 from hybrid_planner.sim.loop import SimParams, TimingParams, simulate
 
 NO_DEADLINE = SimParams(timing=TimingParams(plan_time_limit_s=3600.0))
@@ -73,14 +74,20 @@ def test_regression_creeping_beside_a_box_at_six_centimetres_reaches_the_goal() 
     assert len(stops) <= 3, [(b.t, b.reason) for b in r.behaviour]
 
 
-@pytest.mark.parametrize(("seed", "index"), [(913577, 9),
-                                             pytest.param(913577, 13, marks=pytest.mark.slow),
-                                             pytest.param(147535, 31, marks=pytest.mark.slow)])
-def test_regression_ego_and_oncoming_car_that_wait_for_each_other_resolve(seed: int,
-                                                                          index: int) -> None:
+@pytest.mark.parametrize(("seed", "index", "gives_way"), [
+    (913577, 9, True),
+    # since the tracker's anchors (issue 16, round 6) the ego waits for a gap at 2.2 s and
+    # the oncoming car comes past at 10.8 s: the two never wait for each other any more
+    pytest.param(913577, 13, False, marks=pytest.mark.slow),
+    pytest.param(147535, 31, True, marks=pytest.mark.slow)])
+def test_regression_ego_and_oncoming_car_that_wait_for_each_other_resolve(
+        seed: int, index: int, gives_way: bool) -> None:
     scenario, r = _drive("semistructured", seed, index)
     assert r.outcome == "reached_goal" and r.collision is None
-    assert [p for p in r.plans if p.reason == "give_way" and p.status == "FOUND"]
+    given = [p for p in r.plans if p.reason == "give_way" and p.status == "FOUND"]
+    assert bool(given) == gives_way
+    if not gives_way:
+        return
     # while it waited after giving way, the ego's footprint was inside its own lane (the
     # generator's roads are straight: the strip of half a lane either side of its path) ...
     (x0, y0), (x1, y1) = np.asarray(scenario.ego.path)[[0, -1]]
@@ -88,6 +95,9 @@ def test_regression_ego_and_oncoming_car_that_wait_for_each_other_resolve(seed: 
     n = np.array([-u[1], u[0]])
     half = 0.5 * scenario.road.lane_width  # type: ignore[union-attr]
     a, b = np.array([x0, y0]) - 5 * u, np.array([x1, y1]) + 5 * u
+    # (the loop's own test of being in a lane: no footprint corner more than
+    # LaneParams.lane_tolerance_m beyond its edge, sim/lane.out_of_lane)
+    half += LaneParams().lane_tolerance_m
     lane = Polygon([a + half * n, b + half * n, b - half * n, a - half * n])
     g = scenario.ego.vehicle
     ego = r.agents[0].states
@@ -164,7 +174,10 @@ def test_regression_a_car_standing_on_the_goal_is_waited_for() -> None:
 def test_regression_ego_waiting_for_its_goal_in_the_way_of_the_car_on_it_gives_way() -> None:
     scenario, r = _drive("unstructured", 20261224, 49)
     assert r.outcome == "reached_goal" and r.collision is None
-    assert [p for p in r.plans if p.reason == "give_way" and p.status == "FOUND"]
+    # (since the tracker's anchors, issue 16 round 6, the car is tracked moving at 0.5-1 m/s
+    # through 11-17 s and stands near the goal for 1 s at most: no standoff, no give-way
+    # needed; the give-way off a road is unit-tested in tests/test_lane.py,
+    # test_standing_close_off_a_road_is_the_same_test_and_the_give_way_goals_are_the_trail)
     # the car left the goal and drove on to the end of its path (left the scene there)
     car = next(a for a in r.agents if a.id == "crossing1")
     end = np.asarray(scenario.vehicles[0].path)[-1]
