@@ -31,7 +31,7 @@ from hybrid_planner.convert.commonroad import (
 )
 
 MUC = DATA / "commonroad" / "DEU_Muc-4_2_T-1.xml"
-US101 = DATA / "commonroad" / "USA_US101-3_3_T-1.xml"
+FOGGIA = DATA / "commonroad" / "ITA_Foggia-6_1_T-1.xml"
 
 
 def _curvature(p: np.ndarray) -> np.ndarray:
@@ -72,12 +72,12 @@ def test_a_time_window_beyond_the_10_m_sensor_states_a_longer_one() -> None:
     imp = convert_commonroad(MUC)
     s = imp.scenario
     v = s.ego.desired_speed
-    # the goal needs 1.2 x 81 m / 5 s: capped by the format's 20 m/s, the sensor for that at
-    # most 60 m, and the speed the loop stops from within it
-    assert s.sensor.range_m == 60.0
-    assert v == pytest.approx(_loop_stop_speed(COMMONROAD_EGO, 60.0), abs=0.01)
-    assert 16.7 < v <= 20.0
-    assert any(n.startswith("sensor: range 60 m instead of 10") for n in imp.notes)
+    # the goal needs 1.2 x 81 m / 5 s = 20 m/s: the shortest sensor from which the loop stops
+    # the ego from it (75 m, under the 100 m at most), and that speed
+    assert s.sensor.range_m == _sensor_for(COMMONROAD_EGO, 20.0, 100.0) == 75.0
+    assert _loop_stop_speed(COMMONROAD_EGO, 75.0) >= v
+    assert 19.9 < v <= 20.05
+    assert any(n.startswith("sensor: range 75 m instead of 10") for n in imp.notes)
     assert any(n.startswith("reference path: the route eased") for n in imp.notes)
     # the eased path bends no sharper than 1.5 m/s^2 at that speed over the first 100 m,
     # where the route planner's lane change bent at 0.24 1/m (slowing the ego to 2 m/s)
@@ -85,8 +85,9 @@ def test_a_time_window_beyond_the_10_m_sensor_states_a_longer_one() -> None:
     s_along = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(p, axis=0).T))])
     window = (s_along[1:-1] > 10.0) & (s_along[1:-1] < 150.0)
     assert np.abs(_curvature(p))[window].max() < 1.5 / 15.0**2
-    # a scene whose goal the 10 m sensor serves keeps it, and its route
-    other = convert_commonroad(US101)
+    # a scene whose goal the 10 m sensor serves (and without a recorded follower) keeps it,
+    # and its route
+    other = convert_commonroad(FOGGIA)
     assert other.scenario.sensor.range_m == 10.0
     assert not any(n.startswith(("sensor:", "reference path: the route eased"))
                    for n in other.notes)
@@ -133,8 +134,8 @@ def test_the_fast_drive_meets_the_goal_and_the_checker_accepts_it(tmp_path: Path
 
 @pytest.mark.slow
 def test_a_standing_obstacle_far_ahead_slows_the_fast_ego_in_time() -> None:
-    """With the 60 m sensor the ego drives at up to 17.7 m/s: a box on its path 70 m ahead
-    (braking from 17.7 m/s at the car's 4 m/s^2 takes 39 m) must never be closer than the ego
+    """With the 75 m sensor the ego drives at up to 20 m/s: a box on its path 70 m ahead
+    (braking from 20 m/s at the car's 4 m/s^2 takes 50 m) must never be closer than the ego
     can still stop from, and is passed without contact."""
     from hybrid_planner.sim.loop import simulate
 

@@ -170,12 +170,25 @@ def test_road_option() -> None:
     assert lanes.environment == "unstructured" and lanes.road is None
 
 
-def test_fast_recorded_speeds_are_clipped_and_noted() -> None:
-    r = convert_commonroad(CR / "ZAM_Tutorial-1_2_T-1.xml")
-    assert r.scenario.ego.speed == 20.0
-    assert any("clipped" in n for n in r.notes)
+def test_fast_recorded_speeds_are_clipped_and_noted(tmp_path: Path) -> None:
+    from hybrid_planner.scenario.model import MAX_SPEED_MPS
+
+    src = CR / "ZAM_Tutorial-1_2_T-1.xml"
+    r = convert_commonroad(src)
+    assert r.scenario.ego.speed == 22.0  # under the format's 30 m/s: kept
+    assert not any("clipped" in n for n in r.notes if n.startswith("ego"))
     # the parked vehicle is a static obstacle
     assert len(r.scenario.static_obstacles) == 1
+    # the same planning problem starting at 35 m/s: clipped to the format's limit, noted
+    text = src.read_text()
+    head, sep, problem = text.partition('<planningProblem id="100">')
+    fast = tmp_path / "fast.xml"
+    fast.write_text(head + sep + problem.replace("<exact>22.0</exact>", "<exact>35.0</exact>",
+                                                 1))
+    r = convert_commonroad(fast)
+    assert r.scenario.ego.speed == MAX_SPEED_MPS == 30.0
+    assert any(n.startswith("ego: start speed 35.0 m/s clipped to the format's 30 m/s")
+               for n in r.notes)
 
 
 def test_bad_inputs_are_one_line_errors(tmp_path: Path, capsys: pytest.CaptureFixture[str]

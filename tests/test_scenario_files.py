@@ -94,7 +94,7 @@ INVALID_FIELDS = [
     ("infinity", "static_obstacles.0.length", float("inf"), "static_obstacles[0].length"),
     ("size-zero", "static_obstacles.0.width", 0, "static_obstacles[0].width"),
     ("size-negative", "ego.vehicle.length", -3, "ego.vehicle.length"),
-    ("speed-too-high", "ego.desired_speed", 25, "ego.desired_speed"),
+    ("speed-too-high", "ego.desired_speed", 35, "ego.desired_speed"),
     ("speed-negative", "vehicles.0.speed", -1, "vehicles[0].speed"),
     ("inverted-bounds", "bounds", [20, 0, 0, 20], "bounds"),
     ("one-waypoint", "ego.path", [[1, 10]], "ego.path"),

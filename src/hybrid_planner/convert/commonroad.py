@@ -115,7 +115,12 @@ class CommonRoadParams:
     goal_ahead_m: float = 40.0
     min_goal_ahead_m: float = 10.0
     sensor_range_m: float = 10.0
-    max_sensor_range_m: float = 60.0
+    max_sensor_range_m: float = 100.0
+    keep_up: bool = True  # keep up with recorded vehicles behind the ego (a longer sensor)
+    follower_behind_m: float = 30.0
+    follower_lateral_lanes: float = 1.5
+    follower_heading_deg: float = 30.0
+    follower_horizon_s: float = 3.0
     ease_above_mps: float = 10.0
     ease_time_s: float = 0.5
     time_goal_stop: bool = True
@@ -529,6 +534,37 @@ def _sensor_for(v: VehicleGeometry, speed_mps: float, max_range_m: float) -> flo
     return min(math.ceil(reach + (v.length - v.rear_overhang)), max_range_m)
 
 
+def _followers(cr: Any, t0: int, dt: float, ego: tuple[float, float, float], lateral_m: float,
+               p: CommonRoadParams) -> list[tuple[int, float]]:
+    """The recorded vehicles that follow the ego at the start: centre at most
+    ``p.follower_behind_m`` behind the ego's centre along its heading and ``lateral_m`` beside
+    it, heading within ``p.follower_heading_deg`` of it. Each with the fastest speed of its
+    recording over the first ``p.follower_horizon_s``."""
+    x0, y0, h0 = ego
+    ux, uy = math.cos(h0), math.sin(h0)
+    out: list[tuple[int, float]] = []
+    for ob in cr.dynamic_obstacles:
+        states = [ob.initial_state]
+        traj = getattr(getattr(ob, "prediction", None), "trajectory", None)
+        if traj is not None:
+            states += list(traj.state_list)
+        rows = [(int(st.time_step), *(float(v) for v in st.position),
+                 float(getattr(st, "orientation", 0.0) or 0.0))
+                for st in states if t0 <= int(st.time_step) <= t0 + p.follower_horizon_s / dt]
+        if len(rows) < 2 or rows[0][0] != t0:
+            continue
+        arr = np.asarray(rows, dtype=float)
+        dx, dy = arr[0, 1] - x0, arr[0, 2] - y0
+        lon, lat = dx * ux + dy * uy, -dx * uy + dy * ux
+        turn = abs(math.remainder(arr[0, 3] - h0, math.tau))
+        if not (-p.follower_behind_m <= lon < 0.0 and abs(lat) <= lateral_m
+                and turn <= math.radians(p.follower_heading_deg)):
+            continue
+        speeds = np.hypot(*np.diff(arr[:, 1:3], axis=0).T) / (np.diff(arr[:, 0]) * dt)
+        out.append((int(ob.obstacle_id), round(float(speeds.max()), 2)))
+    return out
+
+
 def _loop_stop_speed(v: VehicleGeometry, sensor_range_m: float) -> float:
     """The speed the closed loop's danger check allows with a ``sensor_range_m`` LiDAR at the
     rear axle (``sim.danger.stopping_speed`` of its reach along the path)."""
@@ -623,6 +659,36 @@ def convert_commonroad(path: str | Path, planning_problem_id: int | None = None,
     if speed0 > MAX_SPEED_MPS:
         notes.append(f"ego: start speed {speed0:.1f} m/s clipped to the format's "
                      f"{MAX_SPEED_MPS:g} m/s")
+    followers = _followers(cr, t0, dt, (sx_c, sy_c, syaw),
+                           p.follower_lateral_lanes * lanes.lane_width() if lanes.ids else 5.0,
+                           p) if p.keep_up else []
+    if followers:
+        # Recorded vehicles close behind the ego, heading its way, do not slow for it: the
+        # ego keeps up with them (and with its own recorded start speed), and the scene
+        # states the sensor from which the loop stops it from that speed.
+        fid, fspeed = max(followers, key=lambda f: f[1])
+        keep = min(max(speed0, fspeed), MAX_SPEED_MPS)
+        if vgoal is not None and vgoal[1] > 0.0:
+            keep = min(keep, vgoal[1])
+        if keep > desired + 0.005:
+            if keep > v_stop and p.max_sensor_range_m > sensor_range:
+                longer = _sensor_for(ev, keep, p.max_sensor_range_m)
+                if longer > sensor_range:
+                    sensor_range = longer
+                    v_stop = max(v_stop, _loop_stop_speed(ev, sensor_range))
+                    notes.append(
+                        f"sensor: range {sensor_range:g} m instead of {p.sensor_range_m:g}: "
+                        f"recorded vehicle {fid} follows the ego at up to {fspeed:.1f} m/s "
+                        f"and does not slow for it; the ego keeps up at {keep:.1f} m/s and "
+                        f"must stop within what it sees (at most {p.max_sensor_range_m:g} m; "
+                        "automotive LiDARs reach 100 m and more)")
+            faster = round(min(keep, v_stop), 2)
+            if faster > desired:
+                notes.append(f"ego: desired speed {faster:.1f} m/s instead of {desired:.1f}: "
+                             f"it keeps up with recorded vehicle {fid} behind it (up to "
+                             f"{fspeed:.1f} m/s) and its own recorded start speed "
+                             f"({speed0:.1f} m/s)")
+                desired = faster
 
     # Route (vehicle centres) from the route planner, cut at the start.
     start_lane = lanes.containing(sx_c, sy_c, syaw) if lanes.ids else None
@@ -643,7 +709,8 @@ def convert_commonroad(path: str | Path, planning_problem_id: int | None = None,
     if gpos is not None:
         region = _shapely(gpos)
         through = _route_piece(full, s_begin, region) if full is not None else None
-        if through is not None and not cr.static_obstacles:
+        if through is not None and full is not None and (not cr.static_obstacles or _piece_clear(
+                full, through, ev, cr.static_obstacles, t0)):
             assert full is not None
             s_in, s_out = through
             depth = min(p.goal_depth_m, 0.5 * (s_out - s_in))
@@ -757,6 +824,18 @@ def convert_commonroad(path: str | Path, planning_problem_id: int | None = None,
         gy_c = sy_c + p.goal_ahead_m * math.sin(syaw)
         notes.append(f"goal: no position and no lane; placed {p.goal_ahead_m:g} m straight "
                      "ahead")
+    if orient is not None and full is not None and gyaw is not None \
+            and LineString(full).distance(Point(gx_c, gy_c)) < 2.0:
+        # A wide orientation interval (a lane's +-1 rad): the lane's own heading at the goal
+        # when the interval holds it, not the interval's middle, which would end the path in
+        # a kink that a fast ego slows for from far ahead.
+        lane_yaw = _heading_at(full, LineString(full).project(Point(gx_c, gy_c)))
+        if math.remainder(lane_yaw - orient[0], math.tau) % math.tau <= orient[1] - orient[0] \
+                and abs(math.remainder(lane_yaw - gyaw, math.tau)) > 1e-3:
+            notes.append(f"goal: heading {math.degrees(lane_yaw):.1f} deg, the lane's at the "
+                         f"goal, inside the goal's orientation interval (its middle: "
+                         f"{math.degrees(gyaw):.1f} deg)")
+            gyaw = lane_yaw
     if gyaw is None:
         line = None
         if full is not None and LineString(full).distance(Point(gx_c, gy_c)) < 2.0:
@@ -830,8 +909,8 @@ def convert_commonroad(path: str | Path, planning_problem_id: int | None = None,
         needed = round(1.2 * route_length / ((tgoal[1] - t0) * dt), 2)
         if vgoal is not None and vgoal[1] > 0.0:
             needed = min(needed, vgoal[1])  # the goal's speed interval comes first
-        if needed > desired:
-            faster = round(min(needed, v_stop, MAX_SPEED_MPS), 2)
+        faster = round(min(needed, v_stop, MAX_SPEED_MPS), 2)
+        if needed > desired and faster > desired + 0.005:
             notes.append(f"ego: desired speed {faster:.1f} m/s instead of {desired:.1f}: "
                          f"{route_length:.0f} m to the goal before its time step {tgoal[1]:g}"
                          + (" needs 1.2 x " f"{route_length / ((tgoal[1] - t0) * dt):.1f} m/s, "
@@ -1156,6 +1235,32 @@ def _goal_regions(goal_states: list[Any], t0: int, dt: float) -> tuple[GoalRegio
 
 
 GOAL_CLEARANCE_M = 0.5  # clearance that makes a goal point in a region "good enough"
+
+
+def _piece_clear(line: FloatArray, piece: tuple[float, float], vehicle: VehicleGeometry,
+                 static_obstacles: Any, t0: int, step_m: float = 1.0) -> bool:
+    """Whether the car centred on ``line`` every ``step_m`` over the arc lengths ``piece``
+    (the route through a goal region) keeps GOAL_CLEARANCE_M to every static obstacle: then
+    the goal is placed on the route as without obstacles (a parked car in the next lane of a
+    long lane-shaped region does not move the goal to the region's centroid)."""
+    from shapely.geometry import LineString, Polygon
+    from shapely.ops import unary_union
+
+    geoms = []
+    for ob in static_obstacles:
+        occ = ob.occupancy_at_time(t0) or ob.occupancy_at_time(ob.initial_state.time_step)
+        geoms.append(_shapely(getattr(occ, "shape", occ)))
+    blocked = unary_union(geoms).buffer(GOAL_CLEARANCE_M)
+    ls = LineString(line)
+    shift = vehicle.center_offset
+    for s_ in np.arange(piece[0], piece[1] + 1e-9, step_m):
+        q = ls.interpolate(float(s_))
+        yaw = _heading_at(line, min(float(s_), ls.length - 1e-6))
+        fp = Polygon(vehicle.corners(q.x - shift * math.cos(yaw), q.y - shift * math.sin(yaw),
+                                     yaw))
+        if fp.intersects(blocked):
+            return False
+    return True
 
 
 def _goal_point(region: Any, yaw: float, vehicle: VehicleGeometry, static_obstacles: Any,

@@ -28,7 +28,7 @@ ENVIRONMENTS: tuple[str, ...] = ("unstructured", "semistructured")
 #: how replayed vehicles (with a ``trajectory``) move: as recorded, or reactive (sim/replay.py)
 REPLAY_MODES: tuple[str, ...] = ("recorded", "reactive")
 FORMAT_VERSION = 1
-MAX_SPEED_MPS = 20.0  # the file format's limit on every speed (m/s); converters clip to it
+MAX_SPEED_MPS = 30.0  # the file format's limit on every speed (m/s); converters clip to it
 
 _LIDAR = LidarParams()  # the sensor's defaults, for SensorSpec's
 
