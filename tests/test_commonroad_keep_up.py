@@ -124,7 +124,7 @@ def _drive(path: Path, pid: int) -> tuple[str, float]:
     return r.outcome, recheck(s, r)
 
 
-@pytest.mark.parametrize("name", ["DEU_Hennigsdorf-5_2_T-1"])
+@pytest.mark.parametrize("name", ["DEU_Hennigsdorf-5_2_T-1", "ZAM_Tutorial-1_1_T-1"])
 def test_rear_ended_before_now_keeps_up(name: str) -> None:
     """Regressions: the ego slowed to its 10 m sensor's 6.5 m/s and a recorded follower drove
     into it (Hennigsdorf at 0.85 s, the tutorial at 1.45 s). Keeping up, it reaches its goal
@@ -168,3 +168,64 @@ def test_every_data_file_drives_collision_free(name: str, pid: int) -> None:
     except InputError as exc:
         pytest.skip(f"not converted: {exc}")
     assert outcome != "collision" and least > 0.0
+
+
+def test_the_last_guard_follows_the_steering_arc() -> None:
+    """sim.danger.arc_contact: a car turning left at 0.3 rad of steering, with a kerb point
+    straight ahead of its nose but outside the arc it drives: the straight guard brakes for
+    it, the arc guard does not; a point on the arc stops both kinds of motion along it."""
+    from hybrid_planner.sim.danger import arc_contact, contact_ahead
+
+    g = COMMONROAD_EGO
+    steer = 0.3
+    kappa = math.tan(steer) / g.wheelbase  # the bicycle model's curvature at the rear axle
+    reach = 6.0
+    front = g.length - g.rear_overhang
+    kerb = np.array([[front + 4.0, -0.6]])  # straight ahead, right of the left-turning nose
+    assert contact_ahead((0.0, 0.0, 0.0), 1, reach, kerb, g)
+    assert not arc_contact((0.0, 0.0, 0.0), 1, reach, steer, kerb, g)
+    # a point where the nose will be after 4 m along the arc (rear axle on the circle)
+    d = 4.0
+    h = kappa * d
+    rx, ry = math.sin(h) / kappa, (1.0 - math.cos(h)) / kappa
+    on_arc = np.array([[rx + front * math.cos(h), ry + front * math.sin(h)]])
+    assert arc_contact((0.0, 0.0, 0.0), 1, reach, steer, on_arc, g)
+    assert not arc_contact((0.0, 0.0, 0.0), 1, 2.0, steer, on_arc, g)  # not within 2 m
+    # no steering: the straight guard's answer
+    for pts in (kerb, on_arc):
+        assert arc_contact((0.0, 0.0, 0.0), 1, reach, 0.0, pts, g) == contact_ahead(
+            (0.0, 0.0, 0.0), 1, reach, pts, g)
+
+
+def test_the_goal_stop_of_a_fast_drive_is_no_longer_than_the_default_from_10_m_s() -> None:
+    from dataclasses import replace as _replace
+
+    from hybrid_planner.control import VelocityParams
+    from hybrid_planner.sim.loop import ClosedLoop
+
+    s = convert_commonroad(CR / "ITA_Foggia-6_1_T-1.xml").scenario
+    default = VelocityParams().goal_decel_mps2
+    for v, want in ((6.53, default), (10.0, default), (15.0, default * 2.25), (23.4, 3.0)):
+        loop = ClosedLoop(_replace(s, ego=_replace(s.ego, desired_speed=v)), 0)
+        got = loop.velocity_params.goal_decel_mps2
+        assert got == pytest.approx(want)
+        # the stop from the desired speed takes at most the default's from 10 m/s (62.5 m),
+        # or braking at the danger check's 3 m/s^2
+        assert v * v / (2 * got) <= 62.5 + 1e-9 or got == pytest.approx(3.0)
+
+
+def test_flensburg_turn_no_longer_crawls_into_the_recorded_follower() -> None:
+    """Regression (DEU_Flensburg, recorded): the last guard extrapolated the ego straight on
+    into the kerb of a tight left turn, braking it on and off at 0.6-1.3 m/s; the recorded
+    car behind, following its track, drove into it at 7.4 s. With the guard along the
+    steering arc (known map, while on the converted reference) no footprint touches
+    another's. (It still misses its goal's 9.9-10.0 s window: the turn at the velocity
+    planner's 1.5 m/s^2 of lateral acceleration.)"""
+    f = CR / "DEU_Flensburg-31_1_T-1.xml"
+    s = convert_commonroad(f).scenario
+    r = simulate(s, seed=0)
+    assert r.collision is None and r.outcome != "collision"
+    assert recheck(s, r) > 0.0
+    ego = r.agents[0].states
+    turn = ego[(ego[:, 0] > 3.0) & (ego[:, 0] < 6.5)]
+    assert turn[:, 4].min() > 2.0  # through the turn without the crawl

@@ -11,6 +11,7 @@ crosses it: lanes are often only a little wider than the car."""
 from __future__ import annotations
 
 import itertools
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -234,3 +235,24 @@ def contact_ahead(pose: tuple[float, float, float], direction: int, distance_m: 
         float(x), float(y), float(yaw), float(np.cos(yaw)), float(np.sin(yaw)),
         float(direction), float(distance_m), n, np.array(points, dtype=float, order="C"),
         -g.rear_overhang - 0.0, g.length - g.rear_overhang + 0.0, 0.5 * g.width + 0.0, 0.005))
+
+
+def arc_contact(pose: tuple[float, float, float], direction: int, distance_m: float,
+                steer_rad: float, points: FloatArray, geom: VehicleGeometry,
+                step_m: float = 0.05) -> bool:
+    """Whether the footprint, moved by up to ``distance_m`` in ``direction`` (+1 forwards, -1
+    backwards) from ``pose`` along the arc of the steering angle ``steer_rad`` (the bicycle
+    model's curvature tan(steer) / wheelbase, rear axle), touches one of ``points``: the last
+    guard against the known map, which a car in a turn does not drive straight into."""
+    if len(points) == 0 or direction == 0:
+        return False
+    kappa = math.tan(steer_rad) / geom.wheelbase
+    if abs(kappa) < 1e-6:
+        return contact_ahead(pose, direction, distance_m, points, geom, step_m)
+    x, y, yaw = pose
+    n = max(1, int(np.ceil(distance_m / step_m)))
+    d = direction * np.linspace(0.0, distance_m, n + 1)
+    h = yaw + kappa * d
+    poses = np.column_stack([x + (np.sin(h) - math.sin(yaw)) / kappa,
+                             y - (np.cos(h) - math.cos(yaw)) / kappa, h])
+    return bool(np.isfinite(first_contact_s(poses, np.abs(d), points, geom, 0.0)))

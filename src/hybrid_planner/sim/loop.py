@@ -61,6 +61,7 @@ from .behaviour import (
 from .danger import (
     DangerParams,
     approached,
+    arc_contact,
     assess,
     contact_ahead,
     first_contact_s,
@@ -363,12 +364,20 @@ class ClosedLoop:
             if scenario.ego.crossings and p.junction.enabled else None
         self.junction_stop = math.inf
         self.s_ref = self.reference.project(scenario.ego.pose.x, scenario.ego.pose.y).s
+        # The goal stop of a drive faster than the 10 m/s default takes no longer than the
+        # default's from 10 m/s (62.5 m at 0.8 m/s^2), braking at most as the danger check
+        # does: unchanged up to 10 m/s (a converted road scene at 23 m/s would otherwise
+        # start braking for its goal 330 m ahead, in front of the recorded traffic).
+        a0, v0 = VelocityParams().goal_decel_mps2, self.limits.max_speed_mps
+        goal_decel = min(max(a0, a0 * (scenario.ego.desired_speed / v0) ** 2),
+                         max(p.danger.braking_mps2, a0))
         # d_y of the velocity planner: half width + hard_margin_m, narrower than the danger
         # check's corridor and the planner's clearance R_coll, so that a detour that passes an
         # obstacle at R_coll does not make the ego stop for it.
         self.velocity_params = VelocityParams(
             preferred_speed_mps=scenario.ego.desired_speed,
-            lateral_range_m=0.5 * ego_geom.width + p.danger.hard_margin_m)
+            lateral_range_m=0.5 * ego_geom.width + p.danger.hard_margin_m,
+            goal_decel_mps2=goal_decel)
         self.control_tracker = PathTracker(self.reference, ego_geom,
                                            ControlParams(velocity=self.velocity_params))
         self.state = BehaviourState()
@@ -849,8 +858,14 @@ class ClosedLoop:
         moving = int(np.sign(v)) if abs(v) > 1e-3 else int(np.sign(accel))
         if moving != 0:
             reach = v * v / (2.0 * self.limits.max_decel_mps2) + abs(v) * self.dt + 0.05
-            pts = np.concatenate([self.static_pts, self.near_map()], axis=0)
-            if contact_ahead((ego.x, ego.y, ego.yaw), moving, reach, pts, self.ego_geom):
+            # (the known map along the arc of the steering while the ego still follows the
+            # scenario's reference, forwards: a car in a tight turn does not drive straight
+            # into the kerb; static returns and planned paths keep the straight motion)
+            pose = (ego.x, ego.y, ego.yaw)
+            if contact_ahead(pose, moving, reach, self.static_pts, self.ego_geom) or \
+                    arc_contact(pose, moving, reach,
+                                cmd.steer_rad if moving > 0 and len(self.paths) == 1 else 0.0,
+                                self.near_map(), self.ego_geom):
                 accel = -float(np.sign(v)) * self.limits.max_decel_mps2 if abs(v) > 1e-3 \
                     else 0.0
         if self.junction_stop < math.inf:
