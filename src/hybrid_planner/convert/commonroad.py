@@ -565,6 +565,24 @@ def _followers(cr: Any, t0: int, dt: float, ego: tuple[float, float, float], lat
     return out
 
 
+def _longer_sensor(v: VehicleGeometry, speed_mps: float, sensor_range_m: float,
+                   v_stop: float, p: CommonRoadParams, notes: list[str], why: str
+                   ) -> tuple[float, float]:
+    """The sensor range and the speed the loop stops from within it, once the scene states
+    the shortest sensor from which the loop stops the ego from ``speed_mps`` (at most
+    ``p.max_sensor_range_m``; a longer one already stated is kept), with a note saying
+    ``why``."""
+    if p.max_sensor_range_m <= sensor_range_m:
+        return sensor_range_m, v_stop
+    longer = _sensor_for(v, speed_mps, p.max_sensor_range_m)
+    if longer <= sensor_range_m:
+        return sensor_range_m, v_stop
+    notes.append(f"sensor: range {longer:g} m instead of {p.sensor_range_m:g}: {why}, and the "
+                 f"ego must stop within what it sees (at most {p.max_sensor_range_m:g} m; "
+                 "automotive LiDARs reach 100 m and more)")
+    return longer, max(v_stop, _loop_stop_speed(v, longer))
+
+
 def _loop_stop_speed(v: VehicleGeometry, sensor_range_m: float) -> float:
     """The speed the closed loop's danger check allows with a ``sensor_range_m`` LiDAR at the
     rear axle (``sim.danger.stopping_speed`` of its reach along the path)."""
@@ -671,17 +689,11 @@ def convert_commonroad(path: str | Path, planning_problem_id: int | None = None,
         if vgoal is not None and vgoal[1] > 0.0:
             keep = min(keep, vgoal[1])
         if keep > desired + 0.005:
-            if keep > v_stop and p.max_sensor_range_m > sensor_range:
-                longer = _sensor_for(ev, keep, p.max_sensor_range_m)
-                if longer > sensor_range:
-                    sensor_range = longer
-                    v_stop = max(v_stop, _loop_stop_speed(ev, sensor_range))
-                    notes.append(
-                        f"sensor: range {sensor_range:g} m instead of {p.sensor_range_m:g}: "
-                        f"recorded vehicle {fid} follows the ego at up to {fspeed:.1f} m/s "
-                        f"and does not slow for it; the ego keeps up at {keep:.1f} m/s and "
-                        f"must stop within what it sees (at most {p.max_sensor_range_m:g} m; "
-                        "automotive LiDARs reach 100 m and more)")
+            if keep > v_stop:
+                sensor_range, v_stop = _longer_sensor(
+                    ev, keep, sensor_range, v_stop, p, notes,
+                    f"recorded vehicle {fid} follows the ego at up to {fspeed:.1f} m/s and does "
+                    f"not slow for it; the ego keeps up at {keep:.1f} m/s")
             faster = round(min(keep, v_stop), 2)
             if faster > desired:
                 notes.append(f"ego: desired speed {faster:.1f} m/s instead of {desired:.1f}: "
@@ -725,20 +737,13 @@ def convert_commonroad(path: str | Path, planning_problem_id: int | None = None,
                     needed = min(needed, vgoal[1])
                 if needed > desired:
                     faster = round(min(needed, v_stop, MAX_SPEED_MPS), 2)
-                    if faster < needed and p.max_sensor_range_m > p.sensor_range_m:
+                    if faster < needed:
                         # The goal's time window asks for more speed than the sensor lets
-                        # the ego stop from: the scene states a longer sensor, the shortest
-                        # from which the loop stops it (at most max_sensor_range_m).
+                        # the ego stop from: the scene states a longer sensor.
                         want = min(needed, MAX_SPEED_MPS)
-                        longer = _sensor_for(ev, want, p.max_sensor_range_m)
-                        if longer > sensor_range:
-                            sensor_range = longer
-                            v_stop = max(v_stop, _loop_stop_speed(ev, sensor_range))
-                            notes.append(
-                                f"sensor: range {sensor_range:g} m instead of "
-                                f"{p.sensor_range_m:g}: the goal's time window needs "
-                                f"{want:.1f} m/s, and the ego must stop within what it sees "
-                                f"(at most {p.max_sensor_range_m:g} m)")
+                        sensor_range, v_stop = _longer_sensor(
+                            ev, want, sensor_range, v_stop, p, notes,
+                            f"the goal's time window needs {want:.1f} m/s")
                         faster = round(min(needed, v_stop, MAX_SPEED_MPS), 2)
                     if faster > desired:
                         notes.append(f"ego: desired speed {faster:.1f} m/s instead of "

@@ -357,6 +357,10 @@ class ClosedLoop:
         self.reference = TrackPath(ref_poses)
         self.follow = _Following(ref_poses)
         self.paths: list[FloatArray] = [ref_poses]
+        # whether the ego still follows the scenario's reference (checked against the known
+        # map by the converter), not yet a planned path: the last guard then follows the arc of
+        # the steering for the map (control())
+        self.on_reference = True
         # where the route crosses other lanes (a converted junction): GO/STOP at each
         # passage's stop line (sim/junction.py), on the reference's arc length
         self.junction = JunctionGate.of(ref_poses, scenario.ego.crossings, ego_geom,
@@ -737,6 +741,7 @@ class ClosedLoop:
         if new is not None:
             self.follow = f = new
             self.paths.append(new.poses)
+            self.on_reference = False
             self.control_tracker.set_path(f.follow_path)
             f.locate(ego.x, ego.y, 0, hint=False)
         last = self.plans[-1] if self.plans else None
@@ -858,14 +863,16 @@ class ClosedLoop:
         moving = int(np.sign(v)) if abs(v) > 1e-3 else int(np.sign(accel))
         if moving != 0:
             reach = v * v / (2.0 * self.limits.max_decel_mps2) + abs(v) * self.dt + 0.05
-            # (the known map along the arc of the steering while the ego still follows the
-            # scenario's reference, forwards: a car in a tight turn does not drive straight
-            # into the kerb; static returns and planned paths keep the straight motion)
+            # The known map along the arc of the steering while the ego drives forwards on the
+            # scenario's reference: a car in a tight turn does not drive straight into the
+            # kerb (DEU_Flensburg crawled so). Static returns, reversing and planned paths keep
+            # the straight motion: on a planned detour the straight guard is what holds the
+            # ego back before it commits further into the other lane
+            # (tests/test_closed_loop.py, the oncoming car that appears mid-pass).
             pose = (ego.x, ego.y, ego.yaw)
+            arc = cmd.steer_rad if moving > 0 and self.on_reference else 0.0
             if contact_ahead(pose, moving, reach, self.static_pts, self.ego_geom) or \
-                    arc_contact(pose, moving, reach,
-                                cmd.steer_rad if moving > 0 and len(self.paths) == 1 else 0.0,
-                                self.near_map(), self.ego_geom):
+                    arc_contact(pose, moving, reach, arc, self.near_map(), self.ego_geom):
                 accel = -float(np.sign(v)) * self.limits.max_decel_mps2 if abs(v) > 1e-3 \
                     else 0.0
         if self.junction_stop < math.inf:
