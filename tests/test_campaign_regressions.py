@@ -37,6 +37,13 @@ drive is the same on a loaded machine as on an idle one; the campaigns ran with 
   Off a road, standing without a plan beside a vehicle that once moved and stands too, the ego
   gives way back along its trail (sim/behaviour.py ``Observation.vehicle_standing_close``,
   sim/loop.py ``ClosedLoop.trail_goals``; tests/test_behaviour.py).
+- ``unstructured-s980061-0035`` (``collision``, found by a regression campaign of session 6
+  without the deadline; on main 793dc89 too): yielding to a B-ORCA car that had just stopped
+  (tracked as moving away for 1 s more), the ego, steering hard, ended 0.001 m beside it; the
+  start rung left the car's returns and box within 0.05 m out as range noise, and the plan's
+  first motion turned the ego into it. The start rung is not used when a vehicle (a track that
+  moves or once moved) stands within the fallback margin of the start (sim/loop.py
+  ``run_planner``, sim/ladder.py ``start_rung``; tests/test_passing_close.py): the ego waits.
 """
 
 from __future__ import annotations
@@ -186,6 +193,20 @@ def test_regression_ego_waiting_for_its_goal_in_the_way_of_the_car_on_it_gives_w
     ego = next(a for a in r.agents if a.id == "ego")
     n = min(len(ego.states), len(car.states))
     g, c = scenario.ego.vehicle, scenario.vehicles[0].vehicle
+    gap = min(Polygon(g.corners(*ego.states[i, 1:4])).distance(
+        Polygon(c.corners(*car.states[i, 1:4]))) for i in range(n))
+    assert gap > 0.0
+
+
+def test_regression_no_start_rung_beside_a_vehicle_so_no_turn_into_it() -> None:
+    scenario, r = _drive("unstructured", 980061, 35)
+    assert r.outcome == "reached_goal" and r.collision is None and r.min_clearance_m > 0.0
+    # every plan from the start beside the car (0.001 m) was refused at the fallback margin
+    assert [p for p in r.plans if p.status == "INVALID_START" and p.margin_m == 0.05]
+    ego = next(a for a in r.agents if a.id == "ego")
+    car = next(a for a in r.agents if a.id == "leading1")
+    g, c = scenario.ego.vehicle, scenario.vehicles[0].vehicle
+    n = min(len(ego.states), len(car.states))
     gap = min(Polygon(g.corners(*ego.states[i, 1:4])).distance(
         Polygon(c.corners(*car.states[i, 1:4]))) for i in range(n))
     assert gap > 0.0

@@ -228,3 +228,8 @@ def test_ladder_plans_out_of_a_start_within_the_fallback_margin_of_a_track_box()
     true_box = Polygon([(1.2, y0 + 0.05), (5.8, y0 + 0.05), (5.8, y0 + 0.95), (1.2, y0 + 0.95)])
     assert min(Polygon(G.corners(*q)).distance(true_box) for q in np.asarray(out.result.path)) \
         > 0.0
+    # ... but never when what stands there is a vehicle (the loop then asks without the
+    # start rung: unstructured-s980061-0035 turned into a B-ORCA car 0.001 m beside it)
+    no_rung = MarginLadder(base, lp).plan(prob, start_rung=False)
+    assert no_rung.result.status is PlanStatus.INVALID_START
+    assert no_rung.margin_m == lp.fallback_margin_m

@@ -147,13 +147,15 @@ class MarginLadder:
 
     def plan(self, problem: PlanningProblem, optional: bool = False,
              standing_s: float = 0.0, reverse: bool = False,
-             budget: PlanBudget | None = None) -> LadderResult:
+             budget: PlanBudget | None = None, start_rung: bool = True) -> LadderResult:
         """Plan ``problem``; ``optional`` plans get a small expansion budget and no last resort;
         ``standing_s`` is how long the ego has stood still; ``reverse`` allows reverse
         driving (Reeds-Shepp, the planner's reverse costs) on every rung; ``budget`` is the
         plan call's real-time budget (a new one of the base's ``time_limit_s`` when None):
         every rung gets at most what is left of it, and none starts with ``min_budget_s``
-        or less left (then the answer is ``spent``)."""
+        or less left (then the answer is ``spent``). ``start_rung`` False: no start rung
+        (the loop's call when a vehicle stands within the fallback margin of the start: what
+        lies there is no range noise off a thing the ego stands beside untouched)."""
         p, prm = self.p, self.base
         if budget is None:
             budget = PlanBudget(prm.time_limit_s)
@@ -185,7 +187,7 @@ class MarginLadder:
         res = run(problem, prm.replace(safety_margin_m=rung))
         total += res.plan_time_s
         if res.status == PlanStatus.INVALID_START and rung == p.fallback_margin_m \
-                and budget.allows(p.min_budget_s):
+                and start_rung and budget.allows(p.min_budget_s):
             # Still too close at the fallback margin, where the ego stands untouched: to
             # returns within it (range noise off what it stands beside scatters them into any
             # margin of a few cm), or to the bounds / a road boundary (known exactly). Out of

@@ -25,6 +25,7 @@ from ..geometry import (
     FloatArray,
     Pose,
     convex_polygons_intersect,
+    polygon_distance,
     wrap_angle,
 )
 from ..perception import DetectionParams, Track, Tracker, TrackerParams, detect
@@ -488,13 +489,24 @@ class ClosedLoop:
         if not budget.allows(min_s):
             # the plan call's budget is spent: no request is started (none is recorded)
             return spent(self.ladder.base.safety_margin_m)
+        # the start rung leaves out what lies within the fallback margin of the start as range
+        # noise off what the ego stands beside: never a vehicle (unstructured-s980061-0035:
+        # 0.001 m beside a B-ORCA car that had just stopped, a plan that left its returns
+        # and box out turned the ego into it)
+        fp = self.ego_geom.corners(start.x, start.y, start.yaw)
+        vehicle_close = any(
+            (tr.is_moving or tr.id in self.ever_moved)
+            and polygon_distance(tr.box.corners(), fp) <= self.p.ladder.fallback_margin_m
+            for tr in self.tracks)
         out = self.ladder.plan(problem, optional=optional, standing_s=standing,
-                               reverse=self.allow_reverse, budget=budget)
+                               reverse=self.allow_reverse, budget=budget,
+                               start_rung=not vehicle_close)
         if out.result.found and not self.allow_reverse and not optional \
                 and budget.allows(min_s) and self.detour(out.result.length_m, start, goal_pose):
             # a long loop forwards: a manoeuvre with reverse may be the shorter way (planned
             # in what is left of the same real-time budget)
-            alt = self.ladder.plan(problem, standing_s=standing, reverse=True, budget=budget)
+            alt = self.ladder.plan(problem, standing_s=standing, reverse=True, budget=budget,
+                                   start_rung=not vehicle_close)
             took = alt.result.found and self.manoeuvre_cost(alt.result) < out.result.length_m
             out = replace(alt if took else out, plan_time_s=out.plan_time_s + alt.plan_time_s)
         res = out.result
