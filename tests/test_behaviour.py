@@ -147,6 +147,39 @@ def test_regression_waiting_off_road_beside_a_standing_vehicle_gives_way() -> No
     assert action.replan is not ReplanReason.GIVE_WAY
 
 
+def test_regression_waiting_for_the_goal_beside_what_stands_on_it_gives_way() -> None:
+    """unstructured-s429594-0076: a B-ORCA car stood on the goal, tracked anew there and too
+    slow to count as moving (so not known as a vehicle), 0.7-1 m from the ego that waited for
+    the goal in its way: each waited for the other. Waiting for an occupied goal
+    (``goal_wait``, set by a plan that found it occupied) with what stands on it close to the
+    ego, the ego gives way too; a plan found ends the goal wait."""
+    t0 = 1.0
+    state, _, _ = behave(BehaviourState(still_since=0.0), obs(t=t0, danger=BLOCKED_HARD), P)
+    state, _ = after_plan(state, obs(t=t0, danger=BLOCKED_HARD),
+                          PlanOutcome(found=False, goal_occupied=True), P)
+    assert state.goal_wait and state.no_path
+
+    def occ(t: float, close: bool = True) -> Observation:
+        return replace(obs(t=t, danger=BLOCKED_HARD), speed_mps=0.0, goal_occupant_close=close)
+
+    t = t0 + max(P.stalled_give_way_s, P.wait_retry_period_s) + 0.1
+    _, action, _ = behave(state, occ(t), P)
+    assert action.replan is ReplanReason.GIVE_WAY and action.reverse
+    _, action, _ = behave(state, occ(t, close=False), P)  # nothing close: keep waiting
+    assert action.replan is not ReplanReason.GIVE_WAY
+    # waiting for another reason (no goal occupied): an object close is no reason
+    other, _ = after_plan(behave(BehaviourState(still_since=0.0), obs(t=t0, danger=BLOCKED_HARD,
+                                                                     traffic=True), P)[0],
+                          obs(t=t0, danger=BLOCKED_HARD, traffic=True), PlanOutcome(found=False),
+                          P)
+    assert other.no_path and not other.goal_wait
+    _, action, _ = behave(other, occ(t), P)
+    assert action.replan is not ReplanReason.GIVE_WAY
+    found, _ = after_plan(replace(state, pending=ReplanReason.RETRY), occ(t),
+                          PlanOutcome(found=True), P)
+    assert not found.goal_wait
+
+
 def test_creep_ends_when_the_path_clears() -> None:
     state = BehaviourState(mode=Behaviour.CREEP, last_try_t=0.0)
     state, action, changes = behave(state, obs(t=2.0), P)

@@ -44,6 +44,11 @@ drive is the same on a loaded machine as on an idle one; the campaigns ran with 
   first motion turned the ego into it. The start rung is not used when a vehicle (a track that
   moves or once moved) stands within the fallback margin of the start (sim/loop.py
   ``run_planner``, sim/ladder.py ``start_rung``; tests/test_passing_close.py): the ego waits.
+- ``unstructured-s429594-0076`` (``timeout``, the same regression campaign; on main 793dc89
+  too): as ``-0049``, a B-ORCA car stood on the goal and the waiting ego in its way, but the
+  car was tracked anew there, too slow to count as moving: no vehicle for the ego. Waiting
+  for an occupied goal, what stands on it within 1.5 m of the ego, it gives way too
+  (sim/behaviour.py ``goal_wait``, ``Observation.goal_occupant_close``).
 """
 
 from __future__ import annotations
@@ -210,3 +215,11 @@ def test_regression_no_start_rung_beside_a_vehicle_so_no_turn_into_it() -> None:
     gap = min(Polygon(g.corners(*ego.states[i, 1:4])).distance(
         Polygon(c.corners(*car.states[i, 1:4]))) for i in range(n))
     assert gap > 0.0
+
+
+def test_regression_waiting_for_the_goal_beside_a_car_tracked_anew_on_it_gives_way() -> None:
+    _, r = _drive("unstructured", 429594, 76)
+    assert r.outcome == "reached_goal" and r.collision is None and r.min_clearance_m > 0.0
+    occupied = [p.t for p in r.plans if p.status == "INVALID_GOAL"]
+    give_way = [p.t for p in r.plans if p.reason == "give_way" and p.status == "FOUND"]
+    assert occupied and give_way and min(occupied) < min(give_way)

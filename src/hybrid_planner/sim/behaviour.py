@@ -87,6 +87,8 @@ class BehaviourParams:
     give_way_hold_s: float = 10.0  # back in the own lane, wait at most this long for traffic
     stalled_give_way_s: float = 2.0  # standing before the other lane this long, the vehicle
     # it waits for standing too (each waiting for the other): give way, back along the lane
+    goal_occupant_range_m: float = 1.5  # off a road, what stands on the goal this close to the
+    # ego (footprint to box) may be waiting for it to make room (Observation.goal_occupant_close)
 
     def __post_init__(self) -> None:
         for name in ("creep_speed_mps", "deviation_replan_m", "retry_period_s",
@@ -95,7 +97,8 @@ class BehaviourParams:
                 raise ValueError(f"{name}: must be > 0, got {getattr(self, name)!r}")
         for name in ("thin_slow_m", "yield_before_replan_s", "stuck_replan_s",
                      "track_settle_s", "reverse_after_s", "wait_after_s",
-                     "occlusion_wait_s", "give_way_hold_s", "stalled_give_way_s"):
+                     "occlusion_wait_s", "give_way_hold_s", "stalled_give_way_s",
+                     "goal_occupant_range_m"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"{name}: must be >= 0, got {getattr(self, name)!r}")
 
@@ -159,6 +162,9 @@ class Observation:
     # off a road (no lane): a vehicle that once moved stands close to the ego where it stands
     # (sim/lane.py ``standing_close``): waiting for the ego, as the ego may wait for it
     vehicle_standing_close: bool = False
+    # off a road: something standing on the goal stands within goal_occupant_range_m of the
+    # ego (a vehicle tracked anew, too slow to count as moving, looks like any object)
+    goal_occupant_close: bool = False
 
 
 @dataclass(frozen=True)
@@ -207,6 +213,7 @@ class BehaviourState:
     give_way_until_s: float = -math.inf  # giving way (back into the own lane) up to here
     give_way_t: float = -math.inf  # when that give-way was planned
     braking_to_give_way: bool = False  # met in the other lane while moving: stop, then plan
+    goal_wait: bool = False  # the last plan found the goal occupied (waiting for it)
 
     @property
     def no_path(self) -> bool:
@@ -265,12 +272,15 @@ def behave(state: BehaviourState, obs: Observation, p: BehaviourParams
     # Off a road, waiting without a plan (the goal occupied, no way round) beside a vehicle
     # that once moved and stands too: the same, each waiting for the other (B-ORCA holds a
     # car that the standing ego blocks: unstructured-s20261224-0049 stood 25 s so, the car on
-    # the ego's goal): the ego gives way, back along the way it came.
+    # the ego's goal): the ego gives way, back along the way it came. So too when it waits
+    # for its goal and what stands on it stands close to the ego: a car tracked anew there,
+    # too slow to count as moving, looks like any object (unstructured-s429594-0076).
     stalled = (not lane.in_other_lane and not giving_way and not state.gave_way
                and standing_for(state, t) >= p.stalled_give_way_s
                and ((lane.leaves_lane and lane.conflict and lane.conflict_standing)
                     or lane.standing_close
-                    or (obs.vehicle_standing_close and state.no_path)))
+                    or (state.no_path and (obs.vehicle_standing_close
+                                           or (state.goal_wait and obs.goal_occupant_close)))))
     # A give-way is planned from where the ego stands: a path that starts at a moving pose is
     # overshot while braking for its first cusp (steered for reverse while still rolling on)
     moving = abs(obs.speed_mps) > p.give_way_speed_mps
@@ -424,6 +434,7 @@ def after_plan(state: BehaviourState, obs: Observation, outcome: PlanOutcome,
         state = replace(state, manoeuvre_until_s=outcome.manoeuvre_until_s
                         if outcome.manoeuvre_until_s > 0 else -math.inf,
                         gate_s=math.inf, gate_since=None, edging=False, gave_way=False,
+                        goal_wait=False,
                         give_way_until_s=outcome.give_way_until_s if gave_way else -math.inf,
                         give_way_t=t if gave_way else -math.inf)
         if gave_way and state.mode is Behaviour.MANOEUVRE:
@@ -452,7 +463,8 @@ def after_plan(state: BehaviourState, obs: Observation, outcome: PlanOutcome,
         return state, tuple(out)
     # A plan that failed ends a wait at the lane-entry gate (its path is blocked now): from
     # here on the ego waits without a plan, re-planning at the retry rate.
-    state = replace(state, gate_s=math.inf, gate_since=None, gave_way=False)
+    state = replace(state, gate_s=math.inf, gate_since=None, gave_way=False,
+                    goal_wait=outcome.goal_occupied)
     if outcome.goal_occupied and reason is not ReplanReason.TRAFFIC:
         # Something stands on the goal itself: no search proved that no way exists (a
         # vehicle that stopped there, tracked anew and too slow to count as moving, looked

@@ -683,10 +683,11 @@ class ClosedLoop:
         traffic = any(tr.is_moving or tr.id in self.ever_moved for tr in self.tracks)
         at_end = (f.s >= f.length - p.end.goal_tolerance_m
                   and abs(ego.speed) < p.end.stop_speed_mps)
-        lane, close = LaneView(), False
+        lane, close, occupant = LaneView(), False, False
         if self.half_lane is None:
             close = standing_close((ego.x, ego.y, ego.yaw), self.ego_geom, self.tracks,
                                    self.ever_moved, p.lane)
+            occupant = self.goal_occupant_close()
         else:
             poses, s_vals = self.ahead()
             lane = lane_view(poses, s_vals, (ego.x, ego.y, ego.yaw), f.s, self.reference,
@@ -699,7 +700,7 @@ class ClosedLoop:
                            traffic_in_view=traffic, at_path_end=at_end, lane=lane,
                            facing_away=self.facing_away(),
                            junction_hold=self.junction_stop < math.inf,
-                           vehicle_standing_close=close)
+                           vehicle_standing_close=close, goal_occupant_close=occupant)
 
     def behave(self) -> None:
         """The behaviour layer at the planning rate, and the plan it asks for."""
@@ -766,6 +767,18 @@ class ClosedLoop:
                               goal_occupied=occupied)
         self.state, changes = after_plan(self.state, obs, outcome, p.behaviour)
         self.transitions.extend(changes)
+
+    def goal_occupant_close(self) -> bool:
+        """Whether a standing track's box within the planner's margin of the goal footprint
+        (what makes the goal INVALID_GOAL) lies within ``goal_occupant_range_m`` of the ego's
+        footprint."""
+        g, goal, e = self.ego_geom, self.goal, self.ego
+        at_goal = g.corners(goal.x, goal.y, goal.yaw)
+        fp = g.corners(e.x, e.y, e.yaw)
+        margin = self.ladder.base.safety_margin_m
+        reach = self.p.behaviour.goal_occupant_range_m
+        return any(not tr.is_moving and polygon_distance(tr.box.corners(), at_goal) <= margin
+                   and polygon_distance(tr.box.corners(), fp) <= reach for tr in self.tracks)
 
     def give_way(self, in_lane: bool = False) -> tuple[FloatArray | None, float]:
         """A plan (reverse allowed) back into the own lane, out of the way of the traffic
