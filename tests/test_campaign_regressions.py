@@ -206,8 +206,9 @@ def test_regression_ego_waiting_for_its_goal_in_the_way_of_the_car_on_it_gives_w
 def test_regression_no_start_rung_beside_a_vehicle_so_no_turn_into_it() -> None:
     scenario, r = _drive("unstructured", 980061, 35)
     assert r.outcome == "reached_goal" and r.collision is None and r.min_clearance_m > 0.0
-    # every plan from the start beside the car (0.001 m) was refused at the fallback margin
-    assert [p for p in r.plans if p.status == "INVALID_START" and p.margin_m == 0.05]
+    # (since the tracker's anchors, issue 16 round 6, the ego yields to the car from 4.8 s
+    # to 13.2 s and never comes that close: the start rung beside a vehicle is unit-tested
+    # in tests/test_passing_close.py; here the drive stays collision-free)
     ego = next(a for a in r.agents if a.id == "ego")
     car = next(a for a in r.agents if a.id == "leading1")
     g, c = scenario.ego.vehicle, scenario.vehicles[0].vehicle
@@ -220,6 +221,7 @@ def test_regression_no_start_rung_beside_a_vehicle_so_no_turn_into_it() -> None:
 def test_regression_waiting_for_the_goal_beside_a_car_tracked_anew_on_it_gives_way() -> None:
     _, r = _drive("unstructured", 429594, 76)
     assert r.outcome == "reached_goal" and r.collision is None and r.min_clearance_m > 0.0
-    occupied = [p.t for p in r.plans if p.status == "INVALID_GOAL"]
-    give_way = [p.t for p in r.plans if p.reason == "give_way" and p.status == "FOUND"]
-    assert occupied and give_way and min(occupied) < min(give_way)
+    # (since the tracker's anchors, issue 16 round 6, the car leaves the goal while the ego
+    # waits: no standoff, no give-way needed; the transition is unit-tested in
+    # tests/test_behaviour.py, test_regression_waiting_for_the_goal_beside_what_stands_on_it_...)
+    assert [p.t for p in r.plans if p.status == "INVALID_GOAL"]
