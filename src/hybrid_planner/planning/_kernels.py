@@ -393,13 +393,20 @@ def motion_free(poses: np.ndarray, ccfg: np.ndarray, offsets: np.ndarray,
 # --- between two checked poses: the swept motion (conservative advancement) ---
 
 @_jit_bare
+def _norm(x: float, y: float) -> float:
+    """sqrt(x^2 + y^2) without libm's hypot (several times slower; these bounds and
+    distances only meet thresholds, and no overflow is possible at map scale)."""
+    return math.sqrt(x * x + y * y)
+
+
+@_jit_bare
 def _point_segment(px: float, py: float, ax: float, ay: float, bx: float, by: float
                    ) -> float:
     dx = bx - ax
     dy = by - ay
     n2 = dx * dx + dy * dy
     t = 0.0 if n2 <= 0.0 else min(1.0, max(0.0, ((px - ax) * dx + (py - ay) * dy) / n2))
-    return math.hypot(px - ax - t * dx, py - ay - t * dy)
+    return _norm(px - ax - t * dx, py - ay - t * dy)
 
 
 @_jit_bare
@@ -408,9 +415,7 @@ def _point_box(cx: float, cy: float, c: float, s: float, hl: float, hw: float, p
     """Euclidean distance from a point to the rectangle (0 inside)."""
     dx = px - cx
     dy = py - cy
-    du = abs(c * dx + s * dy) - hl
-    dv = abs(-s * dx + c * dy) - hw
-    return math.hypot(max(du, 0.0), max(dv, 0.0))
+    return _norm(max(abs(c * dx + s * dy) - hl, 0.0), max(abs(-s * dx + c * dy) - hw, 0.0))
 
 
 @_jit_bare
@@ -465,6 +470,11 @@ def clearances(x: float, y: float, yaw: float, ccfg: np.ndarray, obs_segments: n
             continue
         d_bnd = min(d_bnd, _rect_segment(cx, cy, c, s, hl, hw, ax, ay, bx, by))
     for j in range(bnd_vertices.shape[0]):
+        # A vertex farther than the nearest so far from the footprint's bounding box is no
+        # nearer to the footprint (the same minimum, fewer square roots).
+        if (abs(bnd_vertices[j, 0] - cx) >= ex + d_bnd
+                or abs(bnd_vertices[j, 1] - cy) >= ey + d_bnd):
+            continue
         d_bnd = min(d_bnd, _point_box(cx, cy, c, s, hl, hw, bnd_vertices[j, 0],
                                       bnd_vertices[j, 1]))
     d_obs = cap_obs
@@ -501,13 +511,14 @@ def sweep_bound(ax: float, ay: float, ayaw: float, bx: float, by: float, byaw: f
                 ccfg: np.ndarray) -> float:
     """Longest path (m) any point of the footprint travels between two poses along the arc
     through them: s * sqrt((1 + kappa w / 2)^2 + (kappa x)^2) at the farthest corner."""
-    chord = math.hypot(bx - ax, by - ay)
+    chord = _norm(bx - ax, by - ay)
     turn = abs(_wrap_pi(byaw - ayaw))
     arc = chord
     if turn > 1e-9:
         arc = chord * 0.5 * turn / math.sin(min(0.5 * turn, 0.5 * math.pi))
     reach = max(ccfg[C_LENGTH] - ccfg[C_REAR], ccfg[C_REAR])
-    return math.hypot(arc + turn * 0.5 * ccfg[C_WIDTH], turn * reach)
+    return _norm(arc + turn * 0.5 * ccfg[C_WIDTH], turn * reach)
+
 
 
 @_jit_bare
@@ -526,7 +537,7 @@ def _circles_clear(arc: float, turn: float, need: float, ccfg: np.ndarray,
     for i in range(n):
         da = cache[CACHE_ROWS + i]
         db = cache[CACHE_ROWS + n + i]
-        if 0.5 * (da + db - math.hypot(arc, turn * offsets[i])) - ccfg[C_LB_OFFSET] < need:
+        if 0.5 * (da + db - _norm(arc, turn * offsets[i])) - ccfg[C_LB_OFFSET] < need:
             return False
     return True
 
@@ -554,7 +565,7 @@ def interval_free(ax: float, ay: float, ayaw: float, bx: float, by: float, byaw:
     big = 0.5 * tol
     known = cache[0] > 0.0  # the clearances of a, left by the previous interval of a chain
     cache[0] = 0.0
-    chord = math.hypot(bx - ax, by - ay)
+    chord = _norm(bx - ax, by - ay)
     turn = abs(_wrap_pi(byaw - ayaw))
     arc = chord
     if turn > 1e-9:

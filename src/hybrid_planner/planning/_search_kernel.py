@@ -41,7 +41,7 @@ from ._kernels import (
 # but is invalidated only when this file changes: bump with every change of _field.py.
 # _field revision 4 (integer envelope; rows straight into the tiles); the same for
 # _kernels.py:
-# _kernels revision 3 (bare checks, NEED_TILE)
+# _kernels revision 4 (bare checks, NEED_TILE; cheap rejections before square roots)
 
 _TWO_PI = 2.0 * math.pi
 _PI = math.pi

@@ -32,7 +32,7 @@ from .collision import FootprintChecker
 from .curves import CurvePath
 
 # numba's disk cache of this file's kernels holds the _kernels code they call but checks only
-# this file: _kernels revision 3 (bare checks, NEED_TILE); _field revision 4 (integer
+# this file: _kernels revision 4 (cheap rejections before square roots); _field revision 4 (integer
 # envelope; rows straight into the tiles)
 
 _STEP_M = 0.02  # grid step along and across the pocket pose (m)
