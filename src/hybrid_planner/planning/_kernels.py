@@ -213,8 +213,18 @@ def exact_pose_free(x: float, y: float, yaw: float, ccfg: np.ndarray, obs_segmen
     which a continuous motion from a valid pose never needs): the footprint grown by the
     boundary margin inside the bounds and clear of the road boundaries, grown by R_coll clear
     of the obstacles."""
-    c = math.cos(yaw)
-    s = math.sin(yaw)
+    return _exact_free_cs(x, y, math.cos(yaw), math.sin(yaw), ccfg, obs_segments, obs_vertices,
+                          bnd_segments, bnd_vertices, seg_start, seg_items, vert_start,
+                          vert_items)
+
+
+@_jit_bare
+def _exact_free_cs(x: float, y: float, c: float, s: float, ccfg: np.ndarray,
+                   obs_segments: np.ndarray, obs_vertices: np.ndarray, bnd_segments: np.ndarray,
+                   bnd_vertices: np.ndarray, seg_start: np.ndarray, seg_items: np.ndarray,
+                   vert_start: np.ndarray, vert_items: np.ndarray) -> bool:
+    """``exact_pose_free`` of the heading whose cosine and sine are (c, s) (a caller that
+    has them computes neither again)."""
     length = ccfg[C_LENGTH]
     shift = 0.5 * length - ccfg[C_REAR]
     cx = x + shift * c
@@ -261,8 +271,18 @@ def pose_free(x: float, y: float, yaw: float, ccfg: np.ndarray, offsets: np.ndar
     A circle in a tile not computed yet gives ``NEED_TILE`` (its index in
     ``cache[CACHE_TILE]``): the caller computes it (``_field.compute_tile``) and asks again,
     which repeats the same steps."""
-    c = math.cos(yaw)
-    s = math.sin(yaw)
+    return _pose_free_cs(x, y, math.cos(yaw), math.sin(yaw), ccfg, offsets, hit_distance,
+                         distance, obs_segments, obs_vertices, bnd_segments, bnd_vertices,
+                         seg_start, seg_items, vert_start, vert_items, cache)
+
+
+@_jit_bare
+def _pose_free_cs(x: float, y: float, c: float, s: float, ccfg: np.ndarray,
+                  offsets: np.ndarray, hit_distance: np.ndarray, distance: Any,
+                  obs_segments: np.ndarray, obs_vertices: np.ndarray, bnd_segments: np.ndarray,
+                  bnd_vertices: np.ndarray, seg_start: np.ndarray, seg_items: np.ndarray,
+                  vert_start: np.ndarray, vert_items: np.ndarray, cache: np.ndarray) -> int:
+    """``pose_free`` of the heading whose cosine and sine are (c, s)."""
     fx0 = ccfg[C_FX0]
     fy0 = ccfg[C_FY0]
     res = ccfg[C_RES]
@@ -288,8 +308,8 @@ def pose_free(x: float, y: float, yaw: float, ccfg: np.ndarray, offsets: np.ndar
             sure = False
     if sure:
         return FREE
-    if exact_pose_free(x, y, yaw, ccfg, obs_segments, obs_vertices, bnd_segments,
-                       bnd_vertices, seg_start, seg_items, vert_start, vert_items):
+    if _exact_free_cs(x, y, c, s, ccfg, obs_segments, obs_vertices, bnd_segments,
+                      bnd_vertices, seg_start, seg_items, vert_start, vert_items):
         return FREE
     return HIT
 
@@ -339,14 +359,16 @@ def step_free(qx: float, qy: float, qyaw: float, px: float, py: float, pyaw: flo
     (``pose_free``) and the motion between them (``interval_free``); p becomes the chain's
     last. ``HIT``, ``FREE`` or ``NEED_TILE`` (nothing changed yet: compute it and ask
     again)."""
-    code = pose_free(px, py, pyaw, ccfg, offsets, hit_distance, distance, obs_segments,
-                     obs_vertices, bnd_segments, bnd_vertices, seg_start, seg_items,
-                     vert_start, vert_items, cache)
+    pc = math.cos(pyaw)
+    ps = math.sin(pyaw)
+    code = _pose_free_cs(px, py, pc, ps, ccfg, offsets, hit_distance, distance, obs_segments,
+                         obs_vertices, bnd_segments, bnd_vertices, seg_start, seg_items,
+                         vert_start, vert_items, cache)
     if code != FREE:
         return code
-    if not interval_free(qx, qy, qyaw, px, py, pyaw, ccfg, offsets, distance, obs_segments,
-                         obs_vertices, bnd_segments, bnd_vertices, seg_start, seg_items,
-                         vert_start, vert_items, cache):
+    if not _interval_free_cs(qx, qy, qyaw, px, py, pyaw, pc, ps, ccfg, offsets, distance,
+                             obs_segments, obs_vertices, bnd_segments, bnd_vertices,
+                             seg_start, seg_items, vert_start, vert_items, cache):
         return HIT
     n = offsets.shape[0]
     for i in range(n):
@@ -440,8 +462,18 @@ def clearances(x: float, y: float, yaw: float, ccfg: np.ndarray, obs_segments: n
                vert_items: np.ndarray, cap_obs: float, cap_bnd: float) -> tuple[float, float]:
     """Euclidean clearance (m) of the bare footprint of a rear-axle pose from the obstacles
     (polygons, points) and from the road boundaries and the bounds, each at most its cap."""
-    c = math.cos(yaw)
-    s = math.sin(yaw)
+    return _clearances_cs(x, y, math.cos(yaw), math.sin(yaw), ccfg, obs_segments,
+                          obs_vertices, bnd_segments, bnd_vertices, seg_start, seg_items,
+                          vert_start, vert_items, cap_obs, cap_bnd)
+
+
+@_jit_bare
+def _clearances_cs(x: float, y: float, c: float, s: float, ccfg: np.ndarray,
+                   obs_segments: np.ndarray, obs_vertices: np.ndarray, bnd_segments: np.ndarray,
+                   bnd_vertices: np.ndarray, seg_start: np.ndarray, seg_items: np.ndarray,
+                   vert_start: np.ndarray, vert_items: np.ndarray, cap_obs: float,
+                   cap_bnd: float) -> tuple[float, float]:
+    """``clearances`` of the heading whose cosine and sine are (c, s)."""
     length = ccfg[C_LENGTH]
     shift = 0.5 * length - ccfg[C_REAR]
     cx = x + shift * c
@@ -516,6 +548,12 @@ def sweep_bound(ax: float, ay: float, ayaw: float, bx: float, by: float, byaw: f
     arc = chord
     if turn > 1e-9:
         arc = chord * 0.5 * turn / math.sin(min(0.5 * turn, 0.5 * math.pi))
+    return _sweep(arc, turn, ccfg)
+
+
+@_jit_bare
+def _sweep(arc: float, turn: float, ccfg: np.ndarray) -> float:
+    """``sweep_bound`` of an arc of length ``arc`` turning by ``turn`` (rad, >= 0)."""
     reach = max(ccfg[C_LENGTH] - ccfg[C_REAR], ccfg[C_REAR])
     return _norm(arc + turn * 0.5 * ccfg[C_WIDTH], turn * reach)
 
@@ -559,6 +597,19 @@ def interval_free(ax: float, ay: float, ayaw: float, bx: float, by: float, byaw:
     half the tolerance (conservative advancement). Cheap where the circles' lower bound
     already suffices. ``cache`` (``new_chain_cache``) holds the circles' distances at a and
     b and carries b's clearances to the next interval of the chain (``step_free``)."""
+    return _interval_free_cs(ax, ay, ayaw, bx, by, byaw, math.cos(byaw), math.sin(byaw), ccfg,
+                             offsets, distance, obs_segments, obs_vertices, bnd_segments,
+                             bnd_vertices, seg_start, seg_items, vert_start, vert_items, cache)
+
+
+@_jit_bare
+def _interval_free_cs(ax: float, ay: float, ayaw: float, bx: float, by: float, byaw: float,
+                      bc: float, bs: float, ccfg: np.ndarray, offsets: np.ndarray,
+                      distance: Any, obs_segments: np.ndarray, obs_vertices: np.ndarray,
+                      bnd_segments: np.ndarray, bnd_vertices: np.ndarray,
+                      seg_start: np.ndarray, seg_items: np.ndarray, vert_start: np.ndarray,
+                      vert_items: np.ndarray, cache: np.ndarray) -> bool:
+    """``interval_free`` with the cosine and sine (bc, bs) of b's heading given."""
     tol = ccfg[C_SWEEP_TOL]
     m_obs = ccfg[C_MOBS]
     m_bnd = ccfg[C_MBND]
@@ -570,7 +621,7 @@ def interval_free(ax: float, ay: float, ayaw: float, bx: float, by: float, byaw:
     arc = chord
     if turn > 1e-9:
         arc = chord * 0.5 * turn / math.sin(min(0.5 * turn, 0.5 * math.pi))
-    d = sweep_bound(ax, ay, ayaw, bx, by, byaw, ccfg)
+    d = _sweep(arc, turn, ccfg)  # sweep_bound(a, b)
     if d <= big:
         return True
     if cache[5] > 0.0 and _circles_clear(arc, turn, max(m_obs, m_bnd) - tol, ccfg, offsets,
@@ -586,9 +637,9 @@ def interval_free(ax: float, ay: float, ayaw: float, bx: float, by: float, byaw:
         ca_o, ca_b = clearances(ax, ay, ayaw, ccfg, obs_segments, obs_vertices, bnd_segments,
                                 bnd_vertices, seg_start, seg_items, vert_start, vert_items,
                                 cap_o, cap_b)
-    cb_o, cb_b = clearances(bx, by, byaw, ccfg, obs_segments, obs_vertices, bnd_segments,
-                            bnd_vertices, seg_start, seg_items, vert_start, vert_items,
-                            cap_o, cap_b)
+    cb_o, cb_b = _clearances_cs(bx, by, bc, bs, ccfg, obs_segments, obs_vertices,
+                                bnd_segments, bnd_vertices, seg_start, seg_items, vert_start,
+                                vert_items, cap_o, cap_b)
     cache[0], cache[1], cache[2], cache[3], cache[4] = 1.0, cb_o, cb_b, cap_o, cap_b
     if ca_o + cb_o - d >= 2.0 * (m_obs - tol) and ca_b + cb_b - d >= 2.0 * (m_bnd - tol):
         return True  # the common case: no halving needed

@@ -41,7 +41,8 @@ from ._kernels import (
 # but is invalidated only when this file changes: bump with every change of _field.py.
 # _field revision 4 (integer envelope; rows straight into the tiles); the same for
 # _kernels.py:
-# _kernels revision 4 (bare checks, NEED_TILE; cheap rejections before square roots)
+# _kernels revision 5 (bare checks, NEED_TILE; cheap rejections before square roots; cos,
+# sin once per pose)
 
 _TWO_PI = 2.0 * math.pi
 _PI = math.pi

@@ -32,8 +32,8 @@ from .collision import FootprintChecker
 from .curves import CurvePath
 
 # numba's disk cache of this file's kernels holds the _kernels code they call but checks only
-# this file: _kernels revision 4 (cheap rejections before square roots); _field revision 4 (integer
-# envelope; rows straight into the tiles)
+# this file: _kernels revision 5 (cheap rejections before square roots; cos, sin once per
+# pose); _field revision 4 (integer envelope; rows straight into the tiles)
 
 _STEP_M = 0.02  # grid step along and across the pocket pose (m)
 _STEP_DEG = 1.0  # grid step in heading (deg)
