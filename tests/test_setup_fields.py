@@ -196,6 +196,28 @@ def test_passage_flood_agrees_with_connected_components(problem: PlanningProblem
     assert centre_passage(problem, field, 0.2, tol) == expect
 
 
+@settings(max_examples=60, deadline=None)
+@given(layouts(), st.floats(0.0, 1.5), st.randoms())
+def test_flood_connects_exactly_the_labelled_components(problem: PlanningProblem,
+                                                        threshold: float, rnd: object) -> None:
+    """``_field.connected`` (the bucket-queue flood) between random pairs of cells, lazy and
+    whole fields, against scipy's 8-connected labelling of the cells at the threshold."""
+    from hybrid_planner.planning import _field
+
+    whole = DistanceField(problem, 0.1, eager=True)
+    lazy = DistanceField(problem, 0.1, reach_m=2.0, eager=False)
+    dense = whole.distance
+    labels, _ = ndimage.label(dense >= threshold, structure=np.ones((3, 3), dtype=bool))
+    rng = np.random.default_rng(abs(hash(rnd)) % 2**32)
+    ny, nx = dense.shape
+    for r0, c0, r1, c1 in rng.integers(0, [ny, nx, ny, nx], size=(12, 4)):
+        a, b = labels[r0, c0], labels[r1, c1]
+        expect = bool(a != 0 and a == b)
+        assert _field.connected(whole.fld, threshold, r0, c0, r1, c1) is expect
+        if threshold <= lazy.reach:  # the lazy field is exact up to its reach
+            assert _field.connected(lazy.fld, threshold, r0, c0, r1, c1) is expect
+
+
 def _same(a: hp.PlanResult, b: hp.PlanResult) -> None:
     assert a.status is b.status and a.expanded_nodes == b.expanded_nodes
     assert a.reason is b.reason

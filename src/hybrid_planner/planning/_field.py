@@ -441,11 +441,19 @@ def field_dense(fld: Any) -> np.ndarray:
 
 # --- the car-centre passage test ---
 
+_FLOOD_KEYS = 4.0  # bucket-queue keys per cell of distance to the goal's cell
+
+
 @_jit
 def connected(fld: Any, threshold: float, r0: int, c0: int, r1: int, c1: int) -> bool:
     """Whether an 8-connected chain of grid cells whose stored distance is at least
     ``threshold`` links cell (r0, c0) to cell (r1, c1) (both clipped into the grid):
-    best-first from the first towards the second, stopping when it is met."""
+    best-first from the first towards the second, stopping when it is met. The open cells
+    wait in a bucket queue keyed on their distance to the goal's cell in quarter cells (a
+    neighbour's key differs from its cell's by at most six, so a push and a pop cost O(1);
+    the queue's entries live in a pool that grows with the cells reached, not with the
+    grid). Until this release a binary heap keyed on the squared distance: the same verdicts,
+    which do not depend on the order, at a few times the cost per cell."""
     fcfg = fld[1]
     nx, ny = int(fcfg[F_NX]), int(fcfg[F_NY])
     r0, c0 = min(max(r0, 0), ny - 1), min(max(c0, 0), nx - 1)
@@ -455,30 +463,24 @@ def connected(fld: Any, threshold: float, r0: int, c0: int, r1: int, c1: int) ->
     if r0 == r1 and c0 == c1:
         return True
     seen = np.zeros(nx * ny, dtype=np.bool_)
-    cap = 1024
-    heap_k = np.empty(cap)
-    heap_i = np.empty(cap, dtype=np.int64)
-    size = 1
-    heap_k[0] = 0.0
-    heap_i[0] = r0 * nx + c0
-    seen[r0 * nx + c0] = True
-    while size > 0:
-        idx = heap_i[0]
-        size -= 1
-        heap_k[0], heap_i[0] = heap_k[size], heap_i[size]
-        i = 0
-        while True:
-            a = 2 * i + 1
-            if a >= size:
-                break
-            b = a + 1
-            m = b if (b < size and heap_k[b] < heap_k[a]) else a
-            if heap_k[m] < heap_k[i]:
-                heap_k[i], heap_k[m] = heap_k[m], heap_k[i]
-                heap_i[i], heap_i[m] = heap_i[m], heap_i[i]
-                i = m
-            else:
-                break
+    # Each bucket a stack of pool entries: head[key] the top one, below[e] the next.
+    head = np.full(int(_FLOOD_KEYS * math.hypot(nx, ny)) + 2, -1, dtype=np.int64)
+    cells = np.empty(1024, dtype=np.int64)
+    below = np.empty(1024, dtype=np.int64)
+    used = 1
+    start = r0 * nx + c0
+    seen[start] = True
+    low = int(_FLOOD_KEYS * math.sqrt((r0 - r1) ** 2 + (c0 - c1) ** 2))
+    cells[0], below[0], head[low] = start, -1, 0
+    top = head.shape[0]
+    while True:
+        while low < top and head[low] < 0:
+            low += 1
+        if low == top:
+            return False
+        e = head[low]
+        head[low] = below[e]
+        idx = cells[e]
         r, c = idx // nx, idx % nx
         for dr in range(-1, 2):
             for dc in range(-1, 2):
@@ -493,26 +495,17 @@ def connected(fld: Any, threshold: float, r0: int, c0: int, r1: int, c1: int) ->
                     continue
                 if rr == r1 and cc == c1:
                     return True
-                if size == cap:
-                    cap *= 2
-                    nk = np.empty(cap)
-                    ni = np.empty(cap, dtype=np.int64)
-                    nk[:size] = heap_k[:size]
-                    ni[:size] = heap_i[:size]
-                    heap_k, heap_i = nk, ni
-                key = float((rr - r1) * (rr - r1) + (cc - c1) * (cc - c1))  # greedy
-                s = size
-                heap_k[s], heap_i[s] = key, j
-                size += 1
-                while s > 0:
-                    up = (s - 1) // 2
-                    if heap_k[s] < heap_k[up]:
-                        heap_k[s], heap_k[up] = heap_k[up], heap_k[s]
-                        heap_i[s], heap_i[up] = heap_i[up], heap_i[s]
-                        s = up
-                    else:
-                        break
-    return False
+                if used == cells.shape[0]:
+                    more_c = np.empty(2 * used, dtype=np.int64)
+                    more_b = np.empty(2 * used, dtype=np.int64)
+                    more_c[:used] = cells
+                    more_b[:used] = below
+                    cells, below = more_c, more_b
+                key = int(_FLOOD_KEYS * math.sqrt((rr - r1) ** 2 + (cc - c1) ** 2))
+                cells[used], below[used], head[key] = j, head[key], used
+                used += 1
+                if key < low:
+                    low = key
 
 
 # --- the holonomic heuristic: reverse resumable A* ---

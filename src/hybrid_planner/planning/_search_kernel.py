@@ -39,7 +39,8 @@ from ._kernels import (
 
 # numba's disk cache of this file's kernels holds the _field code they call (and its TILE)
 # but is invalidated only when this file changes: bump with every change of _field.py.
-# _field revision 4 (integer envelope; rows straight into the tiles); the same for
+# _field revision 5 (integer envelope; rows straight into the tiles; bucket-queue passage flood);
+# the same for
 # _kernels.py:
 # _kernels revision 5 (bare checks, NEED_TILE; cheap rejections before square roots; cos,
 # sin once per pose)

@@ -33,7 +33,8 @@ from .curves import CurvePath
 
 # numba's disk cache of this file's kernels holds the _kernels code they call but checks only
 # this file: _kernels revision 5 (cheap rejections before square roots; cos, sin once per
-# pose); _field revision 4 (integer envelope; rows straight into the tiles)
+# pose); _field revision 5 (integer envelope; rows straight into the tiles; bucket-queue
+# flood)
 
 _STEP_M = 0.02  # grid step along and across the pocket pose (m)
 _STEP_DEG = 1.0  # grid step in heading (deg)

@@ -33,7 +33,8 @@ from .consistency import _wrap1 as _wrap_angle
 from .params import PlannerParams
 
 # numba's disk cache of this file's kernels holds the _field code they call but checks only
-# this file: _field revision 4 (integer envelope; rows straight into the tiles)
+# this file: _field revision 5 (integer envelope; rows straight into the tiles; bucket-queue
+# flood)
 
 
 class VoronoiField:
