@@ -5,6 +5,7 @@ one JSON object.
 
     python benchmarks/planner.py [--repeats 3] [--generated 20] [--plot] [--no-compile]
                                  [--only all|layouts|worlds|cpu] [--worlds 20 50 100 200 400]
+                                 [--pythonrobotics DIR]
 
 Timings are wall clock (``time_s``, per step in ``steps_s``) and this thread's CPU time
 (``cpu_s``: what a plan costs on an idle core when the machine is shared; compare ratios
@@ -14,12 +15,20 @@ the 20 m x 20 m layouts (and the PythonRobotics ratios), quick enough to run alt
 an older tree (``PYTHONPATH=/tmp/old/src python benchmarks/planner.py --only cpu``) so that
 both are measured under the same load. ``--plot`` writes
 docs/img/planner_weight_sweep.png (matplotlib is used here only).
+
+``--pythonrobotics DIR`` (a checkout of PythonRobotics, which is not a package: its Hybrid A*
+is imported from ``DIR/PathPlanning/HybridAStar``) times its planner on the peer layouts b, c,
+d in the same run as ours, alternating call by call, in the same clock (this thread's CPU
+time), with the settings of the stored timings (``PR_SETTINGS``, benchmarks/data/README.md)
+and reports both medians and their ratio (``python_robotics_side_by_side``). Nothing of
+PythonRobotics is copied here: the option drives the user's own files.
 """
 
 from __future__ import annotations
 
 import argparse
 import hashlib
+import itertools
 import json
 import math
 import os
@@ -45,6 +54,15 @@ PEER = ROOT / "benchmarks" / "data" / "peer"
 PYTHON_ROBOTICS = {"b_center_rect": (0.042, 18.73), "c_parking_uturn": (0.097, 32.62),
                    "d_parking_slot": (0.055, 10.33)}
 WEIGHTS = (1.0, 1.2, 1.5, 2.0, 3.0, 5.0)
+# The setup of the stored timings ("paper-like", benchmarks/data/README.md): 1 m cells, 45 deg
+# maximum steering and 5 steering values (its planner adds straight ahead, forwards and in
+# reverse); its other settings as shipped (15 deg heading bins, 0.1 m motion resolution, its
+# costs). Its car is set to the layout's vehicle (3.0 m x 1.6 m, 2.5 m ahead of the rear
+# axle, wheelbase 2 m for b, c, d). The obstacles reach it as points (its only input): every
+# polygon edge, boundary and side of the bounds sampled every PR_POINT_SPACING_M.
+PR_SETTINGS = {"XY_GRID_RESOLUTION": 1.0, "N_STEER": 5, "MAX_STEER_DEG": 45.0}
+PR_POINT_SPACING_M = 0.1
+PR_LAYOUTS = ("b_center_rect", "c_parking_uturn", "d_parking_slot")
 
 
 def _clearance(problem: Any, path: np.ndarray) -> float:
@@ -239,6 +257,131 @@ def _cpu_only(layouts: dict[str, Any], repeats: int) -> dict[str, Any]:
                 for name, (pr_time, _) in PYTHON_ROBOTICS.items() if name in rows}}
 
 
+def _obstacle_points(problem: Any, spacing: float) -> tuple[list[float], list[float]]:
+    """The problem's obstacles as the points PythonRobotics takes: the sides of the bounds,
+    every polygon edge and boundary segment sampled every ``spacing`` m (each edge from its
+    first end, the closing vertex left to the next edge), and the problem's points."""
+    x0, y0, x1, y1 = problem.bounds
+    chains = [(np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]]), True)]
+    chains += [(np.asarray(p, dtype=float), True) for p in problem.obstacles]
+    chains += [(np.asarray(b, dtype=float), False) for b in problem.boundaries]
+    ox: list[float] = []
+    oy: list[float] = []
+    for ring, closed in chains:
+        ends = np.vstack([ring, ring[:1]]) if closed else ring
+        for a, b in itertools.pairwise(ends):
+            n = max(1, math.ceil(float(np.hypot(*(b - a))) / spacing))
+            for t in np.arange(n) / n:
+                ox.append(float(a[0] + t * (b[0] - a[0])))
+                oy.append(float(a[1] + t * (b[1] - a[1])))
+        if not closed:
+            ox.append(float(ends[-1, 0]))
+            oy.append(float(ends[-1, 1]))
+    if problem.points is not None:
+        for x, y in np.asarray(problem.points, dtype=float):
+            ox.append(float(x))
+            oy.append(float(y))
+    return ox, oy
+
+
+def load_python_robotics(checkout: Path) -> Any:
+    """PythonRobotics' Hybrid A* module from a checkout (``DIR/PathPlanning/HybridAStar``,
+    whose files import each other by plain module names, so that folder goes on the path)."""
+    import importlib
+
+    folder = Path(checkout) / "PathPlanning" / "HybridAStar"
+    if not (folder / "hybrid_a_star.py").is_file():
+        raise FileNotFoundError(f"{folder / 'hybrid_a_star.py'}: no PythonRobotics Hybrid A* "
+                                "there (--pythonrobotics takes the checkout's root)")
+    sys.path.insert(0, str(folder))
+    return importlib.import_module("hybrid_a_star")
+
+
+def _configure_python_robotics(module: Any, vehicle: Any) -> None:
+    """PR_SETTINGS and the layout's car in the module globals the planner reads (its
+    ``car`` module's geometry, and ``move``'s wheelbase, a default argument)."""
+    import importlib
+
+    car = importlib.import_module("car")
+    steer = math.radians(PR_SETTINGS["MAX_STEER_DEG"])
+    front, rear = vehicle.length - vehicle.rear_overhang, vehicle.rear_overhang
+    car.WB, car.W, car.LF, car.LB, car.MAX_STEER = (vehicle.wheelbase, vehicle.width, front,
+                                                    rear, steer)
+    car.BUBBLE_DIST = 0.5 * (front - rear)
+    car.BUBBLE_R = math.hypot(0.5 * (front + rear), 0.5 * vehicle.width)
+    car.VRX = [front, front, -rear, -rear, front]
+    car.VRY = [vehicle.width / 2, -vehicle.width / 2, -vehicle.width / 2, vehicle.width / 2,
+               vehicle.width / 2]
+    car.move.__defaults__ = (vehicle.wheelbase,)
+    module.WB, module.MAX_STEER, module.BUBBLE_R = car.WB, steer, car.BUBBLE_R
+    module.XY_GRID_RESOLUTION = PR_SETTINGS["XY_GRID_RESOLUTION"]
+    module.N_STEER = PR_SETTINGS["N_STEER"]
+    module.show_animation = False
+
+
+def python_robotics_side_by_side(checkout: Path, layouts: dict[str, Any],
+                                 repeats: int) -> dict[str, Any]:
+    """PythonRobotics' Hybrid A* and ours on the peer layouts b, c, d, alternating call by
+    call (each layout: ours cold, then its planner, ``repeats`` times), both in this thread's
+    CPU time: the medians, PythonRobotics' over ours, its expansions (calls of its analytic
+    expansion, one per node expanded) and the path lengths."""
+    import contextlib
+    import io
+
+    module = load_python_robotics(checkout)
+    expansions = [0]
+    analytic = module.update_node_with_analytic_expansion
+
+    def counted(*args: Any) -> Any:
+        expansions[0] += 1
+        return analytic(*args)
+
+    module.update_node_with_analytic_expansion = counted
+    rows: dict[str, Any] = {}
+    try:
+        for name in PR_LAYOUTS:
+            if name not in layouts:
+                continue
+            sc = layouts[name]
+            problem, params = problem_from_scenario(sc), params_for(sc)
+            _configure_python_robotics(module, problem.vehicle)
+            ox, oy = _obstacle_points(problem, PR_POINT_SPACING_M)
+            s, g = problem.start, problem.goal
+            ours, theirs = [], []
+            result = pr_path = None
+            for _ in range(repeats):
+                clear_field_cache()
+                c = time.thread_time()
+                result = plan_path(problem, params)
+                ours.append(time.thread_time() - c)
+                expansions[0] = 0
+                with contextlib.redirect_stdout(io.StringIO()):  # it prints "path found"
+                    c = time.thread_time()
+                    pr_path = module.hybrid_a_star_planning(
+                        [s.x, s.y, s.yaw], [g.x, g.y, g.yaw], list(ox), list(oy),
+                        PR_SETTINGS["XY_GRID_RESOLUTION"], module.YAW_GRID_RESOLUTION)
+                    theirs.append(time.thread_time() - c)
+            xs = np.asarray(getattr(pr_path, "x_list", []), dtype=float)
+            ys = np.asarray(getattr(pr_path, "y_list", []), dtype=float)
+            pr_len = float(np.hypot(np.diff(xs), np.diff(ys)).sum()) if len(xs) > 1 else None
+            ours_s, theirs_s = statistics.median(ours), statistics.median(theirs)
+            rows[name] = {
+                "ours_cpu_s": round(ours_s, 6), "python_robotics_cpu_s": round(theirs_s, 6),
+                "python_robotics_over_ours": round(theirs_s / ours_s, 2),
+                "ours_status": result.status.value if result else None,
+                "ours_length_m": round(result.length_m, 3) if result and result.found
+                else None,
+                "python_robotics_length_m": None if pr_len is None else round(pr_len, 3),
+                "python_robotics_expansions": expansions[0],
+                "python_robotics_stored_time_s": PYTHON_ROBOTICS[name][0],
+            }
+    finally:
+        module.update_node_with_analytic_expansion = analytic
+    return {"checkout": str(checkout), "settings": dict(PR_SETTINGS),
+            "point_spacing_m": PR_POINT_SPACING_M, "repeats": repeats, "clock": "thread CPU",
+            "per_layout": rows}
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--repeats", type=int, default=3)
@@ -251,7 +394,15 @@ def main() -> int:
     ap.add_argument("--only", choices=("all", "layouts", "worlds", "cpu"), default="all",
                     help="layouts: the per-layout table and the PythonRobotics comparison; "
                          "cpu: whole-plan CPU time on the 20 m layouts only")
+    ap.add_argument("--pythonrobotics", type=Path, metavar="DIR",
+                    help="a PythonRobotics checkout: time its Hybrid A* on peer b, c, d "
+                         "alternating with ours (python_robotics_side_by_side)")
     args = ap.parse_args()
+    if args.pythonrobotics is not None and not (
+            args.pythonrobotics / "PathPlanning" / "HybridAStar" / "hybrid_a_star.py").is_file():
+        print(f"{args.pythonrobotics}: --pythonrobotics: no "
+              "PathPlanning/HybridAStar/hybrid_a_star.py there", file=sys.stderr)
+        return 2
     kernels = {} if args.no_compile or args.only != "all" else _compile_times()
     t0 = time.perf_counter()
     warm_up()
@@ -271,8 +422,11 @@ def main() -> int:
         for sc in generate_scenarios(env, args.generated // 2, seed=0):
             generated[sc.name] = sc
     layouts.update(generated)
+    side_by_side = {} if args.pythonrobotics is None else {
+        "python_robotics_side_by_side": python_robotics_side_by_side(
+            args.pythonrobotics, layouts, args.repeats)}
     if args.only == "cpu":
-        json.dump(_cpu_only(layouts, args.repeats), sys.stdout, indent=1)
+        json.dump({**_cpu_only(layouts, args.repeats), **side_by_side}, sys.stdout, indent=1)
         sys.stdout.write("\n")
         return 0
 
@@ -321,7 +475,7 @@ def main() -> int:
                       "steps_s_median": steps_of(twenty)}
     if args.only == "layouts":
         json.dump({"kernels": kernels, "per_layout": per_layout, "all_20m": twenty_summary,
-                   "python_robotics": comparison}, sys.stdout, indent=1)
+                   "python_robotics": comparison, **side_by_side}, sys.stdout, indent=1)
         sys.stdout.write("\n")
         return 0
 
@@ -363,6 +517,7 @@ def main() -> int:
         "python_robotics": comparison,
         "world_scaling": _world_scaling(args.worlds, args.repeats),
         "weight_sweep": {"layouts": sweep_names, "rows": sweep},
+        **side_by_side,
     }
     json.dump(out, sys.stdout, indent=1)
     sys.stdout.write("\n")
