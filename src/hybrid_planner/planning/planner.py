@@ -260,10 +260,10 @@ def warm_up() -> None:
                                params.footprint_circles, params.boundary_margin_m,
                                params.sweep_tolerance_m)
     escape_path(problem.goal.as_array(), checker, 2.0, 8, 2)  # the manoeuvre's kernel
-    from .search import _bent, _bent_jacobian
+    from .search import _bend_solve
 
-    knots = np.array([0.1, 0.1, 0.1, 0.1, 0.1, 1.0])
-    _bent_jacobian(knots, 4, _bent(knots, 4)[-1])  # the bent last motion's kernels
+    knots = np.array([0.4, 0.4, 0.4, 0.4, 0.4, 1.0])  # the bent last motion's kernels, with
+    _bend_solve(knots, np.array([0.9, 0.3, 0.45]), 1.0, 0.2, 4)  # the curvature trading
     from .smoothing import _clamped_spline, _piece_consistent, _resample_piece
 
     _clamped_spline(np.array([0.0, 1.0, 2.0]), np.zeros((3, 2)), 1.0, 0.0, 1.0, 0.0,

@@ -330,47 +330,8 @@ def bend_onto(parent: Pose3, goal: Pose3, primitive: Primitive, kappa_max: float
     length0 = primitive.direction * primitive.length_m
     u = np.append(np.full(_BEND_KNOTS, primitive.dyaw / length0), length0)
     n = 16
-    for _ in range(15):
-        end = _bent(u, n)[-1]
-        r = end - target
-        if np.abs(r).max() < 1e-10:
-            break
-        jac = _bent_jacobian(u, n, end)
-        u = u - np.linalg.lstsq(jac, r, rcond=None)[0]
-        if not (0.5 * abs(length0) <= u[-1] * np.sign(length0) <= 2.0 * abs(length0)):
-            return None
-    else:
-        return None
-    # Too sharp somewhere: trade curvature between the knots along the constraints' null
-    # space (descent on the sum of kappa^8, a smooth stand-in for the largest), each step
-    # followed by a Newton projection back onto the goal.
-    if np.abs(u[:-1]).max() > 2.0 * kappa_max:
-        return None  # far too sharp: not worth the trading below
-    for _ in range(20):
-        if np.abs(u[:-1]).max() <= kappa_max * (1.0 + 1e-6):
-            break
-        end = _bent(u, n)[-1]
-        jac = _bent_jacobian(u, n, end)
-        pinv = np.linalg.pinv(jac)  # once: the projections below reuse this Jacobian
-        grad = np.zeros(len(u))
-        kk = u[:-1] / kappa_max
-        grad[:-1] = kk ** 7
-        null = np.eye(len(u)) - pinv @ jac
-        step = null @ grad
-        norm = float(np.abs(step[:-1]).max())
-        if norm < 1e-12:
-            return None
-        u = u - 0.1 * kappa_max * step / norm
-        for _ in range(5):
-            r = _bent(u, n)[-1] - target
-            if np.abs(r).max() < 1e-10:
-                break
-            u = u - pinv @ r
-        if np.abs(_bent(u, n)[-1] - target).max() > 1e-8:
-            return None
-        if not (0.5 * abs(length0) <= u[-1] * np.sign(length0) <= 2.0 * abs(length0)):
-            return None
-    if np.abs(u[:-1]).max() > kappa_max * (1.0 + 1e-6):
+    u, ok = _bend_solve(u, target, length0, kappa_max, n)
+    if not ok:
         return None
     m = max(4 * n, math.ceil(abs(u[-1]) / (0.25 * step_m)))
     local = _bent(u, m)[1:]
@@ -379,6 +340,61 @@ def bend_onto(parent: Pose3, goal: Pose3, primitive: Primitive, kappa_max: float
                              parent[2] + local[:, 2]])
     world[-1] = goal
     return world
+
+
+@_jit
+def _bend_solve(u: np.ndarray, target: np.ndarray, length0: float, kappa_max: float,
+                n: int) -> tuple[np.ndarray, bool]:
+    """``bend_onto``'s parameters (knot curvatures, length) from the primitive's ``u``:
+    least-norm Gauss-Newton steps (LAPACK's gelsd, as numpy's lstsq) onto ``target`` (the
+    goal in the parent's frame), then, where a knot is too sharp, curvature traded between
+    the knots along the constraints' null space (descent on the sum of kappa^8, a smooth
+    stand-in for the largest), each step followed by projections back onto the goal with the
+    step's pseudo-inverse. False: no convergence, the length left [L / 2, 2 L] or the
+    curvature stays above ``kappa_max``. Compiled in one call (it was ~20 numpy calls per
+    step: 0.15-0.9 ms a bend)."""
+    lo, hi = 0.5 * abs(length0), 2.0 * abs(length0)
+    sign = 1.0 if length0 > 0 else -1.0
+    rcond = np.finfo(np.float64).eps * max(3, u.shape[0])  # numpy's lstsq default
+    done = False
+    for _ in range(15):
+        end = _bent(u, n)[-1]
+        r = end - target
+        if np.abs(r).max() < 1e-10:
+            done = True
+            break
+        jac = _bent_jacobian(u, n, end)
+        u = u - np.linalg.lstsq(jac, r, rcond)[0]
+        if not (lo <= u[-1] * sign <= hi):
+            return u, False
+    if not done:
+        return u, False
+    if np.abs(u[:-1]).max() > 2.0 * kappa_max:
+        return u, False  # far too sharp: not worth the trading below
+    m = u.shape[0]
+    for _ in range(20):
+        if np.abs(u[:-1]).max() <= kappa_max * (1.0 + 1e-6):
+            break
+        end = _bent(u, n)[-1]
+        jac = _bent_jacobian(u, n, end)
+        pinv = np.linalg.pinv(jac)  # once: the projections below reuse this Jacobian
+        grad = np.zeros(m)
+        grad[:-1] = (u[:-1] / kappa_max) ** 7
+        step = (np.eye(m) - pinv @ jac) @ grad
+        norm = np.abs(step[:-1]).max()
+        if norm < 1e-12:
+            return u, False
+        u = u - 0.1 * kappa_max * step / norm
+        for _ in range(5):
+            r = _bent(u, n)[-1] - target
+            if np.abs(r).max() < 1e-10:
+                break
+            u = u - pinv @ r
+        if np.abs(_bent(u, n)[-1] - target).max() > 1e-8:
+            return u, False
+        if not (lo <= u[-1] * sign <= hi):
+            return u, False
+    return u, bool(np.abs(u[:-1]).max() <= kappa_max * (1.0 + 1e-6))
 
 
 def _grown(a: np.ndarray, cap: int) -> np.ndarray:
