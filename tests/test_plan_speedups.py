@@ -367,3 +367,23 @@ def test_compiled_bend_solver_gives_numpys_verdicts(length0: float, turn: float,
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-6)
         assert np.abs(_bent(got, 16)[-1] - target).max() < 1e-8
         assert np.abs(got[:-1]).max() <= kappa_max * (1 + 1e-6)
+
+
+@settings(max_examples=400)
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(2, 120),
+       spacing=st.sampled_from([1.424, 0.75, 0.5, 0.25, 0.1]), repeat=st.booleans(),
+       scale=st.sampled_from([0.01, 0.125, 0.25, 1.0]))
+def test_compiled_resample_index_gives_numpys_indices(seed: int, n: int, spacing: float,
+                                                      repeat: bool, scale: float) -> None:
+    from hybrid_planner.planning.smoothing import _resample_index, _resample_index_numpy
+
+    rng = np.random.default_rng(seed)
+    steps = rng.uniform(0.0, 2.0 * scale, size=(n - 1, 2))
+    if repeat:  # repeated points (zero-length steps) and exact multiples of the spacing
+        steps[rng.random(n - 1) < 0.2] = 0.0
+        steps[rng.random(n - 1) < 0.2] = [spacing, 0.0]
+    pts = np.vstack([[0.0, 0.0], np.cumsum(steps, axis=0)])
+    pts = np.column_stack([pts, rng.uniform(-3.0, 3.0, n)])  # poses: the heading is ignored
+    got = _resample_index(pts, spacing)
+    want = _resample_index_numpy(pts, spacing)
+    assert got.dtype == want.dtype and got.tobytes() == want.tobytes()

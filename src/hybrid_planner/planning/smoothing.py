@@ -418,7 +418,19 @@ def _resample(points: FloatArray, spacing: float) -> FloatArray:
 
 def _resample_index(points: FloatArray, spacing: float) -> NDArray[np.intp]:
     """Every point (pose) of the dense polyline (path) kept whose arc length passes a
-    multiple of ``spacing``, the last one always."""
+    multiple of ``spacing``, the last one always: the index of the first point at or beyond
+    each of ``n`` equally spaced arc lengths from 0 to the whole length (``np.linspace``'s
+    values), without repeats. Compiled (``_arc_lengths_kernel``, ``_passing_index``: the
+    numpy steps they replace, diff / hypot / cumsum / linspace / searchsorted / unique, are
+    ``_resample_index_numpy``; the same indices, tests)."""
+    pts = np.ascontiguousarray(points, dtype=float)
+    s = _arc_lengths_kernel(pts)
+    n = max(2, round(s[-1] / spacing) + 1)
+    return np.asarray(_passing_index(s, n), dtype=np.intp)
+
+
+def _resample_index_numpy(points: FloatArray, spacing: float) -> NDArray[np.intp]:
+    """``_resample_index`` in numpy (its reference)."""
     d = np.diff(points[:, :2], axis=0)
     s = np.concatenate([[0.0], np.cumsum(np.hypot(d[:, 0], d[:, 1]))])
     n = max(2, round(s[-1] / spacing) + 1)
@@ -427,6 +439,45 @@ def _resample_index(points: FloatArray, spacing: float) -> NDArray[np.intp]:
     if idx[-1] != len(points) - 1:
         idx = np.append(idx, len(points) - 1)
     return np.asarray(idx, dtype=np.intp)
+
+
+@_jit
+def _arc_lengths_kernel(points: np.ndarray) -> np.ndarray:
+    """Arc length (M,) at each point of the polyline through ``points[:, :2]`` (a running
+    sum from the first point, as np.cumsum adds)."""
+    m = points.shape[0]
+    s = np.empty(m)
+    s[0] = 0.0
+    acc = 0.0
+    for i in range(1, m):
+        acc += math.hypot(points[i, 0] - points[i - 1, 0], points[i, 1] - points[i - 1, 1])
+        s[i] = acc
+    return s
+
+
+@_jit
+def _passing_index(s: np.ndarray, n: int) -> np.ndarray:
+    """For ``n`` >= 2 arc lengths q * (s[-1] / (n - 1)) (the last one s[-1] itself), the
+    first index i with s[i] >= it (np.searchsorted's left side), each index once, clipped
+    into [0, M - 1], and M - 1 appended when missing."""
+    m = s.shape[0]
+    out = np.empty(n + 1, dtype=np.int64)
+    k = 0
+    total = s[-1]
+    step = total / (n - 1)
+    i = 0
+    for q in range(n):
+        target = total if q == n - 1 else q * step + 0.0
+        while i < m and s[i] < target:
+            i += 1
+        j = min(i, m - 1)
+        if k == 0 or out[k - 1] != j:
+            out[k] = j
+            k += 1
+    if out[k - 1] != m - 1:
+        out[k] = m - 1
+        k += 1
+    return out[:k]
 
 
 def max_curvature(pts: FloatArray, directions: FloatArray | None = None) -> float:
