@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from shapely import affinity
 from shapely.geometry import LineString, Point, Polygon, box
@@ -387,3 +387,70 @@ def test_compiled_resample_index_gives_numpys_indices(seed: int, n: int, spacing
     got = _resample_index(pts, spacing)
     want = _resample_index_numpy(pts, spacing)
     assert got.dtype == want.dtype and got.tobytes() == want.tobytes()
+
+
+def _numpy_check_path(path: np.ndarray, dirs: np.ndarray, start: np.ndarray, goal: np.ndarray,
+                      kappa_max: float, step_m: float) -> tuple[tuple[str, ...], float, float,
+                                                                float, float]:
+    """``check_path``'s verdicts and worst values as numpy reductions of the same measures
+    (the code until this release), default tolerances."""
+    from hybrid_planner.planning.consistency import _measures_kernel, _wrap
+
+    bad: list[str] = []
+    if not ((dirs == 1.0) | (dirs == -1.0)).all():
+        bad.append("directions must be +1 or -1")
+    for name, pose, want in (("start", path[0], start), ("goal", path[-1], goal)):
+        off = math.hypot(pose[0] - want[0], pose[1] - want[1])
+        turn = abs(float(_wrap(np.array(pose[2] - want[2]))))
+        if off > 1e-6 or turn > 1e-6:
+            bad.append(f"{name}: path ends {off:.3g} m / {math.degrees(turn):.3g} deg off")
+    chord, _, arc, kappa, off_deg = _measures_kernel(path, dirs)
+    if (chord <= 1e-9).any():
+        bad.append(f"repeated pose at index {int(np.argmax(chord <= 1e-9)) + 1}")
+    k_worst = float(kappa.max())
+    if k_worst > kappa_max * 1.01:
+        i = int(np.argmax(kappa))
+        bad.append(f"curvature {k_worst:.3f} 1/m > {kappa_max:.3f} between poses {i} and "
+                   f"{i + 1}")
+    c_worst = float(off_deg.max())
+    if c_worst > 1.0:
+        i = int(np.argmax(off_deg))
+        bad.append(f"chord {c_worst:.2f} deg off the heading between poses {i} and {i + 1}")
+    s_worst = float(arc.max())
+    if s_worst > step_m * (1.0 + 1e-6):
+        bad.append(f"spacing {s_worst:.4f} m > {step_m:g} m")
+    spread = 0.0
+    cuts = np.nonzero(dirs[2:] != dirs[1:-1])[0] + 1
+    for a, b in zip([0, *cuts.tolist()], [*cuts.tolist(), len(path) - 1], strict=True):
+        steps = arc[a:b]
+        if len(steps) >= 2:
+            inner = steps[:-1]
+            spread = max(spread, float((inner.max() - inner.min()) / max(inner.max(), 1e-12)),
+                         float(max(0.0, steps[-1] - inner.max()) / max(inner.max(), 1e-12)))
+    if spread > 0.01:
+        bad.append(f"spacing not uniform within a piece (spread {100 * spread:.1f} %)")
+    return tuple(bad), k_worst, c_worst, s_worst, spread
+
+
+@settings(max_examples=400)
+@given(case=_arc_paths(), step=st.sampled_from([0.25, 0.1, 0.05]),
+       kappa_max=st.sampled_from([0.5, 0.36, 0.2]), bad_sign=st.booleans(),
+       even=st.booleans())
+def test_check_path_reductions_give_numpys_verdicts(case: tuple[np.ndarray, np.ndarray],
+                                                    step: float, kappa_max: float,
+                                                    bad_sign: bool, even: bool) -> None:
+    from hybrid_planner.planning.consistency import check_path, resample_path
+
+    path, dirs = case
+    if even:  # respaced: mostly consistent paths, so that both verdicts occur
+        path, dirs = resample_path(path, dirs, step)
+    assume(len(path) >= 2)  # else "fewer than two poses", before any reduction
+    dirs = dirs.copy()
+    if bad_sign:
+        dirs[len(dirs) // 2] = 0.5
+    got = check_path(path, dirs, path[0], path[-1] + [0.0, 1e-7 if bad_sign else 0.0, 0.0],
+                     kappa_max, step)
+    want = _numpy_check_path(path, dirs, path[0],
+                             path[-1] + [0.0, 1e-7 if bad_sign else 0.0, 0.0], kappa_max, step)
+    assert (got.violations, got.max_curvature, got.max_chord_deg, got.max_spacing_m,
+            got.max_spacing_spread) == want

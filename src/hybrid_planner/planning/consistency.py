@@ -97,6 +97,71 @@ def _measures_kernel(path: np.ndarray, dirs: np.ndarray
 
 
 @_jit
+def _largest(a: np.ndarray, lo: int, hi: int) -> tuple[float, int]:
+    """``a[lo:hi].max()`` and the offset of its first occurrence (``argmax``), NaN
+    propagating as numpy's do."""
+    best, arg = a[lo], 0
+    for i in range(lo + 1, hi):
+        if best != best:
+            break
+        if a[i] > best or a[i] != a[i]:
+            best, arg = a[i], i - lo
+    return best, arg
+
+
+@_jit
+def _smallest(a: np.ndarray, lo: int, hi: int) -> float:
+    """``a[lo:hi].min()``, NaN propagating."""
+    best = a[lo]
+    for i in range(lo + 1, hi):
+        if best != best:
+            break
+        if a[i] < best or a[i] != a[i]:
+            best = a[i]
+    return best
+
+
+@_jit
+def _summary_kernel(chord: np.ndarray, arc: np.ndarray, kappa: np.ndarray, off: np.ndarray,
+                    dirs: np.ndarray) -> tuple[bool, int, float, int, float, int, float, float]:
+    """``check_path``'s reductions of ``_measures_kernel``'s arrays in one call, each the
+    numpy expression it replaces (in the comments), NaN included: whether every direction
+    is +1 or -1, the first repeated pose's step (-1: none), the worst curvature, chord angle
+    and spacing (with the first step where the first two occur) and the spacing spread
+    within the pieces of one direction."""
+    m = chord.shape[0]
+    signs_ok = True  # ((dirs == 1.0) | (dirs == -1.0)).all()
+    for i in range(dirs.shape[0]):
+        if dirs[i] != 1.0 and dirs[i] != -1.0:
+            signs_ok = False
+    repeat = -1  # np.argmax(chord <= 1e-9) where any
+    for i in range(m):
+        if chord[i] <= 1e-9:
+            repeat = i
+            break
+    k_worst, k_arg = _largest(kappa, 0, m)
+    c_worst, c_arg = _largest(off, 0, m)
+    s_worst, _ = _largest(arc, 0, m)
+    spread = 0.0
+    a = 0
+    for cut in range(1, m + 1):  # pieces [a, b) of arc between cusps (pose b's direction)
+        if cut < m and dirs[cut + 1] == dirs[cut]:
+            continue
+        b = cut
+        if b - a >= 2:  # the last step may be the remainder of a rounding
+            top, _ = _largest(arc, a, b - 1)
+            low = _smallest(arc, a, b - 1)
+            x = (top - low) / max(top, 1e-12)
+            y = max(0.0, arc[b - 1] - top) / max(top, 1e-12)
+            if x > spread:  # Python's max(spread, x, y): the first of the largest
+                spread = x
+            if y > spread:
+                spread = y
+        a = b
+    return signs_ok, repeat, k_worst, k_arg, c_worst, c_arg, s_worst, spread
+
+
+@_jit
 def _resample_kernel(path: np.ndarray, dirs: np.ndarray, step_m: float
                      ) -> tuple[np.ndarray, np.ndarray]:
     """``resample_path`` for a path of at least two poses."""
@@ -199,7 +264,11 @@ def check_path(path: FloatArray, directions: FloatArray, start: FloatArray, goal
     if len(dirs) != len(path):
         bad.append(f"{len(dirs)} directions for {len(path)} poses")
         dirs = np.resize(dirs, len(path)) if len(dirs) else np.ones(len(path))
-    if not ((dirs == 1.0) | (dirs == -1.0)).all():
+    chord, _, arc, kappa, off_deg = _measures_kernel(np.ascontiguousarray(path),
+                                                     np.ascontiguousarray(dirs))
+    signs_ok, repeat, k_worst, k_arg, c_worst, c_arg, s_worst, spread = _summary_kernel(
+        chord, arc, kappa, off_deg, np.ascontiguousarray(dirs))
+    if not signs_ok:
         bad.append("directions must be +1 or -1")
     for name, pose, want in (("start", path[0], start), ("goal", path[-1], goal)):
         want = np.asarray(want, dtype=float)
@@ -207,30 +276,16 @@ def check_path(path: FloatArray, directions: FloatArray, start: FloatArray, goal
         turn = abs(float(_wrap(np.array(pose[2] - want[2]))))
         if off > end_tolerance or turn > end_tolerance:
             bad.append(f"{name}: path ends {off:.3g} m / {math.degrees(turn):.3g} deg off")
-    chord, _, arc, kappa, off_deg = _measures_kernel(np.ascontiguousarray(path),
-                                                     np.ascontiguousarray(dirs))
-    if (chord <= 1e-9).any():
-        bad.append(f"repeated pose at index {int(np.argmax(chord <= 1e-9)) + 1}")
-    k_worst = float(kappa.max())
+    if repeat >= 0:
+        bad.append(f"repeated pose at index {repeat + 1}")
     if k_worst > kappa_max * (1.0 + kappa_tolerance):
-        i = int(np.argmax(kappa))
-        bad.append(f"curvature {k_worst:.3f} 1/m > {kappa_max:.3f} between poses {i} and "
-                   f"{i + 1}")
-    c_worst = float(off_deg.max())
+        bad.append(f"curvature {k_worst:.3f} 1/m > {kappa_max:.3f} between poses {k_arg} "
+                   f"and {k_arg + 1}")
     if c_worst > chord_tolerance_deg:
-        i = int(np.argmax(off_deg))
-        bad.append(f"chord {c_worst:.2f} deg off the heading between poses {i} and {i + 1}")
-    s_worst = float(arc.max())
+        bad.append(f"chord {c_worst:.2f} deg off the heading between poses {c_arg} and "
+                   f"{c_arg + 1}")
     if s_worst > step_m * (1.0 + 1e-6):
         bad.append(f"spacing {s_worst:.4f} m > {step_m:g} m")
-    spread = 0.0
-    cuts = np.nonzero(dirs[2:] != dirs[1:-1])[0] + 1  # pose index of each cusp
-    for a, b in zip([0, *cuts.tolist()], [*cuts.tolist(), len(path) - 1], strict=True):
-        steps = arc[a:b]
-        if len(steps) >= 2:
-            inner = steps[:-1]  # the last step may be the remainder of a rounding
-            spread = max(spread, float((inner.max() - inner.min()) / max(inner.max(), 1e-12)),
-                         float(max(0.0, steps[-1] - inner.max()) / max(inner.max(), 1e-12)))
     if spread > spacing_tolerance:
         bad.append(f"spacing not uniform within a piece (spread {100 * spread:.1f} %)")
     return PathCheck(tuple(bad), k_worst, c_worst, s_worst, spread)
