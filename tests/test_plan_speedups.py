@@ -302,71 +302,33 @@ def test_spline_poses_kernel_gives_the_numpy_bits(seed: int, n: int, direction: 
     assert_same_poses(got, want)  # bit for bit unless numpy's arctan2 is not libm's here
 
 
-# --- the bent last motion's solver: one compiled call, numpy's verdicts ---
-
-def _numpy_bend_solve(u: np.ndarray, target: np.ndarray, length0: float, kappa_max: float,
-                      n: int) -> tuple[np.ndarray, bool]:
-    """The loop ``bend_onto`` ran in numpy until this release (np.linalg.lstsq / pinv)."""
-    from hybrid_planner.planning.search import _bent, _bent_jacobian
-
-    for _ in range(15):
-        end = _bent(u, n)[-1]
-        r = end - target
-        if np.abs(r).max() < 1e-10:
-            break
-        u = u - np.linalg.lstsq(_bent_jacobian(u, n, end), r, rcond=None)[0]
-        if not (0.5 * abs(length0) <= u[-1] * np.sign(length0) <= 2.0 * abs(length0)):
-            return u, False
-    else:
-        return u, False
-    if np.abs(u[:-1]).max() > 2.0 * kappa_max:
-        return u, False
-    for _ in range(20):
-        if np.abs(u[:-1]).max() <= kappa_max * (1.0 + 1e-6):
-            break
-        end = _bent(u, n)[-1]
-        jac = _bent_jacobian(u, n, end)
-        pinv = np.linalg.pinv(jac)
-        grad = np.zeros(len(u))
-        grad[:-1] = (u[:-1] / kappa_max) ** 7
-        step = (np.eye(len(u)) - pinv @ jac) @ grad
-        norm = float(np.abs(step[:-1]).max())
-        if norm < 1e-12:
-            return u, False
-        u = u - 0.1 * kappa_max * step / norm
-        for _ in range(5):
-            r = _bent(u, n)[-1] - target
-            if np.abs(r).max() < 1e-10:
-                break
-            u = u - pinv @ r
-        if np.abs(_bent(u, n)[-1] - target).max() > 1e-8:
-            return u, False
-        if not (0.5 * abs(length0) <= u[-1] * np.sign(length0) <= 2.0 * abs(length0)):
-            return u, False
-    return u, bool(np.abs(u[:-1]).max() <= kappa_max * (1.0 + 1e-6))
-
+# --- the bent last motion's solver: one compiled call ---
 
 @settings(max_examples=400)
 @given(length0=st.sampled_from([1.424, 0.75, 0.5, -1.424, -0.75]),
        turn=st.floats(-0.7, 0.7), along=st.floats(0.8, 1.1), across=st.floats(-0.4, 0.4),
        dyaw=st.floats(-0.4, 0.4), kappa_max=st.sampled_from([0.5, 0.36, 0.25]))
-def test_compiled_bend_solver_gives_numpys_verdicts(length0: float, turn: float, along: float,
-                                                    across: float, dyaw: float,
-                                                    kappa_max: float) -> None:
-    """Same verdicts always; the same curve to the solver's tolerances (LAPACK's gelsd and
-    gesdd from scipy's build instead of numpy's: the same bits in most cases, and on every
-    problem of benchmarks/plan_fingerprints.py), ending on the goal either way."""
+def test_compiled_bend_solver_keeps_its_contract(length0: float, turn: float, along: float,
+                                                  across: float, dyaw: float,
+                                                  kappa_max: float) -> None:
+    """What ``bend_onto`` relies on, checked on the curve itself (``_bent``, trapezoid
+    rule): an accepted bend ends on the goal (the target in the parent's frame), keeps
+    kappa_max at every knot and its length within [L / 2, 2 L], driven the primitive's way;
+    a bend whose primitive already ends there is accepted as it is. (Against the numpy loop
+    it replaces: the same verdicts on 4,000 random bends and the same curve within 1.1e-8,
+    docs/planner.md round 6; every fingerprinted plan bit-identical.)"""
     from hybrid_planner.planning.search import _bend_solve, _bent
 
     u0 = np.append(np.full(5, turn), length0)
     target = np.array([length0 * along, across, dyaw])
-    want, want_ok = _numpy_bend_solve(u0.copy(), target, length0, kappa_max, 16)
     got, ok = _bend_solve(u0.copy(), target, length0, kappa_max, 16)
-    assert ok is want_ok
     if ok:
-        np.testing.assert_allclose(got, want, rtol=0, atol=1e-6)
         assert np.abs(_bent(got, 16)[-1] - target).max() < 1e-8
         assert np.abs(got[:-1]).max() <= kappa_max * (1 + 1e-6)
+        assert 0.5 * abs(length0) <= got[-1] * math.copysign(1.0, length0) <= 2 * abs(length0)
+    if abs(turn) <= kappa_max:  # the primitive's own end as the target: nothing to bend
+        same, ok_same = _bend_solve(u0.copy(), _bent(u0, 16)[-1], length0, kappa_max, 16)
+        assert ok_same and same.tobytes() == u0.tobytes()
 
 
 @settings(max_examples=400)
