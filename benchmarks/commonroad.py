@@ -112,7 +112,7 @@ def closed_loop(files: list[Path], out_dir: Path, sensor_range_m: float | None =
                        sim_time_s=round(result.sim_time_s, 2),
                        wall_time_s=round(result.wall_time_s, 1), vehicles=len(s.vehicles),
                        late_vehicles=sum(v.appear_s > 0 for v in s.vehicles),
-                       desired_speed=s.ego.desired_speed)
+                       desired_speed=s.ego.desired_speed, sensor_range_m=s.sensor.range_m)
             if result.collision is not None:
                 row["collision_fault"] = collision_fault(result, s)
             ego = next(a for a in result.agents if a.id == "ego")
