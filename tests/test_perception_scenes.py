@@ -243,10 +243,11 @@ def test_the_compiled_association_equals_its_plain_python_form() -> None:
         dets = detect(s.points, DPARAMS, origin=s.origin)
         tracker.update(dets, 0.1 * i)
     states = tracker._states
+    # every track given a young track's reach (2.5 m), so that its gate is tried too
     table = np.array([[st.x[0], st.x[1], st.length, st.width, st.yaw, float(st.structure),
-                       float(st.hits), *st.anchor] for st in states])
+                       float(st.hits), *st.anchor, 2.5] for st in states])
     args = (table, *_detection_tables(dets), 1.5, 0.3, math.cos(math.radians(40)), 3.0, 0.3,
-            0.3, 0.1, 1e9)
+            0.3, 0.1, 1e9, 0.5)
     cost, meas = tk.associate(*args)
     if not hasattr(tk.associate, "py_func"):
         pytest.skip("numba is not installed: the kernels are the plain Python form")

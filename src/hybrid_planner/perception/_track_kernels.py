@@ -45,7 +45,8 @@ M_SIZE = 29
 
 # Columns of the track table given to ``associate``.
 T_X, T_Y, T_LEN, T_WID, T_YAW, T_STRUCT, T_HITS, T_ANCHOR = 0, 1, 2, 3, 4, 5, 6, 7  # 2 anchors
-T_SIZE = 9
+T_REACH = 9  # how far (m) a young track's object may have moved beyond the gates (0: none)
+T_SIZE = 10
 # Columns of the detection table.
 D_X, D_Y, D_LEN, D_WID, D_YAW, D_HAS_ORIGIN, D_OX, D_OY = 0, 1, 2, 3, 4, 5, 6, 7
 D_SIZE = 8
@@ -261,12 +262,17 @@ def measure(sx: float, sy: float, s_len: float, s_wid: float, s_yaw: float,
 def associate(tracks: np.ndarray, dets: np.ndarray, pts: np.ndarray, pstart: np.ndarray,
               edges: np.ndarray, estart: np.ndarray, gate_m: float, gate_margin_m: float,
               cos_gate: float, min_hits_confirmed: float, thin_m: float, full_tol: float,
-              noise_m: float, big: float) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover
+              noise_m: float, big: float, shape_tol: float = 0.5
+              ) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover
     """The association costs of every track (rows of ``tracks``, columns ``T_*``) with every
     detection (rows of ``dets``, columns ``D_*``; returns ``pts[pstart[j]:pstart[j + 1]]``,
     silhouette edges ``edges[estart[j]:estart[j + 1]]``) and their measurements
     (n_tracks, n_dets, ``M_SIZE``). A pair outside the gates costs ``big``. The gates and
-    the cost are those of ``Tracker.update`` (module docstring of ``tracking``)."""
+    the cost are those of ``Tracker.update`` (module docstring of ``tracking``); a track
+    with a reach (``T_REACH`` > 0, a young track) also takes a detection outside them that
+    lies at most that far beyond, displaced along one of the track's axes (within
+    ``gate_margin_m`` across it) and of the track's extents within ``shape_tol``, at the
+    cost of a detection that shares none of its returns with the track's box."""
     n_t = tracks.shape[0]
     n_d = dets.shape[0]
     cost = np.full((n_t, n_d), big)
@@ -278,7 +284,8 @@ def associate(tracks: np.ndarray, dets: np.ndarray, pts: np.ndarray, pstart: np.
         sx, sy = tracks[i, T_X], tracks[i, T_Y]
         s_len, s_wid, s_yaw = tracks[i, T_LEN], tracks[i, T_WID], tracks[i, T_YAW]
         structure = tracks[i, T_STRUCT] != 0.0
-        reach = gate_m + max(s_len, s_wid)
+        extra = 0.0 if structure else tracks[i, T_REACH]
+        reach = gate_m + extra + max(s_len, s_wid)
         c, s = math.cos(s_yaw), math.sin(s_yaw)
         hl = 0.5 * s_len + gate_margin_m
         hw = 0.5 * s_wid + gate_margin_m
@@ -293,6 +300,7 @@ def associate(tracks: np.ndarray, dets: np.ndarray, pts: np.ndarray, pstart: np.
                 share = 1.0
             else:
                 inside = 0
+                near = 0
                 for q in range(a, b):
                     dx = pts[q, 0] - sx
                     dy = pts[q, 1] - sy
@@ -300,8 +308,11 @@ def associate(tracks: np.ndarray, dets: np.ndarray, pts: np.ndarray, pstart: np.
                     v = -s * dx + c * dy
                     if abs(u) <= hl and abs(v) <= hw:
                         inside += 1
+                    elif extra > 0.0 and ((abs(u) <= hl + extra and abs(v) <= hw)
+                                          or (abs(u) <= hl and abs(v) <= hw + extra)):
+                        near += 1
                 share = inside / n_pts
-                if share <= 0.0:
+                if share <= 0.0 and near == 0:
                     continue
                 if (n_pts >= 5 and tracks[i, T_HITS] >= min_hits_confirmed
                         and abs(math.cos(2.0 * (dets[j, D_YAW] - s_yaw))) < cos_gate):
@@ -310,8 +321,22 @@ def associate(tracks: np.ndarray, dets: np.ndarray, pts: np.ndarray, pstart: np.
             measure(sx, sy, s_len, s_wid, s_yaw, tracks[i, T_ANCHOR:T_ANCHOR + 2], dets[j],
                     pts[a:b], edges[estart[j]:estart[j + 1]], thin_m, full_tol, noise_m, m)
             d = math.hypot(m[M_CENTER] - sx, m[M_CENTER + 1] - sy)
-            if d > gate_m:
-                continue
+            if share <= 0.0 or d > gate_m:
+                # Beyond the gates: only a young track's object driving along one of its
+                # axes, with the same extents (a face seen end-on moves away from its box
+                # by its speed times the scan period; the prior velocity of a new track is 0).
+                if extra <= 0.0:
+                    continue
+                du = abs(c * (m[M_CENTER] - sx) + s * (m[M_CENTER + 1] - sy))
+                dv = abs(-s * (m[M_CENTER] - sx) + c * (m[M_CENTER + 1] - sy))
+                if min(du, dv) > gate_margin_m or max(du, dv) > gate_m + extra:
+                    continue
+                odd = int(np.rint(wrap(s_yaw - dets[j, D_YAW]) / _HALF_PI)) % 2 == 1
+                along = dets[j, D_WID] if odd else dets[j, D_LEN]
+                across = dets[j, D_LEN] if odd else dets[j, D_WID]
+                if abs(along - s_len) > shape_tol or abs(across - s_wid) > shape_tol:
+                    continue
+                share = 0.0
             if structure:
                 cost[i, j] = d
             else:

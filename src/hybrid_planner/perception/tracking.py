@@ -37,7 +37,14 @@ Association is one-to-one (Hungarian) within three gates: the centre distance
 a track never reaches over to a neighbour's returns) and, for confirmed tracks and
 detections of 5 or more returns, the heading modulo 90 deg (``gate_heading_deg``). A
 detection outside every gate starts a new track: a jump is never given to a track as
-velocity.
+velocity. A young track (fewer than ``min_hits_confirmed`` detections, not moving, a face of
+at least ``young_min_face_m``) knows nothing of its velocity yet (a new one predicts with
+v = 0), so a car seen end-on, whose face moves by its speed x dt between scans, would leave
+those gates every scan; such a track also takes a detection beyond them whose measured
+centre lies within ``gate_m`` plus its reach (``_reach``: ``young_max_speed_mps`` x dt,
+then ``young_gate_sigmas`` standard deviations of its velocity x dt) along one of its axes
+and within ``gate_margin_m`` across it, with its extents within ``young_shape_tol_m``, at
+the cost of a pair sharing no return with the box (any pair within the gates wins).
 
 Motion needs evidence: the measured centres of the last ``motion_window_s`` are fitted with
 straight lines, over the whole window and over each half (the fits' scatter at least the
@@ -111,6 +118,10 @@ class TrackerParams:
     car_width_m: float = 1.7
     car_min_face_m: float = 1.0
     free_margin_m: float = 0.1
+    young_max_speed_mps: float = 25.0
+    young_gate_sigmas: float = 3.0
+    young_shape_tol_m: float = 0.5
+    young_min_face_m: float = 0.5
 
     def __post_init__(self) -> None:
         for name in (
@@ -139,7 +150,8 @@ class TrackerParams:
         for name in ("gate_margin_m", "motion_noise_m", "motion_t_min", "motion_filter_sigmas",
                      "hidden_depth_m",
                      "hidden_min_face_m", "car_length_m", "car_width_m", "car_min_face_m",
-                     "free_margin_m"):
+                     "free_margin_m", "young_max_speed_mps", "young_gate_sigmas",
+                     "young_shape_tol_m", "young_min_face_m"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"{name} must be >= 0")
@@ -261,13 +273,14 @@ class Tracker:
             for i, s in enumerate(self._states):
                 table[i, :_tk.T_ANCHOR] = (s.x[0], s.x[1], s.length, s.width, s.yaw,
                                            float(s.structure), float(s.hits))
-                table[i, _tk.T_ANCHOR:] = s.anchor
+                table[i, _tk.T_ANCHOR:_tk.T_REACH] = s.anchor
+                table[i, _tk.T_REACH] = self._reach(s, t - s.last_t)
             det_table, pts, pstart, edges, estart = _detection_tables(dets)
             cost, meas = _tk.associate(
                 table, det_table, pts, pstart, edges, estart, prm.gate_m, prm.gate_margin_m,
                 math.cos(2.0 * math.radians(prm.gate_heading_deg)),
                 float(prm.min_hits_confirmed), prm.thin_m, prm.full_side_tolerance_m,
-                prm.measurement_std_m, big)
+                prm.measurement_std_m, big, prm.young_shape_tol_m)
             from scipy.optimize import linear_sum_assignment
 
             rows, cols = linear_sum_assignment(cost)
@@ -288,6 +301,22 @@ class Tracker:
             and (s.last_t == t or s.hits >= prm.min_hits_confirmed)
         ]
         return tuple(self._export(s, t) for s in self._states)
+
+    def _reach(self, s: _State, dt: float) -> float:
+        """How far (m) beyond the gates a young track (fewer than ``min_hits_confirmed``
+        detections, not structure) may find its object ``dt`` after its last update: a
+        track seen once knows nothing of its velocity (its prior is 0), so up to
+        ``young_max_speed_mps`` x dt; after that ``young_gate_sigmas`` standard deviations
+        of its velocity estimate (the larger axis of the covariance) x dt, at most that."""
+        prm = self.params
+        if (s.structure or s.moving or s.hits >= prm.min_hits_confirmed or dt <= 0.0
+                or max(s.length, s.width) < prm.young_min_face_m):
+            return 0.0
+        if s.hits <= 1:
+            return prm.young_max_speed_mps * dt
+        a, b, d = float(s.P[2, 2]), float(s.P[2, 3]), float(s.P[3, 3])
+        big = 0.5 * (a + d) + math.sqrt(0.25 * (a - d) ** 2 + b * b)
+        return min(prm.young_max_speed_mps, prm.young_gate_sigmas * math.sqrt(big)) * dt
 
     # -- filter -----------------------------------------------------------------------------
 
