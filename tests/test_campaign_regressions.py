@@ -14,7 +14,10 @@ drive is the same on a loaded machine as on an idle one; the campaigns ran with 
 - ``unstructured-s524287-0010`` (``timeout``): stopped by the last guard turned 43 deg towards
   the bounds, a corner 0.022 m from them, closer than the start rung's tight margin allowed;
   ``stuck`` replans INVALID_START from 6 s to the end (sim/ladder.py ``start_map_margin``;
-  tests/test_passing_close.py).
+  tests/test_passing_close.py). Since the tracker's anchors (session 6) it timed out again:
+  the start rung's plan (0.011 m from the map allowed) was flagged by the danger check's map
+  test (0.02 m) every period; the map checks now keep to the rung's margin on its first
+  metres, and the last guard follows the steering arc there (sim/loop.py ``map_margin``).
 - ``unstructured-s524287-0073`` (``timeout``): near the goal, blocked by a box corner seen late,
   forward-only replans looped 20-27 m round the three boxes, twice, at the thin margin's
   creep speed; a plan with reverse allowed was 3.7 m with one cusp (sim/loop.py
@@ -137,9 +140,14 @@ def _bounds_clearance(scenario, states) -> float:  # type: ignore[no-untyped-def
 def test_regression_stop_turned_two_centimetres_from_the_bounds_backs_out() -> None:
     scenario, r = _drive("unstructured", 524287, 10)
     assert r.outcome == "reached_goal" and r.collision is None
-    # it had stood there (the last guard), then a stuck replan found a way back out
+    # it had stood there (the last guard), then a stuck replan found a way out (since the
+    # tracker's anchors, issue 16 round 6, it stops there turned 46 deg, 0.022 m from the
+    # bound, and the start rung's plan drives forwards away along an arc: the map checks
+    # keep to the rung's own map margin and the last guard follows the arc on its first
+    # metres; before, the `map` check flagged that plan every period to the end)
     stuck = [p for p in r.plans if p.reason == "stuck"]
-    assert stuck and stuck[0].status == "FOUND" and r.direction_changes >= 1
+    assert stuck and stuck[0].status == "FOUND" and stuck[0].margin_m == 0.05
+    assert not [p for p in r.plans if p.reason == "map"]
     assert _bounds_clearance(scenario, r.agents[0].states) > 0.0
 
 

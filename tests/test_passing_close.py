@@ -23,6 +23,7 @@ from hybrid_planner.sim.danger import (
     assess,
     box_distance,
     contact_ahead,
+    sample_polylines,
 )
 from hybrid_planner.sim.ladder import LadderParams, MarginLadder, start_map_margin
 from hybrid_planner.vehicle import VehicleGeometry
@@ -193,6 +194,9 @@ def test_ladder_backs_out_of_a_turned_stop_closer_to_the_bounds_than_the_tight_m
     assert abs(start_map_margin(prob, lp.tight_start_margin_m) - 0.011) < 1e-9
     out = MarginLadder(base, lp).plan(prob, reverse=True)
     assert out.result.found and out.thin
+    # the answer says how close to the map it was allowed to come (the loop's map checks
+    # keep to that on the plan's first metres: test_map_checks_keep_a_start_rungs_margin)
+    assert out.map_margin_m is not None and abs(out.map_margin_m - 0.011) < 1e-9
     assert np.any(np.asarray(out.result.directions) < 0)  # it backs away from the bound
     world = Polygon([(0, 0), (20, 0), (20, 20), (0, 20)])
     for q in np.asarray(out.result.path):
@@ -233,3 +237,20 @@ def test_ladder_plans_out_of_a_start_within_the_fallback_margin_of_a_track_box()
     no_rung = MarginLadder(base, lp).plan(prob, start_rung=False)
     assert no_rung.result.status is PlanStatus.INVALID_START
     assert no_rung.margin_m == lp.fallback_margin_m
+
+
+def test_map_checks_keep_a_start_rungs_margin() -> None:
+    """A straight path 0.015 m beside the bounds crosses the map at the danger check's hard
+    margin (0.02 m), not at a start rung's 0.011 m (unstructured-s524287-0010: the plan out
+    of a stop 0.022 m from the bounds was flagged, re-planned and flagged every period)."""
+    p = DangerParams()
+    y = 20.0 - 0.5 * G.width - 0.015  # the footprint's side 0.015 m from y = 20
+    ahead = np.array([[2.0 + 0.1 * k, y, 0.0] for k in range(40)])
+    frame = sample_polylines([np.array([[0.0, 20.0], [30.0, 20.0]])], 0.1)
+    d = assess(ahead, np.zeros((0, 2)), (), G, p, 0.3, frame, now=0)
+    assert d.crosses_map and d.hard
+    relieved = assess(ahead, np.zeros((0, 2)), (), G, p, 0.3, frame, now=0, map_margin_m=0.011)
+    assert not relieved.crosses_map and not relieved.blocked
+    # a larger map margin than the hard one changes nothing
+    assert assess(ahead, np.zeros((0, 2)), (), G, p, 0.3, frame, now=0,
+                  map_margin_m=0.5).crosses_map

@@ -152,19 +152,23 @@ def moving_returns(points: FloatArray, tracks: Sequence[Track], track_margin_m: 
 
 def assess(ahead: FloatArray, points: FloatArray, tracks: Sequence[Track],
            geom: VehicleGeometry, p: DangerParams, track_margin_m: float,
-           map_points: FloatArray | None = None, now: int | None = None) -> Danger:
+           map_points: FloatArray | None = None, now: int | None = None,
+           map_margin_m: float | None = None) -> Danger:
     """The :class:`Danger` of following the poses ``ahead`` among ``points`` and ``tracks``,
     and across the known ``map_points``. ``now``: the index in ``ahead`` of the path's pose
     where the ego is; static returns that the path does not bring closer than they already
-    are there are not danger (:func:`approached`)."""
+    are there are not danger (:func:`approached`). ``map_margin_m``: the margin towards the
+    map instead of ``hard_margin_m`` when smaller (the first metres of a start rung's plan,
+    which keeps only that much from the map: sim/ladder.py)."""
     moving = moving_returns(points, tracks, track_margin_m)
     static_pts = points[~moving]
     if now is not None and len(static_pts) and len(ahead):
         static_pts = static_pts[approached(ahead[now], ahead[now:], static_pts, geom,
                                            p.block_margin_m)]
     g = geom
+    to_map = p.hard_margin_m if map_margin_m is None else min(p.hard_margin_m, map_margin_m)
     crosses_map = map_points is not None and points_in_swept_footprint(
-        ahead, map_points, g.length, g.width, g.rear_overhang, p.hard_margin_m)
+        ahead, map_points, g.length, g.width, g.rear_overhang, to_map)
     blocked = crosses_map or points_in_swept_footprint(
         ahead, static_pts, g.length, g.width, g.rear_overhang, p.block_margin_m)
     # Blocked only within the margin (not inside the footprint itself): the path is still

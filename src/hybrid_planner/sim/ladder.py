@@ -133,6 +133,9 @@ class LadderResult:
     plan_time_s: float  # of all rungs tried
     thin: bool  # the margin is thinner than R_coll
     skipped: bool = False  # not planned at all: the budget was spent (``spent``)
+    # the margin towards the bounds and road boundaries of the start rung that gave
+    # ``result`` (None: the planner's own, every other rung)
+    map_margin_m: float | None = None
 
 
 class MarginLadder:
@@ -205,10 +208,10 @@ class MarginLadder:
             # (unstructured-s980061-0018: a creep ended 0.05 m from a track box, every plan
             # from there INVALID_START).
             obstacles = tuple(o for o in problem.obstacles if polygon_distance(o, fp) > rung)
+            map_margin = start_map_margin(problem, min(prm.boundary_margin_m,
+                                                       p.tight_start_margin_m))
             res = run(replace(problem, points=pts, obstacles=obstacles),
-                      prm.replace(safety_margin_m=rung,
-                                  boundary_margin_m=start_map_margin(
-                                      problem, min(prm.boundary_margin_m,
-                                                   p.tight_start_margin_m))))
+                      prm.replace(safety_margin_m=rung, boundary_margin_m=map_margin))
             total += res.plan_time_s
+            return LadderResult(res, rung, total, True, map_margin_m=map_margin)
         return LadderResult(res, rung, total, True)

@@ -436,6 +436,10 @@ class ClosedLoop:
         self.clock: Callable[[], float] = time.perf_counter  # (tests put a fake clock here)
         self.cpu_clock: Callable[[], float] = time.process_time
         self.call_times: list[float] = []
+        self.last_ladder: LadderResult | None = None  # of the last planning request
+        # (arc length up to which, margin): a start rung's plan keeps only this margin from
+        # the map on its first thin_slow_m; the map checks keep to it there
+        self.map_relief: tuple[float, float] | None = None
         self.call_cpu: list[float] = []
         self.traffic_contacts: list[dict[str, object]] = []
         self.touched_pairs: set[tuple[str, str]] = set()
@@ -510,6 +514,7 @@ class ClosedLoop:
             took = alt.result.found and self.manoeuvre_cost(alt.result) < out.result.length_m
             out = replace(alt if took else out, plan_time_s=out.plan_time_s + alt.plan_time_s)
         res = out.result
+        self.last_ladder = out
         self.plan_times.append(out.plan_time_s)
         self.plans.append(PlanRecord(self.t, reason.value, res.status.name, out.plan_time_s,
                                      res.expanded_nodes, (start.x, start.y, start.yaw),
@@ -675,7 +680,7 @@ class ClosedLoop:
         ahead, s_ahead = self.ahead()
         danger = assess(ahead, self.pts, self.tracks, self.ego_geom, p.danger,
                         self.velocity_params.track_margin_m, self.near_map(),
-                        now=self.now_index(s_ahead))
+                        now=self.now_index(s_ahead), map_margin_m=self.map_margin())
         settle = p.behaviour.track_settle_s
         settled = not any(
             tr.age_s < settle and math.hypot(tr.box.center[0] - ego.x, tr.box.center[1] - ego.y)
@@ -754,6 +759,13 @@ class ClosedLoop:
         if new is not None:
             self.follow = f = new
             self.paths.append(new.poses)
+            lr = self.last_ladder
+            # a start rung's plan out of a stop near the map keeps less than the hard margin
+            # from it on its first metres: the map checks keep to that there, or they flag it,
+            # re-plan, flag it, every period (unstructured-s524287-0010, a stop 0.022 m from
+            # the bounds: the plan passes them at 0.017 m, with 0.011 m allowed)
+            self.map_relief = (new.s + p.behaviour.thin_slow_m, lr.map_margin_m) \
+                if lr is not None and lr.map_margin_m is not None else None
             self.on_reference = False
             self.control_tracker.set_path(f.follow_path)
             f.locate(ego.x, ego.y, 0, hint=False)
@@ -836,6 +848,12 @@ class ClosedLoop:
                 out.append((Pose(float(x), float(y), float(yaw)), k * step))
         return out
 
+    def map_margin(self) -> float | None:
+        """The margin towards the map on the first metres of a start rung's plan (None: the
+        danger check's own hard margin)."""
+        relief = self.map_relief
+        return relief[1] if relief is not None and self.follow.s < relief[0] else None
+
     @property
     def last_thin(self) -> bool:
         """Whether the last plan needed a margin thinner than R_coll."""
@@ -872,8 +890,10 @@ class ClosedLoop:
             ahead, _ = self.ahead()
             m = self.near_map()
             g = self.ego_geom
+            relief = self.map_margin()
             crossing = m[swept_mask(ahead, m, g.length, g.width, g.rear_overhang,
-                                    p.danger.hard_margin_m)]
+                                    p.danger.hard_margin_m if relief is None
+                                    else min(relief, p.danger.hard_margin_m))]
             if len(crossing):
                 obstacle_pts = np.concatenate([obstacle_pts, crossing], axis=0)
         cmd = self.control_tracker.command(ego, self.dt, obstacle_pts, movers,
@@ -893,9 +913,14 @@ class ClosedLoop:
             # kerb (DEU_Flensburg crawled so). Static returns, reversing and planned paths keep
             # the straight motion: on a planned detour the straight guard is what holds the
             # ego back before it commits further into the other lane
-            # (tests/test_closed_loop.py, the oncoming car that appears mid-pass).
+            # (tests/test_closed_loop.py, the oncoming car that appears mid-pass). The arc too
+            # on the first metres of a start rung's plan out of a stop at the map (driven at
+            # the creep speed): the car turned towards the bound it stopped 0.022 m from turns
+            # away from it along the plan, which the straight guard took for driving into it
+            # (unstructured-s524287-0010 stood there to the end).
             pose = (ego.x, ego.y, ego.yaw)
-            arc = cmd.steer_rad if moving > 0 and self.on_reference else 0.0
+            arc = cmd.steer_rad if moving > 0 and (self.on_reference
+                                                   or self.map_margin() is not None) else 0.0
             if contact_ahead(pose, moving, reach, self.static_pts, self.ego_geom) or \
                     arc_contact(pose, moving, reach, arc, self.near_map(), self.ego_geom):
                 accel = -float(np.sign(v)) * self.limits.max_decel_mps2 if abs(v) > 1e-3 \
