@@ -135,11 +135,10 @@ def test_rear_ended_before_now_keeps_up(name: str) -> None:
 
 
 # The drives that still collide, and why (docs/benchmarks.md, "CommonRoad closed loop").
-_END_ON = ("a leader driving straight ahead is never tracked (a new track every scan: the "
-           "tracker's overlap gate with a zero-velocity prior), its returns are static and the "
-           "ego brakes for it; a recorded follower hits it (perception, issue 16)")
-KNOWN = {"DEU_Backnang-9_1_T-1": _END_ON, "DEU_Ibbenbueren-10_2_T-1": _END_ON,
-         "ZAM_Tutorial-1_2_T-1": _END_ON}
+KNOWN = {"DEU_Backnang-9_1_T-1": (
+    "the junction gate holds the ego at its stop line to look along lanes with the right of way "
+    "that its 17 m sensor cannot see far enough (sim/junction.py, unseen), and the recorded "
+    "follower 10 m behind, which does not stop, drives into it")}
 
 
 def _every_problem() -> list[tuple[str, int]]:
