@@ -692,7 +692,9 @@ class ClosedLoop:
         if self.half_lane is None:
             close = standing_close((ego.x, ego.y, ego.yaw), self.ego_geom, self.tracks,
                                    self.ever_moved, p.lane)
-            occupant = self.goal_occupant_close()
+            # read only while waiting for an occupied goal (behaviour.behave: goal_wait, which
+            # only after_plan changes): ~5 ms of polygon distances a period otherwise
+            occupant = self.state.goal_wait and self.goal_occupant_close()
         else:
             poses, s_vals = self.ahead()
             lane = lane_view(poses, s_vals, (ego.x, ego.y, ego.yaw), f.s, self.reference,
