@@ -57,6 +57,7 @@ drive is the same on a loaded machine as on an idle one; the campaigns ran with 
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -203,12 +204,18 @@ def test_regression_ego_waiting_for_its_goal_in_the_way_of_the_car_on_it_gives_w
     end = np.asarray(scenario.vehicles[0].path)[-1]
     assert math.hypot(*(car.states[-1, 1:3] - end)) < 1.5 + car.length
     # never touched (shapely footprints at every common step)
+    assert _least_gap(scenario, r, "crossing1") > 0.0
+
+
+def _least_gap(scenario: Any, r: Any, car_id: str) -> float:
+    """The least distance between the ego's and the first traffic vehicle's footprints
+    (shapely) over the steps both have."""
     ego = next(a for a in r.agents if a.id == "ego")
-    n = min(len(ego.states), len(car.states))
+    car = next(a for a in r.agents if a.id == car_id)
     g, c = scenario.ego.vehicle, scenario.vehicles[0].vehicle
-    gap = min(Polygon(g.corners(*ego.states[i, 1:4])).distance(
+    n = min(len(ego.states), len(car.states))
+    return min(Polygon(g.corners(*ego.states[i, 1:4])).distance(
         Polygon(c.corners(*car.states[i, 1:4]))) for i in range(n))
-    assert gap > 0.0
 
 
 def test_regression_no_start_rung_beside_a_vehicle_so_no_turn_into_it() -> None:
@@ -217,13 +224,7 @@ def test_regression_no_start_rung_beside_a_vehicle_so_no_turn_into_it() -> None:
     # (since the tracker's anchors, issue 16 round 6, the ego yields to the car from 4.8 s
     # to 13.2 s and never comes that close: the start rung beside a vehicle is unit-tested
     # in tests/test_passing_close.py; here the drive stays collision-free)
-    ego = next(a for a in r.agents if a.id == "ego")
-    car = next(a for a in r.agents if a.id == "leading1")
-    g, c = scenario.ego.vehicle, scenario.vehicles[0].vehicle
-    n = min(len(ego.states), len(car.states))
-    gap = min(Polygon(g.corners(*ego.states[i, 1:4])).distance(
-        Polygon(c.corners(*car.states[i, 1:4]))) for i in range(n))
-    assert gap > 0.0
+    assert _least_gap(scenario, r, "leading1") > 0.0
 
 
 def test_regression_waiting_for_the_goal_beside_a_car_tracked_anew_on_it_gives_way() -> None:
