@@ -294,7 +294,6 @@ class SimulateRunner:
                 rec["replay_error"] = f"{type(exc).__name__}: {exc}"
         return rec
 
-
     def _with_artifacts(self, scenario: Scenario, seed: int) -> Record:
         import tempfile
 
