@@ -85,7 +85,7 @@ def _child(folder: str, n: int, mode: str) -> None:
     from hybrid_planner.evaluation.report import write_report
     from hybrid_planner.evaluation.summary import summarize
 
-    base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    base = _peak_rss_mb()
     t0 = time.perf_counter()
     run = run_campaign(tasks_from_generator("unstructured", n, 1), folder)
     assert run.skipped == n and run.ran == 0
@@ -101,9 +101,8 @@ def _child(folder: str, n: int, mode: str) -> None:
         write_report(folder, records, summary)
         write_html_report(folder, records, summary)
     wall = time.perf_counter() - t0
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    print(json.dumps({"baseline_rss_mb": round(base / 1024, 1),
-                      "peak_rss_mb": round(peak / 1024, 1),
+    peak = _peak_rss_mb()
+    print(json.dumps({"baseline_rss_mb": base, "peak_rss_mb": peak,
                       "report_time_s": round(wall, 2), "count": summary["count"]}))
 
 

@@ -163,6 +163,8 @@ def main() -> None:
                     help="drive N generated scenes per environment instead (CPU per scenario)")
     ap.add_argument("--gen-seed", type=int, default=1)
     args = ap.parse_args()
+    if args.cprofile and args.no_stages:
+        ap.error("--cprofile profiles the staged runs: it cannot be used with --no-stages")
     warm_up()
     if args.generated:
         generated(args.generated, args.gen_seed)
