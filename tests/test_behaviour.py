@@ -10,13 +10,15 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from hybrid_planner.geometry import Pose
+from hybrid_planner.geometry import OrientedBox, Pose
+from hybrid_planner.perception import Track
 from hybrid_planner.planning import PlannerParams, PlanningProblem, warm_up
 from hybrid_planner.sim.behaviour import (
     Behaviour,
     BehaviourParams,
     BehaviourState,
     Danger,
+    LaneView,
     Observation,
     PlanOutcome,
     ReplanReason,
@@ -501,3 +503,82 @@ def test_regression_semistructured_replan_with_nothing_ahead_asks_the_planner() 
     assert np.hypot(path[0, 0] - 12.0, path[0, 1] - 9.1) < 1e-6
     goal = scenario.ego.goal
     assert np.hypot(path[-1, 0] - goal.x, path[-1, 1] - goal.y) <= 0.5
+
+
+# ------------------------------------------------------------------ a give-way run into
+def test_regression_a_give_way_that_runs_into_a_vehicle_stops_and_is_planned_again() -> None:
+    """semistructured-s1-0075: the forward leg of a give-way (planned 4 s before, against the
+    traffic's next 2 s) turned back towards the oncoming car; the static block beyond the
+    give-way's end hid the car (``by_traffic`` only when not blocked) and the manoeuvre drove
+    on into it. Something in the way of the give-way piece itself: stop, then plan the
+    give-way again from the standstill (reverse allowed), at the retry rate; what blocks only
+    beyond the piece's end (the obstacle it gives way behind) is no reason."""
+    lane = LaneView(leaves_lane=True, conflict=True)
+    state = BehaviourState(mode=Behaviour.MANOEUVRE, manoeuvre_until_s=4.96,
+                           give_way_until_s=4.98, give_way_t=5.4, last_try_t=5.4)
+
+    def at(t: float, s: float, speed: float, hard_m: float = math.inf,
+           traffic_m: float = math.inf) -> Observation:
+        d = Danger(blocked=True, hard=True, hard_ahead_m=hard_m, traffic_ahead_m=traffic_m)
+        return replace(obs(t=t, danger=d, s=s, traffic=True), speed_mps=speed, lane=lane)
+
+    # the obstacle 3.9 m ahead, beyond the piece's end (4.98): drive on, no plan
+    state, action, _ = behave(state, at(10.0, 3.1, 0.84, hard_m=3.9), P)
+    assert action.replan is None and not state.braking_to_give_way
+    assert state.mode is Behaviour.MANOEUVRE and preferred_speed(state, 3.1, 1.8, P) == 1.8
+    # ... nor a vehicle beyond it
+    _, action, _ = behave(state, at(10.0, 3.1, 0.84, hard_m=3.9, traffic_m=2.0), P)
+    assert action.replan is None
+    # the car's returns 1.19 m ahead, inside the piece: brake (no plan from a moving pose)
+    state, action, _ = behave(state, at(10.2, 3.1, 0.84, hard_m=3.9, traffic_m=1.19), P)
+    assert action.replan is None and state.braking_to_give_way
+    assert preferred_speed(state, 3.1, 1.8, P) == 0.0
+    # standing: the give-way again, with reverse
+    state, action, _ = behave(state, at(10.6, 3.4, 0.0, hard_m=3.6, traffic_m=0.36), P)
+    assert action.replan is ReplanReason.GIVE_WAY and action.reverse
+    assert not state.braking_to_give_way
+    done, changes = after_plan(state, at(10.6, 3.4, 0.0), PlanOutcome(
+        found=True, s_m=0.0, manoeuvre_until_s=1.5, give_way_until_s=1.5), P)
+    assert done.mode is Behaviour.MANOEUVRE and done.give_way_until_s == 1.5
+    assert changes[-1].reason == "planned a reverse manoeuvre to give way"
+    # not planned again within the retry period, if the new one is run into at once
+    _, action, _ = behave(done, at(10.6 + P.retry_period_s - 0.2, 0.0, 0.0, traffic_m=0.3), P)
+    assert action.replan is None
+    _, action, _ = behave(done, at(10.6 + P.retry_period_s, 0.0, 0.0, traffic_m=0.3), P)
+    assert action.replan is ReplanReason.GIVE_WAY
+    # a static return inside the piece is run into as well
+    _, action, _ = behave(done, at(12.0, 0.2, 0.0, hard_m=0.5), P)
+    assert action.replan is ReplanReason.GIVE_WAY
+    # not giving way (a plain manoeuvre): the same danger is the usual BLOCKED replan
+    plain = replace(state, give_way_until_s=-math.inf)
+    _, action, _ = behave(plain, replace(at(10.6, 3.4, 0.0, hard_m=3.6, traffic_m=0.36),
+                                         lane=LaneView()), P)
+    assert action.replan is ReplanReason.BLOCKED
+
+
+def test_danger_says_how_far_ahead_the_hard_block_and_the_traffic_are() -> None:
+    """``hard_ahead_m`` / ``traffic_ahead_m`` along the path from the ego's pose; a vehicle's
+    returns are traffic whether or not a static return blocks too (``by_traffic`` stays the
+    old "not blocked, but traffic")."""
+    poses, s = _straight()  # along y = 0, a pose every 0.25 m
+    g = VehicleGeometry()  # the front 2.5 m ahead of the rear axle
+    car = Track(id=7, box=OrientedBox((6.5, 0.5), 3.0, 1.5, math.pi), velocity=(-0.9, 0.0),
+                speed=0.9, is_moving=True, age_s=2.0, hits=20, time_since_update_s=0.0,
+                points=np.zeros((0, 2)))
+    side = np.array([[5.0, 0.5], [6.0, 0.5], [7.0, 0.5]])  # returns of the car's rear face
+    wall = np.array([[12.0, 0.0], [12.0, 0.2]])  # static, farther on
+    pts = np.concatenate([side, wall])
+    now = 4  # the ego at s = 1.0
+    d = assess(poses, pts, (car,), g, DangerParams(), 0.3, now=now, s_ahead=s)
+    assert d.blocked and d.hard and not d.by_traffic
+    # the wall: reached when the front (2.5 m ahead) is at x = 12 - hard margin
+    assert d.hard_ahead_m == pytest.approx(12.0 - 2.5 - 1.0, abs=0.25)
+    # the car: its nearest return 5.0, the front + block margin there
+    assert d.traffic_ahead_m == pytest.approx(5.0 - 2.5 - 1.0, abs=0.25)
+    # the car alone: by_traffic, no hard block
+    d = assess(poses, side, (car,), g, DangerParams(), 0.3, now=now, s_ahead=s)
+    assert d.by_traffic and not d.blocked and d.hard_ahead_m == math.inf
+    assert d.traffic_ahead_m < math.inf
+    # without the arc lengths: both unknown (inf), as before
+    d = assess(poses, pts, (car,), g, DangerParams(), 0.3)
+    assert d.hard_ahead_m == math.inf and d.traffic_ahead_m == math.inf

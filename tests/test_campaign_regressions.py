@@ -52,6 +52,16 @@ drive is the same on a loaded machine as on an idle one; the campaigns ran with 
   car was tracked anew there, too slow to count as moving: no vehicle for the ego. Waiting
   for an occupied goal, what stands on it within 1.5 m of the ego, it gives way too
   (sim/behaviour.py ``goal_wait``, ``Observation.goal_occupant_close``).
+- ``semistructured-s1-0075`` (``collision``, the validation seed, since the tracker's anchors
+  of session 6): giving way to an oncoming car, the ego drove a give-way planned 4 s before
+  whose forward leg turned back towards the car (the plan keeps out of the traffic's next 2 s
+  only); the danger check's static block 4 m ahead (the obstacle beyond the give-way's end)
+  hid the car's returns in the leg's sweep (``by_traffic`` only when not blocked), the
+  velocity planner saw the car only along the 1.45 m leg, up to its cusp, and nothing else
+  stopped for a moving track: into the car, which B-ORCA had stopped, at 10.95 s. The ego
+  now stops before any vehicle on its path that does not drive away (sim/loop.py
+  ``traffic_stop``), and a give-way whose own piece runs into something is planned again from
+  where the ego stands (sim/behaviour.py ``way_blocked``; tests/test_behaviour.py).
 """
 
 from __future__ import annotations
@@ -199,10 +209,13 @@ def test_regression_ego_waiting_for_its_goal_in_the_way_of_the_car_on_it_gives_w
     # through 11-17 s and stands near the goal for 1 s at most: no standoff, no give-way
     # needed; the give-way off a road is unit-tested in tests/test_lane.py,
     # test_standing_close_off_a_road_is_the_same_test_and_the_give_way_goals_are_the_trail)
-    # the car left the goal and drove on to the end of its path (left the scene there)
+    # the car was not held for good: it left the goal and drove on to the end of its path
+    # (left the scene there), or it still drives on when the ego arrives (since session 7's
+    # stop before vehicles on the path the ego arrives at 33.3 s, the car at 0.8 m/s)
     car = next(a for a in r.agents if a.id == "crossing1")
     end = np.asarray(scenario.vehicles[0].path)[-1]
-    assert math.hypot(*(car.states[-1, 1:3] - end)) < 1.5 + car.length
+    assert (math.hypot(*(car.states[-1, 1:3] - end)) < 1.5 + car.length
+            or car.states[-1, 4] > 0.5)
     # never touched (shapely footprints at every common step)
     assert _least_gap(scenario, r, "crossing1") > 0.0
 
@@ -234,3 +247,16 @@ def test_regression_waiting_for_the_goal_beside_a_car_tracked_anew_on_it_gives_w
     # waits: no standoff, no give-way needed; the transition is unit-tested in
     # tests/test_behaviour.py, test_regression_waiting_for_the_goal_beside_what_stands_on_it_...)
     assert [p.t for p in r.plans if p.status == "INVALID_GOAL"]
+
+
+def test_regression_a_give_way_that_turns_back_towards_the_oncoming_car_stops_and_replans() -> None:
+    scenario, r = _drive("semistructured", 1, 75)
+    assert r.outcome == "reached_goal" and r.collision is None and r.min_clearance_m > 0.0
+    # never touched the oncoming car (shapely footprints at every common step)
+    assert _least_gap(scenario, r, "oncoming1") > 0.0
+    # the give-way, run into the car on its forward leg, was planned again from a standstill
+    given = [p.t for p in r.plans if p.reason == "give_way" and p.status == "FOUND"]
+    assert len(given) >= 2, given
+    ego = r.agents[0].states
+    again = ego[int(np.argmin(np.abs(ego[:, 0] - given[1]))), 4]
+    assert abs(again) < 0.1

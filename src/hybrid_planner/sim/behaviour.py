@@ -110,12 +110,18 @@ class Danger:
     ``blocked``: a static return inside the swept footprint grown by the block margin;
     ``hard``: ... inside the footprint grown only by the hard margin (blocked for real);
     ``by_traffic``: not blocked, but a moving track's return inside the grown footprint;
-    ``crosses_map``: the path crosses the known map (blocked and hard too)."""
+    ``crosses_map``: the path crosses the known map (blocked and hard too);
+    ``hard_ahead_m``: arc length from the ego to the first pose ahead whose footprint, grown by
+    the hard margin, holds a static return or crosses the map (``inf``: none);
+    ``traffic_ahead_m``: ... whose footprint, grown by the block margin, holds a moving
+    track's return, whether or not static returns block too (``inf``: none)."""
 
     blocked: bool = False
     hard: bool = False
     by_traffic: bool = False
     crosses_map: bool = False  # the footprint crosses a known road boundary or the bounds
+    hard_ahead_m: float = math.inf
+    traffic_ahead_m: float = math.inf
 
 
 @dataclass(frozen=True)
@@ -264,6 +270,14 @@ def behave(state: BehaviourState, obs: Observation, p: BehaviourParams
     lane = obs.lane
     giving_way = obs.s_m < state.give_way_until_s
     meets = lane.in_other_lane and lane.conflict and not giving_way
+    # Giving way, the give-way piece itself runs into something before its end: a vehicle
+    # that its plan, which keeps out of the traffic's next give_way_horizon_s only, did not
+    # foresee there (semistructured-s1-0075: a forward leg that turned back towards the
+    # oncoming car, 4 s after the plan), or a return that blocks for real. Stop, then plan the
+    # give-way again from where the ego stands (whatever blocks beyond the piece's end, the
+    # obstacle it gives way behind, is the wait at its end, not this).
+    way_blocked = giving_way and (min(d.hard_ahead_m, d.traffic_ahead_m)
+                                  < state.give_way_until_s - obs.s_m)
     # Standing before the other lane, the vehicle it waits for standing too: each waits for
     # the other (the ego's nose near the other lane leaves the vehicle too little room to
     # pass, as B-ORCA judges it). The ego gives way: back along its lane, out of the way.
@@ -284,8 +298,9 @@ def behave(state: BehaviourState, obs: Observation, p: BehaviourParams
     # A give-way is planned from where the ego stands: a path that starts at a moving pose is
     # overshot while braking for its first cusp (steered for reverse while still rolling on)
     moving = abs(obs.speed_mps) > p.give_way_speed_mps
-    if state.braking_to_give_way != (meets and moving):
-        state = replace(state, braking_to_give_way=meets and moving)
+    braking = (meets or way_blocked) and moving
+    if state.braking_to_give_way != braking:
+        state = replace(state, braking_to_give_way=braking)
     # giving way, and waiting after it: the path beyond the give-way (the own lane, into the
     # obstacle passed) is not planned round until the traffic has passed
     quiet = giving_way or state.gave_way
@@ -304,6 +319,9 @@ def behave(state: BehaviourState, obs: Observation, p: BehaviourParams
     elif meets:
         # met in the other lane: back into the own lane, once standing
         reason = None if moving else ReplanReason.GIVE_WAY
+    elif way_blocked:
+        # (at the retry rate: a give-way planned anew may run into the same at once)
+        reason = None if moving or waited < p.retry_period_s else ReplanReason.GIVE_WAY
     elif stalled:
         reason = ReplanReason.GIVE_WAY
     elif d.blocked:

@@ -42,12 +42,16 @@ class DangerParams:
     reaction_s: float = 0.2
     stop_buffer_m: float = 0.5
     map_step_m: float = 0.1  # spacing of the points sampled along the known map
+    # A moving track that drives away along the ego's way at least this fast is followed (the
+    # velocity planner's d_x ramp plus its speed); before any other (standing, crossing,
+    # oncoming) the ego can always stop as before a static return (sim/loop.py traffic_stop).
+    receding_speed_mps: float = 0.5
 
     def __post_init__(self) -> None:
         for name in ("lookahead_m", "path_step_m", "braking_mps2", "map_step_m"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name}: must be > 0, got {getattr(self, name)!r}")
-        for name in ("reaction_s", "stop_buffer_m"):
+        for name in ("reaction_s", "stop_buffer_m", "receding_speed_mps"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"{name}: must be >= 0, got {getattr(self, name)!r}")
         if not 0 <= self.hard_margin_m < self.block_margin_m:
@@ -153,13 +157,15 @@ def moving_returns(points: FloatArray, tracks: Sequence[Track], track_margin_m: 
 def assess(ahead: FloatArray, points: FloatArray, tracks: Sequence[Track],
            geom: VehicleGeometry, p: DangerParams, track_margin_m: float,
            map_points: FloatArray | None = None, now: int | None = None,
-           map_margin_m: float | None = None) -> Danger:
+           map_margin_m: float | None = None, s_ahead: FloatArray | None = None) -> Danger:
     """The :class:`Danger` of following the poses ``ahead`` among ``points`` and ``tracks``,
     and across the known ``map_points``. ``now``: the index in ``ahead`` of the path's pose
     where the ego is; static returns that the path does not bring closer than they already
     are there are not danger (:func:`approached`). ``map_margin_m``: the margin towards the
     map instead of ``hard_margin_m`` when smaller (the first metres of a start rung's plan,
-    which keeps only that much from the map: sim/ladder.py)."""
+    which keeps only that much from the map: sim/ladder.py). ``s_ahead``: the arc lengths of
+    ``ahead`` (with ``now``: ``hard_ahead_m`` and ``traffic_ahead_m`` are measured along them
+    from the ego's pose; without them both stay ``inf``)."""
     moving = moving_returns(points, tracks, track_margin_m)
     static_pts = points[~moving]
     if now is not None and len(static_pts) and len(ahead):
@@ -175,9 +181,25 @@ def assess(ahead: FloatArray, points: FloatArray, tracks: Sequence[Track],
     # free, just tighter than wanted.
     hard = blocked and (crosses_map or points_in_swept_footprint(
         ahead, static_pts, g.length, g.width, g.rear_overhang, p.hard_margin_m))
-    by_traffic = not blocked and points_in_swept_footprint(
-        ahead, points[moving], g.length, g.width, g.rear_overhang, p.block_margin_m)
-    return Danger(blocked=blocked, hard=hard, by_traffic=by_traffic, crosses_map=crosses_map)
+    traffic = points_in_swept_footprint(ahead, points[moving], g.length, g.width,
+                                        g.rear_overhang, p.block_margin_m)
+    hard_ahead_m = traffic_ahead_m = math.inf
+    if s_ahead is not None and now is not None and len(ahead):
+        # how far ahead: from the ego's pose on, along the path (a static block 4 m ahead,
+        # beyond where a give-way ends, and a car in the way of the give-way itself are
+        # different things: semistructured-s1-0075)
+        rest, s_rest = ahead[now:], np.asarray(s_ahead[now:], dtype=float) - s_ahead[now]
+        if hard:
+            hard_ahead_m = first_contact_s(rest, s_rest, static_pts, g, p.hard_margin_m)
+            if crosses_map and map_points is not None:
+                hard_ahead_m = min(hard_ahead_m, first_contact_s(rest, s_rest, map_points,
+                                                                 g, to_map))
+        if traffic:
+            traffic_ahead_m = first_contact_s(rest, s_rest, points[moving], g,
+                                              p.block_margin_m)
+    return Danger(blocked=blocked, hard=hard, by_traffic=traffic and not blocked,
+                  crosses_map=crosses_map, hard_ahead_m=hard_ahead_m,
+                  traffic_ahead_m=traffic_ahead_m)
 
 
 def first_contact_s(poses: FloatArray, s_values: FloatArray, points: FloatArray,

@@ -673,6 +673,43 @@ class ClosedLoop:
         free = min(contact - self.follow.s, self.sensor_reach_m)
         return stopping_speed(free, self.p.danger)
 
+    def traffic_stop(self) -> tuple[float, float]:
+        """Never drive into a vehicle: for the returns of each moving track that does not
+        drive away along the ego's way (``DangerParams.receding_speed_mps``), the speed from
+        which the ego stops before them (as :meth:`sensor_speed_limit` for static returns),
+        and the free distance along the path to the nearest of them: (speed limit, free
+        distance), (inf, inf) when none is on the path. The velocity planner sees a track
+        only along the segment being driven, up to its cusp: a give-way's forward leg that
+        turned back towards an oncoming car ended 0.5 m short of the car's box, the car's side
+        beyond the cusp but inside the front corner's sweep (semistructured-s1-0075 ran into
+        it). (Not the distance the vehicle closes meanwhile: where the velocity planner sees
+        it, it stops the ego 1 m short anyway; a limit that braked for an oncoming car from
+        4 m on changed drives the traffic then ran into: unstructured-s980061-0016.)"""
+        e, p, f = self.ego, self.p.danger, self.follow
+        movers = [tr for tr in self.tracks if tr.is_moving]
+        if not movers:
+            return math.inf, math.inf
+        sel = (f.s_values >= f.s) & (f.s_values <= f.s + p.lookahead_m)
+        poses, s_vals = f.poses[sel], f.s_values[sel]
+        if len(poses) == 0:
+            return math.inf, math.inf
+        way = (float(np.sign(e.speed)) if abs(e.speed) > 1e-3
+               else float(self.control_tracker.segment.direction))
+        tx, ty = way * math.cos(e.yaw), way * math.sin(e.yaw)
+        tol = self.velocity_params.track_margin_m
+        limit = free = math.inf
+        for tr in movers:
+            vx, vy = (float(v) for v in tr.velocity)
+            along = vx * tx + vy * ty  # the track's speed along the ego's motion
+            if along >= p.receding_speed_mps:
+                continue  # driving away: followed by the velocity planner
+            own = self.passed_close(self.pts[tr.box.contains(self.pts, tol=tol)], 0.0)
+            contact = first_contact_s(poses, s_vals, own, self.ego_geom, 0.0)
+            if math.isfinite(contact):
+                free = min(free, contact - f.s)
+                limit = min(limit, stopping_speed(contact - f.s, p))
+        return limit, free
+
     def observe(self) -> Observation:
         """The behaviour layer's view of this period: the danger assessment of the path ahead
         and what is in view."""
@@ -680,7 +717,8 @@ class ClosedLoop:
         ahead, s_ahead = self.ahead()
         danger = assess(ahead, self.pts, self.tracks, self.ego_geom, p.danger,
                         self.velocity_params.track_margin_m, self.near_map(),
-                        now=self.now_index(s_ahead), map_margin_m=self.map_margin())
+                        now=self.now_index(s_ahead), map_margin_m=self.map_margin(),
+                        s_ahead=s_ahead)
         settle = p.behaviour.track_settle_s
         settled = not any(
             tr.age_s < settle and math.hypot(tr.box.center[0] - ego.x, tr.box.center[1] - ego.y)
@@ -867,11 +905,12 @@ class ClosedLoop:
         p, t, ego = self.p, self.t, self.ego
         movers = [tr for tr in self.tracks if tr.is_moving]
         gate = self.state.gate_s
+        traffic_limit, traffic_free = self.traffic_stop()
         v_pref = min(preferred_speed(self.state, self.follow.s,
                                      self.scenario.ego.desired_speed, p.behaviour,
                                      stopping_speed(gate - self.follow.s, p.danger)
                                      if gate < math.inf else math.inf),
-                     self.sensor_speed_limit())
+                     self.sensor_speed_limit(), traffic_limit)
         if self.junction is not None:
             # the junction gate: up to the stop line of a passage held (STOP), not past it
             self.s_ref = self.reference.project(ego.x, ego.y, hint=self.s_ref).s
@@ -927,6 +966,15 @@ class ClosedLoop:
                     arc_contact(pose, moving, reach, arc, self.near_map(), self.ego_geom):
                 accel = -float(np.sign(v)) * self.limits.max_decel_mps2 if abs(v) > 1e-3 \
                     else 0.0
+        if abs(v) > traffic_limit:
+            # Faster than it may be to stop before a vehicle on its path: brake at least so
+            # as to stand stop_buffer_m short of it (at full braking once inside that); the
+            # PID alone, which follows the lowered v_pref at its own pace, crawled on into
+            # the car (semistructured-s1-0075).
+            room = traffic_free - p.danger.stop_buffer_m
+            need = v * v / (2.0 * room) if room > 1e-6 else self.limits.max_decel_mps2
+            brake = min(need, self.limits.max_decel_mps2)
+            accel = min(accel, -brake) if v > 0 else max(accel, brake)
         if self.junction_stop < math.inf:
             cap = hold_accel(v, self.junction_stop - self.s_ref, self.limits.max_decel_mps2,
                              p.junction)
