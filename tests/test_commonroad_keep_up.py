@@ -134,11 +134,46 @@ def test_rear_ended_before_now_keeps_up(name: str) -> None:
     assert least > 0.0
 
 
-# The drives that still collide, and why (docs/benchmarks.md, "CommonRoad closed loop").
-KNOWN = {"DEU_Backnang-9_1_T-1": (
-    "the junction gate holds the ego at its stop line to look along lanes with the right of way "
-    "that its 17 m sensor cannot see far enough (sim/junction.py, unseen), and the recorded "
-    "follower 10 m behind, which does not stop, drives into it")}
+def test_backnang_looks_along_the_junction_while_it_keeps_up() -> None:
+    """Regression (DEU_Backnang-9_1_T-1, recorded): the ego turns left across two oncoming
+    lanes with its recorded follower cr329 10 m behind (6-8.4 m/s, never slowing). With the
+    17 m sensor the junction gate stopped it at its stop line to look, and cr329 drove into
+    it at 2.85 s. Standing at that stop line is a collision whatever the braking (cr329's
+    recorded footprint reaches it at 3.15 s). The converter now states the sensor from which
+    the gate looks while the ego rolls on (sim.junction.look_range_m): no stop, no contact."""
+    from shapely.geometry import Polygon
+
+    from hybrid_planner.geometry import footprint_corners
+    from hybrid_planner.sim.junction import JunctionParams, look_range_m
+    from hybrid_planner.sim.loop import ClosedLoop
+
+    f = CR / "DEU_Backnang-9_1_T-1.xml"
+    imp = convert_commonroad(f)
+    s = imp.scenario
+    loop = ClosedLoop(s, 0)
+    assert loop.junction is not None
+    q = loop.junction.passages[0]
+    assert any(q.right_of_way)
+    need = look_range_m(q, min(s.ego.speed, s.ego.desired_speed), s.ego.desired_speed,
+                        JunctionParams())
+    assert 17.0 < need <= s.sensor.range_m == math.ceil(need)
+    assert any(n.startswith(f"sensor: range {s.sensor.range_m:g} m instead of 17: the ego "
+                            "keeps up with recorded vehicle 329") for n in imp.notes)
+    # the stop the gate made with the 17 m sensor: cr329's recorded footprint (from the
+    # scenario's trajectory) reaches the ego standing at the stop line
+    cr329 = next(v for v in s.vehicles if v.id == "cr329")
+    assert cr329.trajectory is not None
+    x, y = loop.reference.point_at(q.stop_s)
+    standing = Polygon(s.ego.vehicle.corners(x, y, loop.reference.yaw_at(q.stop_s)))
+    g = cr329.vehicle
+    assert any(Polygon(footprint_corners(float(r[1]), float(r[2]), float(r[3]), g.length,
+                                         g.width, g.rear_overhang)).intersects(standing)
+               for r in cr329.trajectory)
+    r = simulate(s, seed=0)
+    assert r.outcome == "reached_goal"
+    assert recheck(s, r) > 0.5
+    ego = r.agents[0].states
+    assert ego[ego[:, 0] < 3.3, 4].min() > 4.0  # rolls on while cr329 is recorded
 
 
 def _every_problem() -> list[tuple[str, int]]:
@@ -160,8 +195,6 @@ def test_every_data_file_drives_collision_free(name: str, pid: int) -> None:
     (recorded replay) and driven closed loop, without contact (shapely re-check)."""
     from hybrid_planner.errors import InputError
 
-    if name in KNOWN:
-        pytest.xfail(KNOWN[name])
     try:
         outcome, least = _drive(CR / f"{name}.xml", pid)
     except InputError as exc:

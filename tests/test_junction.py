@@ -17,6 +17,7 @@ from hybrid_planner.sim.junction import (
     JunctionParams,
     conflicts,
     hold_accel,
+    look_range_m,
     passages,
     travel_time,
 )
@@ -135,6 +136,36 @@ def test_where_crossing_traffic_goes_first_it_stops_and_looks() -> None:
     # a sensor that sees far enough needs no stop
     assert _gate(right_of_way=True, sensor_m=500.0).update(0.0, 5.0, 5.0, 5.0, [], 4.0) \
         == math.inf
+
+
+def test_a_sensor_that_sees_the_crossing_at_speed_lets_it_look_while_rolling() -> None:
+    """The look range: what a car at 50 km/h covers while the ego goes from the stop line to
+    the end of the last zone whose traffic goes first. The zone x = 20..24 spans the rear
+    axle from 20 - FRONT (nose at the zone) to 24 + rear overhang (tail out of it): 7.5 m
+    after the stop line (0.5 m before the first touch)."""
+    gate = _gate(right_of_way=True)
+    q = gate.passages[0]
+    d = (24.0 + G.rear_overhang) - (20.0 - FRONT - P.stop_margin_m)
+    at_5 = P.crossing_speed_mps * d / 5.0  # crossing at 5 m/s: 20.9 m
+    from_rest = P.crossing_speed_mps * math.sqrt(2.0 * d / P.crossing_accel_mps2)  # 53.8 m
+    assert look_range_m(q, 5.0, 5.0, P) == pytest.approx(at_5, abs=0.5)
+    assert look_range_m(q, 0.0, 5.0, P) == pytest.approx(from_rest, abs=1.0)
+    assert look_range_m(q, 9.0, 5.0, P) == look_range_m(q, 5.0, 5.0, P)  # at most v_desired
+    # a 25 m sensor: at 5 m/s it rolls on (GO); deciding from a standstill it stops to look
+    assert _gate(True, 25.0).update(0.0, 5.0, 5.0, 5.0, [], 4.0) == math.inf
+    assert _gate(True, 25.0).update(0.0, 5.0, 0.0, 5.0, [], 4.0) == pytest.approx(q.stop_s)
+    # held (from a standstill) and then rolling at 5 m/s before the line: looked, it goes
+    held = _gate(True, 25.0)
+    assert held.update(0.0, 5.0, 0.0, 5.0, [], 4.0) < math.inf
+    assert held.update(P.clear_for_s + 0.01, 8.0, 5.0, 5.0, [], 4.0) == math.inf
+    # only the zones whose traffic goes first count: a second zone behind it, whose traffic
+    # the ego goes before, does not lengthen the look
+    lane = (_northbound(22.0),)
+    both = passages(_reference(), [Crossing(_square(20.0, 24.0), lane, right_of_way=True),
+                                   Crossing(_square(26.0, 29.0), lane)], G, P)[0]
+    assert look_range_m(both, 5.0, 5.0, P) == pytest.approx(look_range_m(q, 5.0, 5.0, P))
+    none = passages(_reference(), [Crossing(_square(20.0, 24.0), lane)], G, P)[0]
+    assert look_range_m(none, 0.0, 5.0, P) == 0.0
 
 
 def test_a_passage_it_can_no_longer_stop_before_is_crossed() -> None:

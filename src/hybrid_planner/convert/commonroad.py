@@ -109,6 +109,12 @@ class CommonRoadParams:
     the route eased by a Gaussian of ``ease_time_s`` of driving (a lane change the route
     planner makes over a few metres would otherwise slow it to a crawl from far ahead), when
     the car centred on the eased route leaves the lanelets nowhere the route does not.
+
+    With a recorded vehicle moving (at ``min_speed_mps`` or more) close behind the ego
+    (``keep_up``) and a junction passage whose traffic goes first, the scene states the sensor
+    from which the loop's junction gate looks along those lanes while the ego rolls on
+    (``sim.junction.look_range_m``, at most ``max_sensor_range_m``): the follower does not
+    slow for a stop to look that the recorded car did not make.
     """
 
     margin_m: float = 15.0
@@ -583,6 +589,23 @@ def _longer_sensor(v: VehicleGeometry, speed_mps: float, sensor_range_m: float,
     return longer, max(v_stop, _loop_stop_speed(v, longer))
 
 
+def _junction_look_m(path: FloatArray, goal: Pose, crossings: list[Crossing],
+                     v: VehicleGeometry, speed0: float, desired: float) -> float:
+    """The sensor range (m) from which the closed loop's junction gate (its default
+    ``JunctionParams``) crosses every passage of the route whose traffic goes first without a
+    stop to look (``sim.junction.look_range_m``): the first passage ahead decided at the
+    start speed ``speed0``, the later ones at ``desired``."""
+    from ..sim.danger import DangerParams
+    from ..sim.junction import JunctionParams, look_range_m, passages
+    from ..sim.loop import reference_to_goal
+
+    ref = reference_to_goal(np.asarray(path, dtype=float), goal, DangerParams().path_step_m)
+    jp = JunctionParams()
+    ahead = [q for q in passages(ref, crossings, v, jp) if q.stop_s >= 0.0]
+    return max((look_range_m(q, speed0 if k == 0 else desired, desired, jp)
+                for k, q in enumerate(ahead)), default=0.0)
+
+
 def _loop_stop_speed(v: VehicleGeometry, sensor_range_m: float) -> float:
     """The speed the closed loop's danger check allows with a ``sensor_range_m`` LiDAR at the
     rear axle (``sim.danger.stopping_speed`` of its reach along the path)."""
@@ -680,11 +703,14 @@ def convert_commonroad(path: str | Path, planning_problem_id: int | None = None,
     followers = _followers(cr, t0, dt, (sx_c, sy_c, syaw),
                            p.follower_lateral_lanes * lanes.lane_width() if lanes.ids else 5.0,
                            p) if p.keep_up else []
+    follower: tuple[int, float] | None = None  # a recorded vehicle driving behind the ego
     if followers:
         # Recorded vehicles close behind the ego, heading its way, do not slow for it: the
         # ego keeps up with them (and with its own recorded start speed), and the scene
         # states the sensor from which the loop stops it from that speed.
         fid, fspeed = max(followers, key=lambda f: f[1])
+        if fspeed >= p.min_speed_mps:
+            follower = fid, fspeed
         keep = min(max(speed0, fspeed), MAX_SPEED_MPS)
         if vgoal is not None and vgoal[1] > 0.0:
             keep = min(keep, vgoal[1])
@@ -1140,6 +1166,26 @@ def convert_commonroad(path: str | Path, planning_problem_id: int | None = None,
         if crossings:
             notes.append(f"junction: the route crosses {len(crossings)} other lane(s); the ego "
                          "yields there to vehicles on the lanes leading in (ego.crossings)")
+    if follower is not None and crossings and sensor_range < p.max_sensor_range_m:
+        # The recorded follower does not slow for the ego either where a junction's lanes go
+        # first: a stop to look that the recorded car did not make has it drive into the ego.
+        # The scene states the sensor from which the loop's junction gate looks while the
+        # ego rolls on (sim.junction.look_range_m).
+        from ..sim.junction import JunctionParams
+
+        look = _junction_look_m(path_pts, Pose(gx, gy, gyaw), crossings, ev,
+                                min(speed0, desired), desired)
+        if look > sensor_range:
+            longer = min(float(math.ceil(look)), p.max_sensor_range_m)
+            kmh = 3.6 * JunctionParams().crossing_speed_mps
+            capped = f"; at most {p.max_sensor_range_m:g} m: it stops to look" \
+                if longer < look else ""
+            notes.append(
+                f"sensor: range {longer:g} m instead of {sensor_range:g}: the ego keeps up with "
+                f"recorded vehicle {follower[0]}, which does not slow for it, so it looks along "
+                f"the junction's lanes that go first while it rolls on: as far as a vehicle at "
+                f"{kmh:.0f} km/h drives while it crosses ({look:.0f} m{capped})")
+            sensor_range = longer
     ego = Ego(
         pose=Pose(sx, sy, syaw),
         path=readonly(path_pts),

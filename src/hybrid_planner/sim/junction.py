@@ -16,8 +16,12 @@ zone). At the stop line the ego decides GO or STOP, as Autoware's intersection m
 - A passage with a lane whose traffic goes first (``Crossing.right_of_way``: oncoming
   traffic the ego turns left across, or a yield or stop sign on its own lane) that the ego
   cannot see far enough to rule out an arrival while it crosses (a vehicle at
-  ``crossing_speed_mps`` covers more than the sensor's range in the time the ego needs) is
-  a stop: the ego stands at the stop line and looks for ``look_s`` before it goes. Where
+  ``crossing_speed_mps`` covers more than the sensor's range in the time the ego needs from
+  the stop line, at the speed it has when it decides, to leave the last zone whose traffic
+  goes first: :func:`look_range_m`) is a stop: the ego stands at the stop line and looks
+  for ``look_s`` before it goes. A sensor that reaches that far lets the ego look while it
+  rolls on (a recorded follower that does not slow drove into an ego that stopped where
+  the recorded car did not: the converter states such a sensor then). Where
   the ego has the right of way it yields only to what it tracks (a stop there, where the
   recorded traffic did not expect one, had a recorded follower drive into it).
 - Hysteresis: after a STOP it goes only once nothing has been in conflict for
@@ -197,6 +201,20 @@ def travel_time(d: float, v0: float, v_max: float, a: float) -> float:
     return (v_max - v0) / a + (d - d_ramp) / v_max
 
 
+def look_range_m(q: Passage, v_from: float, v_desired: float, p: JunctionParams) -> float:
+    """How far (m) the ego must see along the lanes that go first to cross ``q`` without
+    stopping to look: what a vehicle at ``crossing_speed_mps`` covers while the ego goes from
+    the stop line to the end of the last zone whose traffic goes first, from ``v_from``
+    (at most ``v_desired``) accelerating at ``crossing_accel_mps2`` up to ``v_desired``.
+    0 when no zone's traffic goes first."""
+    ends = [b for (_, b), first in zip(q.spans, q.right_of_way, strict=False) if first]
+    if not ends:
+        return 0.0
+    t = travel_time(max(ends) - q.stop_s, min(max(v_from, 0.0), v_desired), v_desired,
+                    p.crossing_accel_mps2)
+    return p.crossing_speed_mps * t
+
+
 def conflicts(passage: Passage, tracks: Sequence[Track], s_ego: float, v_ego: float,
               v_desired: float, route_yaw: Sequence[float], p: JunctionParams) -> bool:
     """Whether a tracked vehicle meets the ego in one of the passage's zones (the rule in the
@@ -274,13 +292,11 @@ class JunctionGate:
                                          len(ref) - 1), 2]) for a, b in q.spans) for q in ps)
         return cls(ps, yaws, sensor_range_m, p, [_Hold() for _ in ps])
 
-    def unseen(self, q: Passage, v_desired: float) -> bool:
+    def unseen(self, q: Passage, v_desired: float, v_ego: float = 0.0) -> bool:
         """Whether traffic that goes first could arrive unseen while the ego crosses ``q``
-        from its stop line."""
-        if not any(q.right_of_way):
-            return False
-        t_cross = travel_time(q.s_out - q.stop_s, 0.0, v_desired, self.p.crossing_accel_mps2)
-        return self.p.crossing_speed_mps * t_cross > self.sensor_range_m
+        from its stop line at its speed ``v_ego`` (:func:`look_range_m`)."""
+        return any(q.right_of_way) and look_range_m(q, v_ego, v_desired, self.p) \
+            > self.sensor_range_m
 
     def update(self, t: float, s_ego: float, v_ego: float, v_desired: float,
                tracks: Sequence[Track], max_decel_mps2: float) -> float:
@@ -297,7 +313,7 @@ class JunctionGate:
                 h.committed = True  # past the stop line with GO: crossing
                 continue
             if not h.decided:
-                h.stop, h.decided = self.unseen(q, v_desired), True
+                h.stop, h.decided = self.unseen(q, v_desired, v_ego), True
             standing = abs(v_ego) < 0.05 and q.stop_s - 1.5 <= s_ego
             h.standing_since = (h.standing_since if h.standing_since is not None else t) \
                 if standing else None
@@ -306,7 +322,7 @@ class JunctionGate:
                 h.stop, h.clear_since = True, None
             else:
                 h.clear_since = h.clear_since if h.clear_since is not None else t
-                looked = not self.unseen(q, v_desired) or (
+                looked = not self.unseen(q, v_desired, v_ego) or (
                     h.standing_since is not None and t - h.standing_since >= p.look_s)
                 if h.stop and looked and t - h.clear_since >= p.clear_for_s:
                     h.stop = False
