@@ -9,7 +9,8 @@ status, plan time, length, direction changes, clearance and the exact shapely ch
 every planning problem of
 every CommonRoad file in the data folder (default): convert it; measure the road boundary
 lying inside the union of the lanelets (shrunk by 0.1 m) and the reference path's points off
-the lanelets (m); drive the closed loop (seed 0); write the ego's trajectory as a CommonRoad
+the lanelets (m); drive the closed loop (seed 0; each scene's own replay mode unless
+``--replay`` sets one for all); write the ego's trajectory as a CommonRoad
 solution and run the official checker (valid_solution) on it. One JSON row per problem and a
 summary. A collision is counted in ``collisions`` and split by ``collision_fault``
 (``hybrid_planner.sim.fault``): ``rear_ended_by_replayed`` (a recorded car that does not react
@@ -55,7 +56,7 @@ DATA = ROOT / "benchmarks" / "data" / "commonroad"
 
 
 def closed_loop(files: list[Path], out_dir: Path, sensor_range_m: float | None = None,
-                steer_rate_deg_s: float | None = None, replay: str = "recorded") -> int:
+                steer_rate_deg_s: float | None = None, replay: str | None = None) -> int:
     from shapely.geometry import LineString, Point
 
     from hybrid_planner.convert.commonroad import (
@@ -94,7 +95,7 @@ def closed_loop(files: list[Path], out_dir: Path, sensor_range_m: float | None =
                 from dataclasses import replace
 
                 s = replace(s, ego=replace(s.ego, max_steer_rate_deg_s=steer_rate_deg_s))
-            if replay != s.replay:
+            if replay is not None and replay != s.replay:
                 from dataclasses import replace
 
                 s = replace(s, replay=replay)
@@ -112,7 +113,8 @@ def closed_loop(files: list[Path], out_dir: Path, sensor_range_m: float | None =
                        sim_time_s=round(result.sim_time_s, 2),
                        wall_time_s=round(result.wall_time_s, 1), vehicles=len(s.vehicles),
                        late_vehicles=sum(v.appear_s > 0 for v in s.vehicles),
-                       desired_speed=s.ego.desired_speed, sensor_range_m=s.sensor.range_m)
+                       desired_speed=s.ego.desired_speed, sensor_range_m=s.sensor.range_m,
+                       replay=s.replay)
             if result.collision is not None:
                 row["collision_fault"] = collision_fault(result, s)
             ego = next(a for a in result.agents if a.id == "ego")
@@ -130,7 +132,9 @@ def closed_loop(files: list[Path], out_dir: Path, sensor_range_m: float | None =
     region = [r for r in done if r["has_goal_region"]]
     reached = [r for r in done if r["outcome"] == "reached_goal"]
     summary = {
-        "replay": replay, "files": len(files), "problems": len(done),
+        "replay": replay or "the scenes' own", "files": len(files), "problems": len(done),
+        "reactive_scenes": [f"{r['file']} pp{r['planning_problem']}" for r in done
+                            if r["replay"] == "reactive"],
         "skipped": [f"{r['file']} pp{r.get('planning_problem', '')}" for r in rows
                     if "skipped" in r],
         "boundary_inside_lanelets_m_max": max((r.get("boundary_inside_lanelets_m", 0.0)
@@ -167,9 +171,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--steer-rate", type=float, default=None, metavar="DEG_S",
                         help="--closed-loop: the ego's ego.max_steer_rate_deg_s (default none; "
                              "KS's 0.4 rad/s is 22.9)")
-    parser.add_argument("--replay", choices=("recorded", "reactive"), default="recorded",
-                        help="--closed-loop: the scenario's replay mode (docs/scenarios.md): "
-                             "recorded vehicles as recorded (default), or reactive (IDM)")
+    parser.add_argument("--replay", choices=("recorded", "reactive"), default=None,
+                        help="--closed-loop: the replay mode of every scene (docs/scenarios.md): "
+                             "recorded vehicles as recorded, or reactive (IDM); default: each "
+                             "converted scene's own (reactive for an interactive scenario, "
+                             "whose vehicles have only an initial state)")
     parser.add_argument("--figures", type=Path, default=None, metavar="DIR")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     args = parser.parse_args(argv)

@@ -152,11 +152,15 @@ class CommonRoadParams:
     crossing_corridor_m: float = 0.3  # the corridor: the car's half width + this either side
     crossing_min_area_m2: float = 0.5  # a lane overlapping the corridor by less is not crossed
     crossing_approach_m: float = 40.0  # each crossed lane reaches back this far before its zone
+    drive_on: bool = True  # a vehicle with only an initial state drives on along its lane
+    drive_on_min_speed_mps: float = 0.5  # ... when its initial speed is at least this
 
     def __post_init__(self) -> None:
         for name in ("crossing_corridor_m", "crossing_min_area_m2", "crossing_approach_m"):
             if not (math.isfinite(getattr(self, name)) and getattr(self, name) >= 0.0):
                 raise ValueError(f"{name}: must be a finite number >= 0")
+        if not (math.isfinite(self.drive_on_min_speed_mps) and self.drive_on_min_speed_mps > 0):
+            raise ValueError("drive_on_min_speed_mps: must be a finite number > 0")
         if not (math.isfinite(self.margin_m) and self.margin_m >= 0.0):
             raise ValueError("margin_m: must be a finite number >= 0")
         if not self.goal_ahead_m > 0.0:
@@ -993,6 +997,19 @@ def convert_commonroad(path: str | Path, planning_problem_id: int | None = None,
     t_last = duration_s
     candidates: list[tuple[int, VehicleGeometry, FloatArray, float]] = []
     never_inside = 0
+    driven_on: list[int] = []
+    recorded_any = False  # a dynamic obstacle with a recorded trajectory
+    # What stands in an interactive scenario's lanes (static obstacles, and vehicles with only
+    # an initial state slower than drive_on_min_speed_mps: a queue, parked cars): a vehicle
+    # that drives on stops behind it.
+    standing: list[Any] = list(static_polys)
+    for ob in cr.dynamic_obstacles:
+        if getattr(getattr(ob, "prediction", None), "trajectory", None) is None and abs(float(
+                getattr(ob.initial_state, "velocity", 0.0) or 0.0)) < p.drive_on_min_speed_mps:
+            g0 = _traffic_geometry(ob)
+            yaw0 = float(getattr(ob.initial_state, "orientation", 0.0) or 0.0)
+            px, py = (float(c) for c in ob.initial_state.position)
+            standing.append(Polygon(g0.corners(*_centre_to_rear(px, py, yaw0, g0), yaw0)))
     for ob in cr.dynamic_obstacles:
         oid = int(ob.obstacle_id)
         geometry = _traffic_geometry(ob)
@@ -1001,6 +1018,15 @@ def convert_commonroad(path: str | Path, planning_problem_id: int | None = None,
         traj = getattr(getattr(ob, "prediction", None), "trajectory", None)
         if traj is not None:
             states += list(traj.state_list)
+            recorded_any = True
+        elif p.drive_on and lanes.ids:
+            # An interactive scenario's vehicle (only its initial state: a traffic simulation
+            # moves it) drives on along its lane at its initial speed, not parked there.
+            ahead = _drive_on(lanes, ob.initial_state, geometry, standing, t0, dt,
+                              t_last + dt, p.drive_on_min_speed_mps)
+            if ahead:
+                states += ahead
+                driven_on.append(oid)
         rows: list[list[float]] = []
         for st in states:
             ts = int(st.time_step)
@@ -1028,6 +1054,20 @@ def convert_commonroad(path: str | Path, planning_problem_id: int | None = None,
         arr[:, 3] = np.unwrap(arr[:, 3])  # continuous yaw, so replay interpolates correctly
         v0 = abs(float(getattr(ob.initial_state, "velocity", 0.0) or 0.0))
         candidates.append((oid, geometry, arr, v0))
+    # An interactive scenario (no recorded trajectory: CommonRoad's interactive benchmark has
+    # a traffic simulation move its vehicles, reacting to the ego): the vehicles driven on
+    # react as well (the reactive replay's IDM along their lanes); nothing is recorded that a
+    # recorded replay could stay true to.
+    interactive = "reactive" if driven_on and not recorded_any else "recorded"
+    if driven_on:
+        notes.append(f"{len(driven_on)} dynamic obstacle(s) with only an initial state and a "
+                     f"speed of {p.drive_on_min_speed_mps:g} m/s or more (an interactive "
+                     "scenario's traffic, which a simulation moves) drive on along their lanes "
+                     "at that speed (lanelet successors, the first listed; stopping 2 m "
+                     "behind what stands in the way), replayed"
+                     + (" reactive (no vehicle of the file has a recorded trajectory)"
+                        if interactive == "reactive" else "")
+                     + ": " + ", ".join(map(str, driven_on)))
     if never_inside:
         notes.append(f"{never_inside} dynamic obstacle(s) never inside the window during the "
                      "drive left out")
@@ -1052,7 +1092,9 @@ def convert_commonroad(path: str | Path, planning_problem_id: int | None = None,
             fpp = Polygon(fp_at(g, arr, k))
             near = tree.query(fpp, predicate="intersects") if tree is not None else []
             if len(near):
-                left_out[oid] = (f"its recorded trajectory runs into static obstacle "
+                how = "driving on along its lane it" if oid in driven_on else \
+                    "its recorded trajectory"
+                left_out[oid] = (f"{how} runs into static obstacle "
                                  f"{blocked_ids[int(min(near))]} at {arr[k, 0]:.1f} s")
                 break
 
@@ -1073,9 +1115,11 @@ def convert_commonroad(path: str | Path, planning_problem_id: int | None = None,
                 j = tb.get(round(t / dt))
                 if j is not None and convex_polygons_intersect(fp_at(ga, aa, k),
                                                                fp_at(gb, ab, j)):
+                    where = "driving on along their lanes" if ia in driven_on \
+                        or ib in driven_on else "in the recording"
                     for me, other in ((ia, ib), (ib, ia)):
                         left_out.setdefault(me, f"it collides with dynamic obstacle {other} "
-                                                f"in the recording at {t:.1f} s")
+                                                f"{where} at {t:.1f} s")
                     break
     agent_fps: list[FloatArray] = [start_fp]
     vehicles: list[TrafficVehicle] = []
@@ -1208,6 +1252,7 @@ def convert_commonroad(path: str | Path, planning_problem_id: int | None = None,
         vehicles=tuple(vehicles),
         planner=tuple(sorted(dict(p.planner).items())),
         sensor=replace(SensorSpec(), range_m=sensor_range),
+        replay=interactive,
     )
     if straight and p.plan_reference and statics:
         scenario = _planned_reference(scenario, p, notes)
@@ -1355,6 +1400,82 @@ def _goal_point(region: Any, yaw: float, vehicle: VehicleGeometry, static_obstac
         if cl > best_clear:
             best, best_clear = q, cl
     return best
+
+
+def _drive_on(lanes: _Lanes, init: Any, g: VehicleGeometry, standing: list[Any], t0: int,
+              dt: float, horizon_s: float, min_speed_mps: float,
+              decel_mps2: float = 1.5, gap_m: float = 2.0) -> list[Any]:
+    """The states (every time step after ``init`` up to ``horizon_s`` after ``t0``) of a
+    vehicle (geometry ``g``) with only an initial state that drives on at its initial speed
+    along the centreline of the lanelet it stands on and the successors after it (the first
+    listed), its offset from the centreline kept, its heading the centreline's. It stops
+    ``gap_m`` behind the first of the ``standing`` polygons its footprint would touch on the
+    way, braking at ``decel_mps2`` (the comfortable deceleration of ``sim.replay``'s IDM),
+    and stands there. Empty when it is slower than ``min_speed_mps`` or on no lanelet heading
+    its way; it leaves where the lanes end (a dead end of the network)."""
+    from types import SimpleNamespace
+
+    from shapely import STRtree
+    from shapely.geometry import LineString, Point, Polygon
+
+    v = abs(float(getattr(init, "velocity", 0.0) or 0.0))
+    if v < min_speed_mps or getattr(init, "position", None) is None:
+        return []
+    x, y = (float(c) for c in init.position)
+    yaw = float(getattr(init, "orientation", 0.0) or 0.0)
+    lane = lanes.containing(x, y, yaw)
+    if lane is None:
+        return []
+    k0 = int(getattr(init, "time_step", t0) or 0)
+    steps = math.floor((horizon_s - (k0 - t0) * dt) / dt + 1e-9)
+    own = float(np.hypot(*np.diff(lanes.centre[lane], axis=0).T).sum())
+    line = LineString(lanes.chain(lane, None, own + v * steps * dt + 50.0))
+    coords = np.asarray(line.coords)
+    s0 = line.project(Point(x, y))
+    h0 = _heading_at(coords, s0)
+    if abs(wrap_angle(h0 - yaw)) > math.pi / 4:
+        return []  # not driving along its lane
+    q0 = line.interpolate(s0)
+    off = -(x - q0.x) * math.sin(h0) + (y - q0.y) * math.cos(h0)
+
+    def centre(s: float) -> tuple[float, float, float]:
+        q, h = line.interpolate(s), _heading_at(coords, s)
+        return q.x - off * math.sin(h), q.y + off * math.cos(h), h
+
+    # where it would first touch something standing (its own footprint now excluded)
+    s_end = min(line.length, s0 + v * steps * dt)
+    here = Polygon(g.corners(*_centre_to_rear(x, y, yaw, g), yaw))
+    others = [poly for poly in standing if not poly.intersects(here)]
+    tree = STRtree(others) if others else None
+    s_stop = math.inf
+    s = s0
+    while tree is not None and s <= s_end:
+        cx, cy, h = centre(s)
+        if len(tree.query(Polygon(g.corners(*_centre_to_rear(cx, cy, h, g), h)),
+                          predicate="intersects")):
+            s_stop = max(s - gap_m, s0)
+            break
+        s += 0.25
+    # at v until the braking point, then at -decel_mps2 to stand at s_stop (or at once, harder,
+    # when it is already closer than its braking distance)
+    a = max(decel_mps2, v * v / (2.0 * max(s_stop - s0, 1e-6))) if math.isfinite(s_stop) \
+        else decel_mps2
+    t_brake = max(s_stop - v * v / (2.0 * a) - s0, 0.0) / v if math.isfinite(s_stop) \
+        else math.inf
+    out = []
+    for k in range(1, steps + 1):
+        t = k * dt
+        if t <= t_brake:
+            pos, speed = s0 + v * t, v
+        else:
+            tau = min(t - t_brake, v / a)
+            pos, speed = s0 + v * t_brake + v * tau - 0.5 * a * tau * tau, max(v - a * tau, 0.0)
+        if pos > line.length:
+            break  # the lane ends (a dead end of the network): the vehicle leaves
+        cx, cy, h = centre(pos)
+        out.append(SimpleNamespace(time_step=k0 + k, position=(cx, cy), orientation=h,
+                                   velocity=speed))
+    return out
 
 
 def _traffic_geometry(ob: Any) -> VehicleGeometry:
