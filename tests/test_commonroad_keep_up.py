@@ -1,7 +1,8 @@
 """Recorded traffic does not slow for the ego (CommonRoad's replay): a converted scene with a
 recorded vehicle close behind the ego lets the ego keep up (a longer stated sensor, from which
 the loop's own stopping rule stops it from that speed), and the drives of the data files are
-collision-free in the converter's default (recorded) mode. Every drive is re-checked with
+collision-free in the converter's default mode (recorded; reactive for an interactive scenario,
+whose vehicles have only initial states). Every drive is re-checked with
 shapely footprints of the result's states, not with the loop's contact test."""
 
 from __future__ import annotations
@@ -192,7 +193,8 @@ def _every_problem() -> list[tuple[str, int]]:
 @pytest.mark.parametrize(("name", "pid"), _every_problem())
 def test_every_data_file_drives_collision_free(name: str, pid: int) -> None:
     """The #13 goal: every CommonRoad file of the data folder, converted with the defaults
-    (recorded replay) and driven closed loop, without contact (shapely re-check)."""
+    (recorded replay; reactive for the interactive DEU_Dresden) and driven closed loop, without
+    contact (shapely re-check)."""
     from hybrid_planner.errors import InputError
 
     try:
