@@ -7,6 +7,7 @@ written trajectories, not with the converter's own tests."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
@@ -116,3 +117,16 @@ def test_dresden_drives_on_reactive_and_reaches_its_goal_region() -> None:
     r = simulate(s, seed=0)
     assert r.outcome == "reached_goal" and 14.9 - 1e-6 <= r.sim_time_s <= 15.0 + 1e-6
     assert recheck(s, r) > 0.0
+
+
+def test_convert_writes_reactive_for_an_interactive_file_unless_told(tmp_path: Path) -> None:
+    from hybrid_planner.cli import main
+    from hybrid_planner.scenario import load_scenario
+
+    out = tmp_path / "d.yaml"
+    assert main(["convert", "commonroad", str(DRESDEN), "--out", str(out)]) == 0
+    assert load_scenario(out).replay == "reactive" and "replay: reactive" in out.read_text()
+    assert main(["convert", "commonroad", str(DRESDEN), "--out", str(out), "--replay",
+                 "recorded"]) == 0
+    back = load_scenario(out)
+    assert back.replay == "recorded" and len(back.vehicles) >= 8  # still driving on

@@ -34,10 +34,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                     help="window margin around start, goal and path, metres (default 15)")
     cr.add_argument("--road", choices=("auto", "lanelets", "none"), default="auto",
                     help="keep the lanelet boundaries as road boundaries (default auto)")
-    cr.add_argument("--replay", choices=("recorded", "reactive"), default="recorded",
-                    help="the scenario's replay mode: the recorded vehicles as recorded "
-                         "(default), or reactive, along their recorded paths at the pace of "
-                         "the IDM (docs/closed_loop.md)")
+    cr.add_argument("--replay", choices=("recorded", "reactive"), default=None,
+                    help="the scenario's replay mode: the recorded vehicles as recorded, or "
+                         "reactive, along their recorded paths at the pace of the IDM "
+                         "(docs/closed_loop.md); default: the converter's (recorded, reactive "
+                         "for an interactive scenario whose vehicles have only initial states)")
 
 
 # What load_scenario, validate and ``evaluate DIR`` read as scenario files.
@@ -81,7 +82,7 @@ def run(args: argparse.Namespace) -> int:
         result = convert_commonroad(args.file, args.planning_problem,
                                     CommonRoadParams(**kw))  # type: ignore[arg-type]
         scenario, notes = result.scenario, result.notes
-        if args.replay != scenario.replay:
+        if args.replay is not None and args.replay != scenario.replay:
             from dataclasses import replace
 
             scenario = replace(scenario, replay=args.replay)
