@@ -212,21 +212,22 @@ def _squared_edt_rows(occ: np.ndarray, d2: np.ndarray, tiles: np.ndarray, res: f
                       ntx: int) -> None:
     """``squared_edt(occ)`` into ``d2`` (ntx == 0), or, with ntx > 0, each row's distances
     in metres (``sqrt(d2) * res``) straight into the (ntiles, TILE, TILE) ``tiles`` of a
-    grid ``ntx`` tiles wide (``store_all`` without the whole-grid array in between)."""
+    grid ``ntx`` tiles wide (``store_all`` without the whole-grid array in between).
+
+    The column distances are swept row by row (the nearest occupied cell above each cell
+    going down, then below it going up, one running index per column): contiguous loops,
+    where a walk down each column strode across the grid. The upward sweep hands each
+    finished row straight to the envelope. The values are exact integers, so the order of the
+    passes cannot change them (tests: equal to scipy's transform)."""
     h, w = occ.shape
     g = np.empty((h, w))
-    for j in range(w):  # along columns: the distance to the nearest occupied cell
-        last = -1
-        for i in range(h):
+    last = np.full(w, -1, dtype=np.int64)
+    for i in range(h):  # the nearest occupied cell at or above, per column
+        for j in range(w):
             if occ[i, j]:
-                last = i
-            g[i, j] = _INF if last < 0 else float(i - last)
-        last = -1
-        for i in range(h - 1, -1, -1):
-            if occ[i, j]:
-                last = i
-            if last >= 0 and float(last - i) < g[i, j]:
-                g[i, j] = float(last - i)
+                last[j] = i
+        for j in range(w):
+            g[i, j] = _INF if last[j] < 0 else float(i - last[j])
     n = max(h, w)
     f = np.empty(n)
     out = np.empty(n)
@@ -234,20 +235,39 @@ def _squared_edt_rows(occ: np.ndarray, d2: np.ndarray, tiles: np.ndarray, res: f
     zn = np.empty(n + 1, dtype=np.int64)
     zd = np.empty(n + 1, dtype=np.int64)
     fv = np.empty(n, dtype=np.int64)
-    for i in range(h):  # along rows: the lower envelope of the columns' parabolas
+    below = last  # reused: the nearest occupied cell at or below, per column
+    below[:] = -1
+    for i in range(h - 1, -1, -1):  # along rows: the lower envelope of the columns' parabolas
+        finite = False
         for j in range(w):
+            if occ[i, j]:
+                below[j] = i
             gj = g[i, j]
-            f[j] = _INF if gj >= _INF else gj * gj
+            if below[j] >= 0 and float(below[j] - i) < gj:
+                gj = float(below[j] - i)
+            if gj < _INF:
+                f[j] = gj * gj
+                finite = True
+            else:
+                f[j] = _INF
         _envelope(f, w, out, v, zn, zd, fv)
         if ntx == 0:
             for j in range(w):
                 d2[i, j] = out[j]
-        else:
-            base = (i // TILE) * ntx
-            r = i % TILE
+            continue
+        base = (i // TILE) * ntx
+        r = i % TILE
+        if not finite:  # no occupied cell in the grid: every value is inf
             for j in range(w):
-                x = out[j]
-                tiles[base + j // TILE, r, j % TILE] = math.sqrt(x) * res if x < _INF else _INF
+                tiles[base + j // TILE, r, j % TILE] = _INF
+            continue
+        # One finite value makes every value of the row finite: straight runs of square
+        # roots, a tile row at a time.
+        for tj in range((w + TILE - 1) // TILE):
+            row = tiles[base + tj, r]
+            j0 = tj * TILE
+            for jj in range(min(TILE, w - j0)):
+                row[jj] = math.sqrt(out[j0 + jj]) * res
 
 
 # Offsets into ``idata`` (the integer blob of ``fld``; ``fdata`` starts with ``fcfg``).

@@ -24,7 +24,8 @@ from ._field import F_NTX, F_NX, F_NY, I_DONE, TILE, compute_tile
 
 # numba's disk cache of this file's kernels holds the _field code they call (and its TILE)
 # but is invalidated only when this file changes: bump with every change of _field.py.
-# _field revision 5 (integer envelope; rows straight into the tiles; bucket-queue passage flood)
+# _field revision 6 (column distances swept by rows; integer envelope; rows straight into the
+# tiles; bucket-queue passage flood)
 
 # What the bare pose checks return (``_jit_bare``: no reference counts, no allocation).
 HIT = 0  # the pose (or the motion to it) collides
@@ -444,15 +445,37 @@ def _point_box(cx: float, cy: float, c: float, s: float, hl: float, hw: float, p
 def _rect_segment(cx: float, cy: float, c: float, s: float, hl: float, hw: float, ax: float,
                   ay: float, bx: float, by: float) -> float:
     """Euclidean distance from the rectangle to the segment a-b (0 when they meet): the
-    nearest points of two disjoint convex polygons include a vertex of one of them."""
+    nearest points of two disjoint convex polygons include a vertex of one of them. The six
+    candidates are compared squared, with one square root at the end: the root is monotone
+    and correctly rounded, so that is the smallest of the six roots, bit for bit."""
     if _segment_meets(cx, cy, c, s, hl, hw, ax, ay, bx, by):
         return 0.0
-    d = min(_point_box(cx, cy, c, s, hl, hw, ax, ay), _point_box(cx, cy, c, s, hl, hw, bx, by))
+    q = _point_box_sq(cx, cy, c, s, hl, hw, ax, ay)
+    q = min(q, _point_box_sq(cx, cy, c, s, hl, hw, bx, by))
+    dx = bx - ax
+    dy = by - ay
+    n2 = dx * dx + dy * dy
     for k in range(4):
         u = hl if k < 2 else -hl
         v = hw if k % 2 == 0 else -hw
-        d = min(d, _point_segment(cx + c * u - s * v, cy + s * u + c * v, ax, ay, bx, by))
-    return d
+        px = cx + c * u - s * v
+        py = cy + s * u + c * v
+        t = 0.0 if n2 <= 0.0 else min(1.0, max(0.0, ((px - ax) * dx + (py - ay) * dy) / n2))
+        ex = px - ax - t * dx
+        ey = py - ay - t * dy
+        q = min(q, ex * ex + ey * ey)
+    return math.sqrt(q)
+
+
+@_jit_bare
+def _point_box_sq(cx: float, cy: float, c: float, s: float, hl: float, hw: float, px: float,
+                  py: float) -> float:
+    """The square of ``_point_box`` (the operand of its root)."""
+    dx = px - cx
+    dy = py - cy
+    u = max(abs(c * dx + s * dy) - hl, 0.0)
+    v = max(abs(-s * dx + c * dy) - hw, 0.0)
+    return u * u + v * v
 
 
 @_jit_bare
@@ -561,7 +584,13 @@ def _sweep(arc: float, turn: float, ccfg: np.ndarray) -> float:
 
 @_jit_bare
 def _wrap_pi(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
+    """(a + pi) % 2 pi - pi. The remainder (a call into numba's helper) only where a + pi
+    lies outside (0, 2 pi): inside, Python's float remainder returns it unchanged, so the
+    bits are the same."""
+    t = a + math.pi
+    if not 0.0 < t < 2.0 * math.pi:
+        t = t % (2.0 * math.pi)
+    return t - math.pi
 
 
 @_jit_bare

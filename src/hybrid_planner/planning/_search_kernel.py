@@ -39,11 +39,11 @@ from ._kernels import (
 
 # numba's disk cache of this file's kernels holds the _field code they call (and its TILE)
 # but is invalidated only when this file changes: bump with every change of _field.py.
-# _field revision 5 (integer envelope; rows straight into the tiles; bucket-queue passage flood);
+# _field revision 6 (column distances swept by rows; integer envelope; bucket-queue flood);
 # the same for
 # _kernels.py:
-# _kernels revision 5 (bare checks, NEED_TILE; cheap rejections before square roots; cos,
-# sin once per pose)
+# _kernels revision 6 (bare checks, NEED_TILE; cheap rejections before square roots; cos,
+# sin once per pose; one root per rectangle-segment distance; remainders only out of range)
 
 _TWO_PI = 2.0 * math.pi
 _PI = math.pi
@@ -102,14 +102,21 @@ T_SHOT_SEGMENTS = 7  # its number of segments (rows of the ``shot`` array)
 T_SIZE = 8
 
 
+# Python's float remainder returns x unchanged for 0 < x < 2 pi: the remainder (a call into
+# numba's helper, ~5 ns) only outside, the same bits.
 @_jit
 def _mod2pi(a: float) -> float:
+    if 0.0 < a < _TWO_PI:
+        return a
     return a % _TWO_PI
 
 
 @_jit
 def _wrap(a: float) -> float:
-    return (a + _PI) % _TWO_PI - _PI
+    t = a + _PI
+    if not 0.0 < t < _TWO_PI:
+        t = t % _TWO_PI
+    return t - _PI
 
 
 # --- Dubins length (Shkel & Lumelsky 2001), the six words of dubins.py ---
@@ -546,7 +553,7 @@ def _key(x: float, y: float, yaw: float, scfg: np.ndarray, icfg: np.ndarray) -> 
     if col < 0 or row < 0 or col >= icfg[I_NCOL] or row >= icfg[I_NROW]:
         return -1
     bins = icfg[I_BINS]
-    b = int((yaw % _TWO_PI) / (_TWO_PI / bins)) % bins
+    b = int(_mod2pi(yaw) / (_TWO_PI / bins)) % bins
     return (row * icfg[I_NCOL] + col) * bins + b
 
 

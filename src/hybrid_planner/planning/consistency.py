@@ -56,7 +56,12 @@ def _arc_lengths(path: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
 
 @_jit
 def _wrap1(a: float) -> float:
-    return (a + math.pi) % _TWO_PI - math.pi
+    # The remainder only where a + pi lies outside (0, 2 pi): inside, Python's returns it
+    # unchanged (the same bits, without the call into numba's helper).
+    t = a + math.pi
+    if not 0.0 < t < _TWO_PI:
+        t = t % _TWO_PI
+    return t - math.pi
 
 
 @_jit

@@ -33,8 +33,8 @@ from .consistency import _wrap1 as _wrap_angle
 from .params import PlannerParams
 
 # numba's disk cache of this file's kernels holds the _field code they call but checks only
-# this file: _field revision 5 (integer envelope; rows straight into the tiles; bucket-queue
-# flood)
+# this file: _field revision 6 (rows swept; integer envelope; rows straight into the tiles;
+# bucket-queue flood); consistency revision 1 (_wrap1's remainder only out of range)
 
 
 class VoronoiField:
@@ -745,7 +745,7 @@ def _spline_poses_kernel(pts: np.ndarray, direction: float, head: np.ndarray,
         dense[nh + n + i - 1, 1] = tail[i, 1]
         dense[nh + n + i - 1, 2] = tail[i, 2]
     for i in range(dense.shape[0]):
-        dense[i, 2] = (dense[i, 2] + math.pi) % (2 * math.pi) - math.pi
+        dense[i, 2] = _wrap_angle(dense[i, 2])
     return _resample_piece(dense, spacing, direction)
 
 
