@@ -124,13 +124,83 @@ def rect_touches(cx: float, cy: float, c: float, s: float, hl: float, hw: float,
     return False
 
 
+# The obstacles, road boundaries and their buckets travel as two flat arrays ``geo`` (floats)
+# and ``gidx`` (integers; offsets ``G_*``), built by ``pack_geometry``: numba passes every
+# array argument as a structure of 7 to 11 words, and a call the optimiser does not inline
+# copies them all; the pose checks call each other several levels deep per pose, and with the
+# eight arrays these two replace, the copies cost about half of a semistructured plan's
+# search (measured: the exact check of a pose 195 -> 89 ns on recorded poses).
+G_NSEG = 0  # obstacle segments (polygon edges), 4 floats each from geo[0]
+G_NVERT = 1  # obstacle vertices (polygon corners, points), 2 floats each from geo[G_OVERT]
+G_NBSEG = 2  # road boundary segments, from geo[G_OBSEG]
+G_NBVERT = 3  # road boundary vertices, from geo[G_OBVERT]
+G_OVERT = 4
+G_OBSEG = 5
+G_OBVERT = 6
+G_SEGSTART = 7  # where in gidx the bucket lists start (build_buckets: start arrays, items)
+G_SEGITEMS = 8
+G_VERTSTART = 9
+G_VERTITEMS = 10
+G_SIZE = 11
+
+
+def pack_geometry(obs_segments: np.ndarray, obs_vertices: np.ndarray,
+                  bnd_segments: np.ndarray, bnd_vertices: np.ndarray, seg_start: np.ndarray,
+                  seg_items: np.ndarray, vert_start: np.ndarray, vert_items: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """``(geo, gidx)`` of the obstacle segments (M, 2, 2) and vertices (V, 2), the boundary
+    segments and vertices and the obstacle buckets (``build_buckets``), in that order."""
+    parts = [np.asarray(a, dtype=float).ravel()
+             for a in (obs_segments, obs_vertices, bnd_segments, bnd_vertices)]
+    geo = np.concatenate(parts)
+    head = np.zeros(G_SIZE, dtype=np.int64)
+    head[G_NSEG], head[G_NVERT] = len(obs_segments), len(obs_vertices)
+    head[G_NBSEG], head[G_NBVERT] = len(bnd_segments), len(bnd_vertices)
+    head[G_OVERT] = parts[0].size
+    head[G_OBSEG] = head[G_OVERT] + parts[1].size
+    head[G_OBVERT] = head[G_OBSEG] + parts[2].size
+    at = G_SIZE
+    lists = (seg_start, seg_items, vert_start, vert_items)
+    for k, part in zip((G_SEGSTART, G_SEGITEMS, G_VERTSTART, G_VERTITEMS), lists,
+                       strict=True):
+        head[k] = at
+        at += len(part)
+    gidx = np.concatenate([head, *(np.asarray(a, dtype=np.int64) for a in lists)])
+    return geo, gidx
+
+
 @_jit_bare
-def rect_touches_bucketed(cx: float, cy: float, c: float, s: float, hl: float, hw: float,
-                          segments: np.ndarray, vertices: np.ndarray, seg_start: np.ndarray,
-                          seg_items: np.ndarray, vert_start: np.ndarray,
-                          vert_items: np.ndarray, ccfg: np.ndarray) -> bool:
-    """``rect_touches`` over the buckets under the rectangle's bounding box only (LiDAR
-    points by the hundred would otherwise be tested one by one)."""
+def _boundary_touches(cx: float, cy: float, c: float, s: float, hl: float, hw: float,
+                      geo: np.ndarray, gidx: np.ndarray) -> bool:
+    """``rect_touches`` against the road boundaries of ``geo``."""
+    ov = gidx[G_OBVERT]
+    for j in range(gidx[G_NBVERT]):
+        dx = geo[ov + 2 * j] - cx
+        dy = geo[ov + 2 * j + 1] - cy
+        if abs(c * dx + s * dy) <= hl and abs(-s * dx + c * dy) <= hw:
+            return True
+    reach = math.hypot(hl, hw)
+    os_ = gidx[G_OBSEG]
+    for j in range(gidx[G_NBSEG]):
+        e = os_ + 4 * j
+        ax = geo[e] - cx
+        ay = geo[e + 1] - cy
+        bx = geo[e + 2] - cx
+        by = geo[e + 3] - cy
+        # Cheap rejection: the segment's bounding box against the enclosing circle.
+        if (min(ax, bx) > reach or max(ax, bx) < -reach or min(ay, by) > reach
+                or max(ay, by) < -reach):
+            continue
+        if _segment_meets(cx, cy, c, s, hl, hw, geo[e], geo[e + 1], geo[e + 2], geo[e + 3]):
+            return True
+    return False
+
+
+@_jit_bare
+def _obstacle_touches(cx: float, cy: float, c: float, s: float, hl: float, hw: float,
+                      geo: np.ndarray, gidx: np.ndarray, ccfg: np.ndarray) -> bool:
+    """``rect_touches`` over the obstacles of ``geo`` in the buckets under the rectangle's
+    bounding box only (LiDAR points by the hundred would otherwise be tested one by one)."""
     ex = abs(c) * hl + abs(s) * hw
     ey = abs(s) * hl + abs(c) * hw
     bx0, by0, cell = ccfg[C_BX0], ccfg[C_BY0], ccfg[C_BCELL]
@@ -139,19 +209,22 @@ def rect_touches_bucketed(cx: float, cy: float, c: float, s: float, hl: float, h
     i1 = min(nbx - 1, math.floor((cx + ex - bx0) / cell))
     j0 = max(0, math.floor((cy - ey - by0) / cell))
     j1 = min(nby - 1, math.floor((cy + ey - by0) / cell))
+    ov = gidx[G_OVERT]
+    ss, si = gidx[G_SEGSTART], gidx[G_SEGITEMS]
+    vs, vi = gidx[G_VERTSTART], gidx[G_VERTITEMS]
     for j in range(j0, j1 + 1):
         for i in range(i0, i1 + 1):
             b = j * nbx + i
-            for k in range(vert_start[b], vert_start[b + 1]):
-                v = vert_items[k]
-                dx = vertices[v, 0] - cx
-                dy = vertices[v, 1] - cy
+            for k in range(gidx[vs + b], gidx[vs + b + 1]):
+                v = ov + 2 * gidx[vi + k]
+                dx = geo[v] - cx
+                dy = geo[v + 1] - cy
                 if abs(c * dx + s * dy) <= hl and abs(-s * dx + c * dy) <= hw:
                     return True
-            for k in range(seg_start[b], seg_start[b + 1]):
-                g = seg_items[k]
-                if _segment_meets(cx, cy, c, s, hl, hw, segments[g, 0, 0], segments[g, 0, 1],
-                                  segments[g, 1, 0], segments[g, 1, 1]):
+            for k in range(gidx[ss + b], gidx[ss + b + 1]):
+                e = 4 * gidx[si + k]
+                if _segment_meets(cx, cy, c, s, hl, hw, geo[e], geo[e + 1], geo[e + 2],
+                                  geo[e + 3]):
                     return True
     return False
 
@@ -206,24 +279,18 @@ def rectangles_touch(
 
 
 @_jit_bare
-def exact_pose_free(x: float, y: float, yaw: float, ccfg: np.ndarray, obs_segments: np.ndarray,
-                    obs_vertices: np.ndarray, bnd_segments: np.ndarray,
-                    bnd_vertices: np.ndarray, seg_start: np.ndarray, seg_items: np.ndarray,
-                    vert_start: np.ndarray, vert_items: np.ndarray) -> bool:
+def exact_pose_free(x: float, y: float, yaw: float, ccfg: np.ndarray, geo: np.ndarray,
+                    gidx: np.ndarray) -> bool:
     """The exact check of one rear-axle pose (without the footprint-inside-a-polygon test,
     which a continuous motion from a valid pose never needs): the footprint grown by the
     boundary margin inside the bounds and clear of the road boundaries, grown by R_coll clear
     of the obstacles."""
-    return _exact_free_cs(x, y, math.cos(yaw), math.sin(yaw), ccfg, obs_segments, obs_vertices,
-                          bnd_segments, bnd_vertices, seg_start, seg_items, vert_start,
-                          vert_items)
+    return _exact_free_cs(x, y, math.cos(yaw), math.sin(yaw), ccfg, geo, gidx)
 
 
 @_jit_bare
 def _exact_free_cs(x: float, y: float, c: float, s: float, ccfg: np.ndarray,
-                   obs_segments: np.ndarray, obs_vertices: np.ndarray, bnd_segments: np.ndarray,
-                   bnd_vertices: np.ndarray, seg_start: np.ndarray, seg_items: np.ndarray,
-                   vert_start: np.ndarray, vert_items: np.ndarray) -> bool:
+                   geo: np.ndarray, gidx: np.ndarray) -> bool:
     """``exact_pose_free`` of the heading whose cosine and sine are (c, s) (a caller that
     has them computes neither again)."""
     length = ccfg[C_LENGTH]
@@ -238,12 +305,11 @@ def _exact_free_cs(x: float, y: float, c: float, s: float, ccfg: np.ndarray,
     if (cx - ex < ccfg[C_X0] or cx + ex > ccfg[C_X1] or cy - ey < ccfg[C_Y0]
             or cy + ey > ccfg[C_Y1]):
         return False
-    if rect_touches(cx, cy, c, s, hl, hw, bnd_segments, bnd_vertices):
+    if _boundary_touches(cx, cy, c, s, hl, hw, geo, gidx):
         return False
     mo = ccfg[C_MOBS]
-    return not rect_touches_bucketed(cx, cy, c, s, 0.5 * length + mo,
-                                     0.5 * ccfg[C_WIDTH] + mo, obs_segments, obs_vertices,
-                                     seg_start, seg_items, vert_start, vert_items, ccfg)
+    return not _obstacle_touches(cx, cy, c, s, 0.5 * length + mo, 0.5 * ccfg[C_WIDTH] + mo,
+                                 geo, gidx, ccfg)
 
 
 CACHE_ROWS = 8  # chain caches: [0] clearances of the previous pose known, [1:3] them,
@@ -262,10 +328,8 @@ def new_chain_cache(n_circles: int) -> np.ndarray:
 
 @_jit_bare
 def pose_free(x: float, y: float, yaw: float, ccfg: np.ndarray, offsets: np.ndarray,
-              hit_distance: np.ndarray, distance: Any, obs_segments: np.ndarray,
-              obs_vertices: np.ndarray, bnd_segments: np.ndarray, bnd_vertices: np.ndarray,
-              seg_start: np.ndarray, seg_items: np.ndarray, vert_start: np.ndarray,
-              vert_items: np.ndarray, cache: np.ndarray) -> int:
+              hit_distance: np.ndarray, distance: Any, geo: np.ndarray, gidx: np.ndarray,
+              cache: np.ndarray) -> int:
     """Circles first (O(1) each in the distance field ``distance``, the ``_field`` tuple):
     surely hit, surely free, or unsure, and then the exact check decides: ``HIT`` or
     ``FREE``. The circles' distances go into ``cache``'s current row (for ``interval_free``).
@@ -273,16 +337,13 @@ def pose_free(x: float, y: float, yaw: float, ccfg: np.ndarray, offsets: np.ndar
     ``cache[CACHE_TILE]``): the caller computes it (``_field.compute_tile``) and asks again,
     which repeats the same steps."""
     return _pose_free_cs(x, y, math.cos(yaw), math.sin(yaw), ccfg, offsets, hit_distance,
-                         distance, obs_segments, obs_vertices, bnd_segments, bnd_vertices,
-                         seg_start, seg_items, vert_start, vert_items, cache)
+                         distance, geo, gidx, cache)
 
 
 @_jit_bare
 def _pose_free_cs(x: float, y: float, c: float, s: float, ccfg: np.ndarray,
                   offsets: np.ndarray, hit_distance: np.ndarray, distance: Any,
-                  obs_segments: np.ndarray, obs_vertices: np.ndarray, bnd_segments: np.ndarray,
-                  bnd_vertices: np.ndarray, seg_start: np.ndarray, seg_items: np.ndarray,
-                  vert_start: np.ndarray, vert_items: np.ndarray, cache: np.ndarray) -> int:
+                  geo: np.ndarray, gidx: np.ndarray, cache: np.ndarray) -> int:
     """``pose_free`` of the heading whose cosine and sine are (c, s)."""
     fx0 = ccfg[C_FX0]
     fy0 = ccfg[C_FY0]
@@ -309,8 +370,7 @@ def _pose_free_cs(x: float, y: float, c: float, s: float, ccfg: np.ndarray,
             sure = False
     if sure:
         return FREE
-    if _exact_free_cs(x, y, c, s, ccfg, obs_segments, obs_vertices, bnd_segments,
-                      bnd_vertices, seg_start, seg_items, vert_start, vert_items):
+    if _exact_free_cs(x, y, c, s, ccfg, geo, gidx):
         return FREE
     return HIT
 
@@ -352,9 +412,7 @@ def start_chain(cache: np.ndarray, n_circles: int) -> None:
 @_jit_bare
 def step_free(qx: float, qy: float, qyaw: float, px: float, py: float, pyaw: float,
               ccfg: np.ndarray, offsets: np.ndarray, hit_distance: np.ndarray,
-              distance: Any, obs_segments: np.ndarray, obs_vertices: np.ndarray,
-              bnd_segments: np.ndarray, bnd_vertices: np.ndarray, seg_start: np.ndarray,
-              seg_items: np.ndarray, vert_start: np.ndarray, vert_items: np.ndarray,
+              distance: Any, geo: np.ndarray, gidx: np.ndarray,
               cache: np.ndarray) -> int:
     """One step of a chain from the free pose q (the chain's last) to p: p free
     (``pose_free``) and the motion between them (``interval_free``); p becomes the chain's
@@ -362,14 +420,11 @@ def step_free(qx: float, qy: float, qyaw: float, px: float, py: float, pyaw: flo
     again)."""
     pc = math.cos(pyaw)
     ps = math.sin(pyaw)
-    code = _pose_free_cs(px, py, pc, ps, ccfg, offsets, hit_distance, distance, obs_segments,
-                         obs_vertices, bnd_segments, bnd_vertices, seg_start, seg_items,
-                         vert_start, vert_items, cache)
+    code = _pose_free_cs(px, py, pc, ps, ccfg, offsets, hit_distance, distance, geo, gidx, cache)
     if code != FREE:
         return code
     if not _interval_free_cs(qx, qy, qyaw, px, py, pyaw, pc, ps, ccfg, offsets, distance,
-                             obs_segments, obs_vertices, bnd_segments, bnd_vertices,
-                             seg_start, seg_items, vert_start, vert_items, cache):
+                             geo, gidx, cache):
         return HIT
     n = offsets.shape[0]
     for i in range(n):
@@ -380,10 +435,7 @@ def step_free(qx: float, qy: float, qyaw: float, px: float, py: float, pyaw: flo
 
 @_jit
 def motion_free(poses: np.ndarray, ccfg: np.ndarray, offsets: np.ndarray,
-                hit_distance: np.ndarray, distance: Any, obs_segments: np.ndarray,
-                obs_vertices: np.ndarray, bnd_segments: np.ndarray, bnd_vertices: np.ndarray,
-                seg_start: np.ndarray, seg_items: np.ndarray, vert_start: np.ndarray,
-                vert_items: np.ndarray) -> bool:
+                hit_distance: np.ndarray, distance: Any, geo: np.ndarray, gidx: np.ndarray) -> bool:
     """Whether every pose (N, 3) of a motion is free (exact answer) and so is the motion
     between consecutive poses along the arc through them (``interval_free``)."""
     if poses.shape[0] == 0:
@@ -391,8 +443,7 @@ def motion_free(poses: np.ndarray, ccfg: np.ndarray, offsets: np.ndarray,
     cache = new_chain_cache(offsets.shape[0])
     while True:
         code = pose_free(poses[0, 0], poses[0, 1], poses[0, 2], ccfg, offsets, hit_distance,
-                         distance, obs_segments, obs_vertices, bnd_segments, bnd_vertices,
-                         seg_start, seg_items, vert_start, vert_items, cache)
+                         distance, geo, gidx, cache)
         if code != NEED_TILE:
             break
         compute_tile(distance, int(cache[CACHE_TILE]))
@@ -403,8 +454,7 @@ def motion_free(poses: np.ndarray, ccfg: np.ndarray, offsets: np.ndarray,
         while True:
             code = step_free(poses[i - 1, 0], poses[i - 1, 1], poses[i - 1, 2], poses[i, 0],
                              poses[i, 1], poses[i, 2], ccfg, offsets, hit_distance, distance,
-                             obs_segments, obs_vertices, bnd_segments, bnd_vertices,
-                             seg_start, seg_items, vert_start, vert_items, cache)
+                             geo, gidx, cache)
             if code != NEED_TILE:
                 break
             compute_tile(distance, int(cache[CACHE_TILE]))
@@ -479,22 +529,17 @@ def _point_box_sq(cx: float, cy: float, c: float, s: float, hl: float, hw: float
 
 
 @_jit_bare
-def clearances(x: float, y: float, yaw: float, ccfg: np.ndarray, obs_segments: np.ndarray,
-               obs_vertices: np.ndarray, bnd_segments: np.ndarray, bnd_vertices: np.ndarray,
-               seg_start: np.ndarray, seg_items: np.ndarray, vert_start: np.ndarray,
-               vert_items: np.ndarray, cap_obs: float, cap_bnd: float) -> tuple[float, float]:
+def clearances(x: float, y: float, yaw: float, ccfg: np.ndarray, geo: np.ndarray,
+               gidx: np.ndarray, cap_obs: float, cap_bnd: float) -> tuple[float, float]:
     """Euclidean clearance (m) of the bare footprint of a rear-axle pose from the obstacles
     (polygons, points) and from the road boundaries and the bounds, each at most its cap."""
-    return _clearances_cs(x, y, math.cos(yaw), math.sin(yaw), ccfg, obs_segments,
-                          obs_vertices, bnd_segments, bnd_vertices, seg_start, seg_items,
-                          vert_start, vert_items, cap_obs, cap_bnd)
+    return _clearances_cs(x, y, math.cos(yaw), math.sin(yaw), ccfg, geo, gidx, cap_obs,
+                          cap_bnd)
 
 
 @_jit_bare
 def _clearances_cs(x: float, y: float, c: float, s: float, ccfg: np.ndarray,
-                   obs_segments: np.ndarray, obs_vertices: np.ndarray, bnd_segments: np.ndarray,
-                   bnd_vertices: np.ndarray, seg_start: np.ndarray, seg_items: np.ndarray,
-                   vert_start: np.ndarray, vert_items: np.ndarray, cap_obs: float,
+                   geo: np.ndarray, gidx: np.ndarray, cap_obs: float,
                    cap_bnd: float) -> tuple[float, float]:
     """``clearances`` of the heading whose cosine and sine are (c, s)."""
     length = ccfg[C_LENGTH]
@@ -514,24 +559,27 @@ def _clearances_cs(x: float, y: float, c: float, s: float, ccfg: np.ndarray,
         py = cy + s * u + c * v
         d_bnd = min(d_bnd, px - ccfg[C_X0], ccfg[C_X1] - px, py - ccfg[C_Y0], ccfg[C_Y1] - py)
     reach = math.hypot(hl, hw)  # a segment this much farther than the cap from the centre
-    for j in range(bnd_segments.shape[0]):
-        ax = bnd_segments[j, 0, 0]
-        ay = bnd_segments[j, 0, 1]
-        bx = bnd_segments[j, 1, 0]
-        by = bnd_segments[j, 1, 1]
+    obs_seg = gidx[G_OBSEG]
+    for j in range(gidx[G_NBSEG]):
+        e = obs_seg + 4 * j
+        ax = geo[e]
+        ay = geo[e + 1]
+        bx = geo[e + 2]
+        by = geo[e + 3]
         if (min(ax, bx) > cx + ex + d_bnd or max(ax, bx) < cx - ex - d_bnd
                 or min(ay, by) > cy + ey + d_bnd or max(ay, by) < cy - ey - d_bnd
                 or _point_segment(cx, cy, ax, ay, bx, by) >= reach + d_bnd):
             continue
         d_bnd = min(d_bnd, _rect_segment(cx, cy, c, s, hl, hw, ax, ay, bx, by))
-    for j in range(bnd_vertices.shape[0]):
+    obv = gidx[G_OBVERT]
+    for j in range(gidx[G_NBVERT]):
         # A vertex farther than the nearest so far from the footprint's bounding box is no
         # nearer to the footprint (the same minimum, fewer square roots).
-        if (abs(bnd_vertices[j, 0] - cx) >= ex + d_bnd
-                or abs(bnd_vertices[j, 1] - cy) >= ey + d_bnd):
+        vx = geo[obv + 2 * j]
+        vy = geo[obv + 2 * j + 1]
+        if abs(vx - cx) >= ex + d_bnd or abs(vy - cy) >= ey + d_bnd:
             continue
-        d_bnd = min(d_bnd, _point_box(cx, cy, c, s, hl, hw, bnd_vertices[j, 0],
-                                      bnd_vertices[j, 1]))
+        d_bnd = min(d_bnd, _point_box(cx, cy, c, s, hl, hw, vx, vy))
     d_obs = cap_obs
     bx0, by0, cell = ccfg[C_BX0], ccfg[C_BY0], ccfg[C_BCELL]
     nbx, nby = int(ccfg[C_BNX]), int(ccfg[C_BNY])
@@ -539,22 +587,25 @@ def _clearances_cs(x: float, y: float, c: float, s: float, ccfg: np.ndarray,
     i1 = min(nbx - 1, math.floor((cx + ex + cap_obs - bx0) / cell))
     j0 = max(0, math.floor((cy - ey - cap_obs - by0) / cell))
     j1 = min(nby - 1, math.floor((cy + ey + cap_obs - by0) / cell))
+    ov = gidx[G_OVERT]
+    ss, si = gidx[G_SEGSTART], gidx[G_SEGITEMS]
+    vs, vi = gidx[G_VERTSTART], gidx[G_VERTITEMS]
     for j in range(j0, j1 + 1):
         for i in range(i0, i1 + 1):
             b = j * nbx + i
-            for k in range(vert_start[b], vert_start[b + 1]):
-                g = vert_items[k]
-                if (abs(obs_vertices[g, 0] - cx) >= ex + d_obs
-                        or abs(obs_vertices[g, 1] - cy) >= ey + d_obs):
+            for k in range(gidx[vs + b], gidx[vs + b + 1]):
+                g = ov + 2 * gidx[vi + k]
+                vx = geo[g]
+                vy = geo[g + 1]
+                if abs(vx - cx) >= ex + d_obs or abs(vy - cy) >= ey + d_obs:
                     continue
-                d_obs = min(d_obs, _point_box(cx, cy, c, s, hl, hw, obs_vertices[g, 0],
-                                              obs_vertices[g, 1]))
-            for k in range(seg_start[b], seg_start[b + 1]):
-                g = seg_items[k]
-                ax = obs_segments[g, 0, 0]
-                ay = obs_segments[g, 0, 1]
-                bx = obs_segments[g, 1, 0]
-                by = obs_segments[g, 1, 1]
+                d_obs = min(d_obs, _point_box(cx, cy, c, s, hl, hw, vx, vy))
+            for k in range(gidx[ss + b], gidx[ss + b + 1]):
+                e = 4 * gidx[si + k]
+                ax = geo[e]
+                ay = geo[e + 1]
+                bx = geo[e + 2]
+                by = geo[e + 3]
                 if _point_segment(cx, cy, ax, ay, bx, by) >= reach + d_obs:
                     continue  # no nearer than the cap or the nearest so far
                 d_obs = min(d_obs, _rect_segment(cx, cy, c, s, hl, hw, ax, ay, bx, by))
@@ -612,9 +663,7 @@ def _circles_clear(arc: float, turn: float, need: float, ccfg: np.ndarray,
 @_jit_bare
 def interval_free(ax: float, ay: float, ayaw: float, bx: float, by: float, byaw: float,
                   ccfg: np.ndarray, offsets: np.ndarray, distance: Any,
-                  obs_segments: np.ndarray, obs_vertices: np.ndarray, bnd_segments: np.ndarray,
-                  bnd_vertices: np.ndarray, seg_start: np.ndarray, seg_items: np.ndarray,
-                  vert_start: np.ndarray, vert_items: np.ndarray, cache: np.ndarray) -> bool:
+                  geo: np.ndarray, gidx: np.ndarray, cache: np.ndarray) -> bool:
     """Whether the motion between two free poses a and b (along the arc through them) keeps
     every pose within ``C_SWEEP_TOL`` of both margins (Euclidean clearance).
 
@@ -627,17 +676,13 @@ def interval_free(ax: float, ay: float, ayaw: float, bx: float, by: float, byaw:
     already suffices. ``cache`` (``new_chain_cache``) holds the circles' distances at a and
     b and carries b's clearances to the next interval of the chain (``step_free``)."""
     return _interval_free_cs(ax, ay, ayaw, bx, by, byaw, math.cos(byaw), math.sin(byaw), ccfg,
-                             offsets, distance, obs_segments, obs_vertices, bnd_segments,
-                             bnd_vertices, seg_start, seg_items, vert_start, vert_items, cache)
+                             offsets, distance, geo, gidx, cache)
 
 
 @_jit_bare
 def _interval_free_cs(ax: float, ay: float, ayaw: float, bx: float, by: float, byaw: float,
                       bc: float, bs: float, ccfg: np.ndarray, offsets: np.ndarray,
-                      distance: Any, obs_segments: np.ndarray, obs_vertices: np.ndarray,
-                      bnd_segments: np.ndarray, bnd_vertices: np.ndarray,
-                      seg_start: np.ndarray, seg_items: np.ndarray, vert_start: np.ndarray,
-                      vert_items: np.ndarray, cache: np.ndarray) -> bool:
+                      distance: Any, geo: np.ndarray, gidx: np.ndarray, cache: np.ndarray) -> bool:
     """``interval_free`` with the cosine and sine (bc, bs) of b's heading given."""
     tol = ccfg[C_SWEEP_TOL]
     m_obs = ccfg[C_MOBS]
@@ -663,12 +708,9 @@ def _interval_free_cs(ax: float, ay: float, ayaw: float, bx: float, by: float, b
     if known and cache[3] >= cap_o and cache[4] >= cap_b:
         ca_o, ca_b = cache[1], cache[2]
     else:
-        ca_o, ca_b = clearances(ax, ay, ayaw, ccfg, obs_segments, obs_vertices, bnd_segments,
-                                bnd_vertices, seg_start, seg_items, vert_start, vert_items,
+        ca_o, ca_b = clearances(ax, ay, ayaw, ccfg, geo, gidx,
                                 cap_o, cap_b)
-    cb_o, cb_b = _clearances_cs(bx, by, bc, bs, ccfg, obs_segments, obs_vertices,
-                                bnd_segments, bnd_vertices, seg_start, seg_items, vert_start,
-                                vert_items, cap_o, cap_b)
+    cb_o, cb_b = _clearances_cs(bx, by, bc, bs, ccfg, geo, gidx, cap_o, cap_b)
     cache[0], cache[1], cache[2], cache[3], cache[4] = 1.0, cb_o, cb_b, cap_o, cap_b
     if ca_o + cb_o - d >= 2.0 * (m_obs - tol) and ca_b + cb_b - d >= 2.0 * (m_bnd - tol):
         return True  # the common case: no halving needed
@@ -704,8 +746,7 @@ def _interval_free_cs(ax: float, ay: float, ayaw: float, bx: float, by: float, b
         mx = stack[e + 0] + ratio * (rc * dx - rs * dy)
         my = stack[e + 1] + ratio * (rs * dx + rc * dy)
         myaw = stack[e + 2] + 0.5 * turn
-        cm_o, cm_b = clearances(mx, my, myaw, ccfg, obs_segments, obs_vertices, bnd_segments,
-                                bnd_vertices, seg_start, seg_items, vert_start, vert_items,
+        cm_o, cm_b = clearances(mx, my, myaw, ccfg, geo, gidx,
                                 m_obs + 0.5 * d, m_bnd + 0.5 * d)
         if cm_o < m_obs - big or cm_b < m_bnd - big:
             return False

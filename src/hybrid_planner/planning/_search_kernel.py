@@ -43,7 +43,8 @@ from ._kernels import (
 # the same for
 # _kernels.py:
 # _kernels revision 6 (bare checks, NEED_TILE; cheap rejections before square roots; cos,
-# sin once per pose; one root per rectangle-segment distance; remainders only out of range)
+# sin once per pose; one root per rectangle-segment distance; remainders only out of range;
+# geometry in two flat arrays)
 
 _TWO_PI = 2.0 * math.pi
 _PI = math.pi
@@ -197,10 +198,7 @@ def dubins_word(sx: float, sy: float, syaw: float, gx: float, gy: float, gyaw: f
 @_jit
 def dubins_shot_free(x: float, y: float, yaw: float, scfg: np.ndarray, step: float,
                      ccfg: np.ndarray, offsets: np.ndarray, hit_distance: np.ndarray,
-                     distance: Any, obs_segments: np.ndarray, obs_vertices: np.ndarray,
-                     bnd_segments: np.ndarray, bnd_vertices: np.ndarray,
-                     seg_start: np.ndarray, seg_items: np.ndarray, vert_start: np.ndarray,
-                     vert_items: np.ndarray, word: np.ndarray) -> bool:
+                     distance: Any, geo: np.ndarray, gidx: np.ndarray, word: np.ndarray) -> bool:
     """Whether the Dubins curve from (x, y, yaw) to the goal is free (``curve_free``); its
     word is left in ``word`` (5, 2)."""
     radius = scfg[S_RADIUS]
@@ -209,8 +207,7 @@ def dubins_shot_free(x: float, y: float, yaw: float, scfg: np.ndarray, step: flo
         word[i, 0] = w[i]
         word[i, 1] = w[3 + i]
     return curve_free(x, y, yaw, word, 3, radius, step, ccfg, offsets, hit_distance, distance,
-                      obs_segments, obs_vertices, bnd_segments, bnd_vertices, seg_start,
-                      seg_items, vert_start, vert_items)
+                      geo, gidx)
 
 
 # --- Reeds-Shepp length: the base formulas of reeds_shepp.py, returning sum |segment| ---
@@ -476,9 +473,7 @@ def reeds_shepp_word(sx: float, sy: float, syaw: float, gx: float, gy: float, gy
 @_jit
 def curve_free(x: float, y: float, yaw: float, word: np.ndarray, n: int, radius: float,
                step: float, ccfg: np.ndarray, offsets: np.ndarray, hit_distance: np.ndarray,
-               distance: Any, obs_segments: np.ndarray, obs_vertices: np.ndarray,
-               bnd_segments: np.ndarray, bnd_vertices: np.ndarray, seg_start: np.ndarray,
-               seg_items: np.ndarray, vert_start: np.ndarray, vert_items: np.ndarray) -> bool:
+               distance: Any, geo: np.ndarray, gidx: np.ndarray) -> bool:
     """Whether the curve of ``n`` segments (rows (steer, signed length m) of ``word``) from
     (x, y, yaw) is free, sampled exactly like ``CurvePath.sample`` (every segment in
     ceil(|length| / step) equal steps), the motion between samples included, stopping at the
@@ -505,8 +500,7 @@ def curve_free(x: float, y: float, yaw: float, word: np.ndarray, n: int, radius:
                 py = y - (math.cos(pyaw) - math.cos(yaw)) / kappa
             while True:
                 code = step_free(qx, qy, qyaw, px, py, pyaw, ccfg, offsets, hit_distance,
-                                 distance, obs_segments, obs_vertices, bnd_segments,
-                                 bnd_vertices, seg_start, seg_items, vert_start, vert_items,
+                                 distance, geo, gidx,
                                  cache)
                 if code != NEED_TILE:
                     break
@@ -677,9 +671,7 @@ def search_run(
     prim_end: np.ndarray, prim_cost: np.ndarray, prim_dir: np.ndarray, prim_steer: np.ndarray,
     prim_samples: np.ndarray,
     ccfg: np.ndarray, offsets: np.ndarray, hit_distance: np.ndarray, distance: Any,
-    obs_segments: np.ndarray, obs_vertices: np.ndarray, bnd_segments: np.ndarray,
-    bnd_vertices: np.ndarray, seg_start: np.ndarray, seg_items: np.ndarray,
-    vert_start: np.ndarray, vert_items: np.ndarray, shot: np.ndarray, max_steps: int,
+    geo: np.ndarray, gidx: np.ndarray, shot: np.ndarray, max_steps: int,
 ) -> int:
     """Runs the weighted Hybrid A* (eq. 5: pop the smallest f = g + w h) until one of the
     return codes of the module docstring. ``nodes`` (cap, 4) hold x, y, yaw, g; ``links``
@@ -748,15 +740,11 @@ def search_run(
                                              scfg[S_RADIUS], shot)
                     free = n_seg >= 0 and curve_free(
                         x, y, yaw, shot, n_seg, scfg[S_RADIUS], scfg[S_COLLISION_STEP], ccfg,
-                        offsets, hit_distance, distance, obs_segments, obs_vertices,
-                        bnd_segments, bnd_vertices, seg_start, seg_items, vert_start,
-                        vert_items)
+                        offsets, hit_distance, distance, geo, gidx)
                     st[T_SHOT_SEGMENTS] = max(n_seg, 0)
                 else:
                     free = dubins_shot_free(x, y, yaw, scfg, scfg[S_COLLISION_STEP], ccfg,
-                                            offsets, hit_distance, distance, obs_segments,
-                                            obs_vertices, bnd_segments, bnd_vertices,
-                                            seg_start, seg_items, vert_start, vert_items, shot)
+                                            offsets, hit_distance, distance, geo, gidx, shot)
                     st[T_SHOT_SEGMENTS] = 3
                 if free:
                     st[T_SHOT_FREE] = 1
@@ -809,9 +797,7 @@ def search_run(
                 # two samples).
                 while True:
                     code = step_free(qx, qy, qyaw, px, py, pyaw, ccfg, offsets,
-                                     hit_distance, distance, obs_segments, obs_vertices,
-                                     bnd_segments, bnd_vertices, seg_start, seg_items,
-                                     vert_start, vert_items, cache)
+                                     hit_distance, distance, geo, gidx, cache)
                     if code != NEED_TILE:
                         break
                     compute_tile(distance, int(cache[CACHE_TILE]))

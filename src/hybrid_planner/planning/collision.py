@@ -294,11 +294,14 @@ class FootprintChecker:
         vert_boxes = np.column_stack([verts, verts])
         seg_start, seg_items = _kernels.build_buckets(seg_boxes, x0, y0, bcell, nbx, nby)
         vert_start, vert_items = _kernels.build_buckets(vert_boxes, x0, y0, bcell, nbx, nby)
+        # (ccfg, offsets, hit_distance, field, geo, gidx): the geometry as two flat arrays
+        # (_kernels.pack_geometry: fewer array arguments make each compiled call cheaper).
         self.kernel_args: tuple[Any, ...] = (
             ccfg, np.ascontiguousarray(self.offsets, dtype=float),
-            np.ascontiguousarray(self.hit_distance, dtype=float),
-            self.field.fld, segs, verts, _contiguous(self._boundary_segments),
-            _contiguous(self._boundary_vertices), seg_start, seg_items, vert_start, vert_items)
+            np.ascontiguousarray(self.hit_distance, dtype=float), self.field.fld,
+            *_kernels.pack_geometry(segs, verts, self._boundary_segments,
+                                    self._boundary_vertices, seg_start, seg_items,
+                                    vert_start, vert_items))
 
     # --- the fast check ---
     def circle_centres(self, poses: FloatArray) -> FloatArray:

@@ -33,8 +33,9 @@ from .curves import CurvePath
 
 # numba's disk cache of this file's kernels holds the _kernels code they call but checks only
 # this file: _kernels revision 6 (cheap rejections before square roots; cos, sin once per
-# pose; one root per rectangle-segment distance; remainders only out of range); _field revision 6 (rows swept; integer envelope; rows straight into the tiles;
-# bucket-queue flood)
+# pose; one root per rectangle-segment distance; remainders only out of range; geometry in
+# two flat arrays); _field revision 6 (rows swept; integer envelope; rows straight into the
+# tiles; bucket-queue flood)
 
 _STEP_M = 0.02  # grid step along and across the pocket pose (m)
 _STEP_DEG = 1.0  # grid step in heading (deg)
@@ -52,10 +53,7 @@ _SAMPLE_M = 0.05  # sampling of the refined pieces' check (m)
 def _holonomic_escape(px: float, py: float, pyaw: float, nu: int, nv: int, npsi: int,
                       step: float, dpsi: float, slack: float, escape: float,
                       clearance_cost: float, rotation_m: float, max_cells: int,
-                      ccfg: np.ndarray, obs_segments: np.ndarray, obs_vertices: np.ndarray,
-                      bnd_segments: np.ndarray, bnd_vertices: np.ndarray,
-                      seg_start: np.ndarray, seg_items: np.ndarray, vert_start: np.ndarray,
-                      vert_items: np.ndarray) -> np.ndarray:
+                      ccfg: np.ndarray, geo: np.ndarray, gidx: np.ndarray) -> np.ndarray:
     """Dijkstra from the centre cell (the pose (px, py, pyaw)) over the grid of poses
     (i, j, k) -> (u, v, psi) = ((i - nu) step, (j - nv) step, (k - npsi) dpsi) in the pose's
     frame, 26-connected, to the first cell with ``escape`` clearance beyond both margins.
@@ -127,10 +125,7 @@ def _holonomic_escape(px: float, py: float, pyaw: float, nu: int, nv: int, npsi:
                         x = px + c0 * u - s0 * v
                         y = py + s0 * u + c0 * v
                         cap = max(m_obs, m_bnd) + escape + 0.1
-                        co, cb = _kernels.clearances(x, y, yaw, ccfg, obs_segments,
-                                                     obs_vertices, bnd_segments, bnd_vertices,
-                                                     seg_start, seg_items, vert_start,
-                                                     vert_items, cap, cap)
+                        co, cb = _kernels.clearances(x, y, yaw, ccfg, geo, gidx, cap, cap)
                         cl = min(co - m_obs, cb - m_bnd)
                         if cl < slack:
                             cl = -1.0
@@ -195,8 +190,7 @@ def escape_path(pose: FloatArray, checker: FootprintChecker, radius: float,
     ``max_curves`` curves tried)."""
     kargs = checker.kernel_args
     ccfg = kargs[0]
-    obstacle_args = (kargs[4], kargs[5], kargs[6], kargs[7], kargs[8], kargs[9], kargs[10],
-                     kargs[11])
+    obstacle_args = (kargs[4], kargs[5])  # geo, gidx
     nu = nv = round(_REACH_M / _STEP_M)
     npsi = round(_REACH_DEG / _STEP_DEG)
     holo = _holonomic_escape(float(pose[0]), float(pose[1]), float(pose[2]), nu, nv, npsi,
