@@ -53,7 +53,11 @@ C_BNX = 16
 C_BNY = 17
 C_SWEEP_TOL = 18  # clearance the motion between two checked poses may give up (m)
 C_LB_OFFSET = 19  # circle radius + a cell diagonal: field distance minus this <= clearance
-C_SIZE = 20
+C_OX0 = 20  # bounding box of every obstacle segment and vertex, grown by 1e-9 m (an empty
+C_OY0 = 21  # box, min > max, when there are none): a footprint whose box, grown by what a
+C_OX1 = 22  # check looks for, misses it meets no obstacle, and the bucket walk is skipped
+C_OY1 = 23
+C_SIZE = 24
 
 
 @_jit_bare
@@ -203,6 +207,9 @@ def _obstacle_touches(cx: float, cy: float, c: float, s: float, hl: float, hw: f
     bounding box only (LiDAR points by the hundred would otherwise be tested one by one)."""
     ex = abs(c) * hl + abs(s) * hw
     ey = abs(s) * hl + abs(c) * hw
+    if (cx + ex < ccfg[C_OX0] or cx - ex > ccfg[C_OX1] or cy + ey < ccfg[C_OY0]
+            or cy - ey > ccfg[C_OY1]):
+        return False
     bx0, by0, cell = ccfg[C_BX0], ccfg[C_BY0], ccfg[C_BCELL]
     nbx, nby = int(ccfg[C_BNX]), int(ccfg[C_BNY])
     i0 = max(0, math.floor((cx - ex - bx0) / cell))
@@ -581,6 +588,11 @@ def _clearances_cs(x: float, y: float, c: float, s: float, ccfg: np.ndarray,
             continue
         d_bnd = min(d_bnd, _point_box(cx, cy, c, s, hl, hw, vx, vy))
     d_obs = cap_obs
+    # Every obstacle farther than the cap from the footprint's box: none is nearer than the
+    # cap (the grown box of all of them is 1e-9 m larger than theirs, far above round-off).
+    if (cx + ex + cap_obs < ccfg[C_OX0] or cx - ex - cap_obs > ccfg[C_OX1]
+            or cy + ey + cap_obs < ccfg[C_OY0] or cy - ey - cap_obs > ccfg[C_OY1]):
+        return d_obs, d_bnd
     bx0, by0, cell = ccfg[C_BX0], ccfg[C_BY0], ccfg[C_BCELL]
     nbx, nby = int(ccfg[C_BNX]), int(ccfg[C_BNY])
     i0 = max(0, math.floor((cx - ex - cap_obs - bx0) / cell))

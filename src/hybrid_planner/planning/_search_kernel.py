@@ -44,7 +44,7 @@ from ._kernels import (
 # _kernels.py:
 # _kernels revision 6 (bare checks, NEED_TILE; cheap rejections before square roots; cos,
 # sin once per pose; one root per rectangle-segment distance; remainders only out of range;
-# geometry in two flat arrays)
+# geometry in two flat arrays; the obstacles' box)
 
 _TWO_PI = 2.0 * math.pi
 _PI = math.pi

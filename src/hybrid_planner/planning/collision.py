@@ -293,6 +293,13 @@ class FootprintChecker:
             else np.zeros((0, 4))
         vert_boxes = np.column_stack([verts, verts])
         seg_start, seg_items = _kernels.build_buckets(seg_boxes, x0, y0, bcell, nbx, nby)
+        boxes = np.vstack([seg_boxes, vert_boxes])
+        if len(boxes):
+            ccfg[_kernels.C_OX0:_kernels.C_OY0 + 1] = boxes[:, :2].min(axis=0) - 1e-9
+            ccfg[_kernels.C_OX1:_kernels.C_OY1 + 1] = boxes[:, 2:].max(axis=0) + 1e-9
+        else:  # no obstacle: a box no footprint meets
+            ccfg[_kernels.C_OX0:_kernels.C_OY0 + 1] = math.inf
+            ccfg[_kernels.C_OX1:_kernels.C_OY1 + 1] = -math.inf
         vert_start, vert_items = _kernels.build_buckets(vert_boxes, x0, y0, bcell, nbx, nby)
         # (ccfg, offsets, hit_distance, field, geo, gidx): the geometry as two flat arrays
         # (_kernels.pack_geometry: fewer array arguments make each compiled call cheaper).
