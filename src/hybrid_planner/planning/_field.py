@@ -493,6 +493,11 @@ def connected(fld: Any, threshold: float, r0: int, c0: int, r1: int, c1: int) ->
     low = int(_FLOOD_KEYS * math.sqrt((r0 - r1) ** 2 + (c0 - c1) ** 2))
     cells[0], below[0], head[low] = start, -1, 0
     top = head.shape[0]
+    # ``field_value`` of the neighbours written out below with the arrays in locals (as a
+    # call it passed the field's arrays again for every neighbour).
+    tiles, k = fld[0], fld[2]
+    ntx = int(fcfg[F_NTX])
+    done0 = k[I_DONE]
     while True:
         while low < top and head[low] < 0:
             low += 1
@@ -511,7 +516,10 @@ def connected(fld: Any, threshold: float, r0: int, c0: int, r1: int, c1: int) ->
                 if seen[j]:
                     continue
                 seen[j] = True
-                if field_value(fld, rr, cc) < threshold:
+                t = (rr // TILE) * ntx + cc // TILE
+                if k[done0 + t] == 0:
+                    compute_tile(fld, t)
+                if tiles[t, rr % TILE, cc % TILE] < threshold:
                     continue
                 if rr == r1 and cc == c1:
                     return True
@@ -620,6 +628,17 @@ def _holo_resume(holo: Any, target: int) -> float:
     cell = hf[H_CELL]
     diag = cell * math.sqrt(2.0)
     size = hi[HS_HEAP]
+    # The free test of a neighbour (``_holo_free``) and its octile distance (``_holo_h``)
+    # written out here with the arrays held in locals: as calls, each passed the field's
+    # and the heuristic's arrays again (numba copies 7-11 words per array argument into
+    # every call it does not inline), 8 times per closed cell.
+    tiles, fcfg, k = holo[0], holo[1], holo[2]
+    fox, foy, fres = fcfg[F_OX], fcfg[F_OY], fcfg[F_RES]
+    fnx, fny, fntx = int(fcfg[F_NX]), int(fcfg[F_NY]), int(fcfg[F_NTX])
+    done0 = k[I_DONE]
+    hox, hoy, inner = hf[H_OX], hf[H_OY], hf[H_INNER]
+    tr, tc = hi[HS_TARGET_R], hi[HS_TARGET_C]
+    sqrt2 = math.sqrt(2.0)
     while size > 0:
         idx, g = heap_i[0], heap_g[0]
         size -= 1
@@ -650,13 +669,30 @@ def _holo_resume(holo: Any, target: int) -> float:
                 if rr < 0 or cc < 0 or rr >= ny or cc >= nx:
                     continue
                 j = rr * nx + cc
-                if closed[j] != 0 or not _holo_free(holo, j):
+                if closed[j] != 0:
+                    continue
+                free = hi[HS_SIZE + j]
+                if free == 0:  # _holo_free: the field at the cell's centre
+                    cx = hox + (cc + 0.5) * cell
+                    cy = hoy + (rr + 0.5) * cell
+                    fc = min(max(math.floor((cx - fox) / fres), 0), fnx - 1)
+                    fr = min(max(math.floor((cy - foy) / fres), 0), fny - 1)
+                    t = (fr // TILE) * fntx + fc // TILE
+                    if k[done0 + t] == 0:
+                        compute_tile((tiles, fcfg, k), t)
+                    free = 1 if tiles[t, fr % TILE, fc % TILE] >= inner else 2
+                    hi[HS_SIZE + j] = free
+                if free != 1:
                     continue
                 nd = g + (diag if dr != 0 and dc != 0 else cell)
                 if nd < dist[j]:
                     dist[j] = nd
                     s = size
-                    heap_k[s], heap_g[s], heap_i[s] = nd + _holo_h(hi, cell, rr, cc), nd, j
+                    hr = abs(rr - tr)  # _holo_h
+                    hc = abs(cc - tc)
+                    lo, hi_ = min(hr, hc), max(hr, hc)
+                    h = cell * ((hi_ - lo) + sqrt2 * lo)
+                    heap_k[s], heap_g[s], heap_i[s] = nd + h, nd, j
                     size += 1
                     while s > 0:
                         up = (s - 1) // 2

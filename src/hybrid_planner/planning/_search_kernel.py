@@ -39,7 +39,8 @@ from ._kernels import (
 
 # numba's disk cache of this file's kernels holds the _field code they call (and its TILE)
 # but is invalidated only when this file changes: bump with every change of _field.py.
-# _field revision 6 (column distances swept by rows; integer envelope; bucket-queue flood);
+# _field revision 7 (holonomic neighbours tested inline; column distances swept by rows;
+# integer envelope; bucket-queue flood);
 # the same for
 # _kernels.py:
 # _kernels revision 6 (bare checks, NEED_TILE; cheap rejections before square roots; cos,

@@ -33,8 +33,9 @@ from .consistency import _wrap1 as _wrap_angle
 from .params import PlannerParams
 
 # numba's disk cache of this file's kernels holds the _field code they call but checks only
-# this file: _field revision 6 (rows swept; integer envelope; rows straight into the tiles;
-# bucket-queue flood); consistency revision 1 (_wrap1's remainder only out of range)
+# this file: _field revision 7 (holonomic neighbours tested inline; rows swept; integer
+# envelope; rows straight into the tiles; bucket-queue flood); consistency revision 1
+# (_wrap1's remainder only out of range)
 
 
 class VoronoiField:
