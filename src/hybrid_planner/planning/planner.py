@@ -260,6 +260,7 @@ def warm_up() -> None:
                                params.footprint_circles, params.boundary_margin_m,
                                params.sweep_tolerance_m)
     escape_path(problem.goal.as_array(), checker, 2.0, 8, 2)  # the manoeuvre's kernel
+    checker.exact_free(problem.start.as_array())  # pose_valid's verdict on a colliding start
     from .search import _bend_solve
 
     knots = np.array([0.4, 0.4, 0.4, 0.4, 0.4, 1.0])  # the bent last motion's kernels, with
