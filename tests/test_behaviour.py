@@ -582,3 +582,45 @@ def test_danger_says_how_far_ahead_the_hard_block_and_the_traffic_are() -> None:
     # without the arc lengths: both unknown (inf), as before
     d = assess(poses, pts, (car,), g, DangerParams(), 0.3)
     assert d.hard_ahead_m == math.inf and d.traffic_ahead_m == math.inf
+
+
+def test_regression_a_standing_vehicle_is_planned_round_as_a_whole_car() -> None:
+    """unstructured-s429594-0017: a car that stopped with its body on the ego's goal, hidden
+    behind a box, was re-tracked by the 2 m face the ego saw of it, 0.1 m thin: the goal looked
+    free and the plan was a 21 m loop round to it. A track that once moved and stands is
+    planned round by its full box (as much of a car as the sensor did not see free behind what
+    it saw), unless that would lie over the ego itself; any other track by its box."""
+    import types
+
+    import hybrid_planner as hp
+    from hybrid_planner.sim.loop import ClosedLoop, _replan
+    from hybrid_planner.vehicle import VehicleState
+
+    from ._paths import ROOT
+
+    scenario = hp.load_scenario(ROOT / "examples" / "fig10_unstructured.yaml")
+    loop = ClosedLoop(scenario, 0)
+    seen: list[list[np.ndarray]] = []
+
+    def run_planner(start, goal, obstacles, points, why):  # type: ignore[no-untyped-def]
+        seen.append(obstacles)
+        return types.SimpleNamespace(result=types.SimpleNamespace(found=False))
+
+    face = OrientedBox((10.0, 14.0), 2.0, 0.1, 0.0)
+    whole = OrientedBox((10.0, 14.8), 4.0, 1.7, 0.0)
+    car = Track(id=27, box=face, velocity=(0.0, 0.0), speed=0.0, is_moving=False, age_s=5.0,
+                hits=50, time_since_update_s=0.0, points=np.zeros((0, 2)), full_box=whole)
+    far = VehicleState(2.0, 2.0, 0.0, 0.0)
+
+    def obstacles(ego: VehicleState, vehicles: frozenset[int]) -> np.ndarray:
+        seen.clear()
+        _replan(scenario, loop.p.prediction, ego, (car,), np.zeros((0, 2)), loop.reference,
+                False, loop.goal, run_planner, ReplanReason.BLOCKED, None, vehicles)
+        (only,) = seen[0]
+        return np.asarray(only)
+
+    assert np.allclose(obstacles(far, frozenset({27})), whole.corners())
+    assert np.allclose(obstacles(far, frozenset()), face.corners())  # never moved: its box
+    # the full box over the ego's own footprint: the box
+    beside = VehicleState(9.0, 15.2, 0.0, 0.0)
+    assert np.allclose(obstacles(beside, frozenset({27})), face.corners())

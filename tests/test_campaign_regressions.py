@@ -62,6 +62,13 @@ drive is the same on a loaded machine as on an idle one; the campaigns ran with 
   now stops before any vehicle on its path that does not drive away (sim/loop.py
   ``traffic_stop``), and a give-way whose own piece runs into something is planned again from
   where the ego stands (sim/behaviour.py ``way_blocked``; tests/test_behaviour.py).
+- ``unstructured-s429594-0017`` again (``timeout`` without the plan deadline since the
+  tracker's anchors; reached at 31.0 s on 3788425): the B-ORCA car, lost behind the box for
+  0.9 s, stopped with its body on the ego's goal and was re-tracked by the face the ego saw,
+  2 m long and 0.1 m thin: the goal looked free (1.55 m^2 of the car on the goal footprint,
+  none of its box) and the plan at 18.2 s was a 21 m loop round to it, driven with waits to
+  the end. A track that once moved and stands is planned round by its full box
+  (``Track.full_box``: 4 x 1.7 m there, IoU 0.65 with the car; sim/loop.py ``_replan``).
 """
 
 from __future__ import annotations
@@ -260,3 +267,12 @@ def test_regression_a_give_way_that_turns_back_towards_the_oncoming_car_stops_an
     ego = r.agents[0].states
     again = ego[int(np.argmin(np.abs(ego[:, 0] - given[1]))), 4]
     assert abs(again) < 0.1
+
+
+def test_regression_a_car_hidden_on_the_goal_but_its_face_is_planned_round_as_a_car() -> None:
+    scenario, r = _drive("unstructured", 429594, 17)
+    assert r.outcome == "reached_goal" and r.collision is None and r.min_clearance_m > 0.0
+    assert _least_gap(scenario, r, "leading2") > 0.0
+    # the goal was seen occupied when the car's face had become a standing track again
+    # (18.2 s), instead of a 21 m loop round to the goal
+    assert [p.t for p in r.plans if p.status == "INVALID_GOAL" and 18.0 <= p.t <= 19.0]

@@ -68,3 +68,29 @@ def test_generated_scenes_are_collision_free_and_reach_the_goal_floor(
     for env, floor in FLOOR.items():
         assert reached[env] >= floor, (env, reached[env], floor)
 
+
+
+MORE = 100  # scenes 0..MORE-1 of each environment; the default run drives the first SCENES
+
+
+@pytest.mark.slow  # ~3 min on two workers at a load of 6-9 (slow tests are not run on CI)
+def test_a_hundred_scenes_of_each_environment_are_collision_free_and_reach_the_goal(
+        tmp_path: Path) -> None:
+    """Scenes SCENES..MORE-1 of the same generator seed, simulation seed 0 (what ``evaluate``
+    drives), without the deadline. Measured (session 7): all 80 + 80 reach their goal, no
+    collision, on main 65a0610 and with the fixes since. It would not have caught the
+    validation seed's semistructured-s1-0075 collision (one drive of 200 there; scenes 0-99
+    of this seed were all collision-free before its fix too): a guard of the rate over more
+    drives, not of that bug, whose own regression test is in test_campaign_regressions.py."""
+    tasks = [t for env in FLOOR
+             for t in list(tasks_from_generator(env, MORE, GEN_SEED))[SCENES:]]
+    assert len(tasks) == 2 * (MORE - SCENES)
+    run = run_campaign(tasks, tmp_path, runner=SimulateRunner(plan_deadline=False),
+                       workers=2, time_limit_s=300)
+    recs = [dict(r) for r in run.records]
+    assert not [r for r in recs if r["outcome"] == "error"], "a drive raised or hung"
+    collided = sorted(r["scenario"] for r in recs if r["outcome"] == "collision")
+    assert not collided, f"collisions: {collided}"
+    missed = sorted((r["scenario"], r["outcome"]) for r in recs
+                    if r["outcome"] != "reached_goal")
+    assert not missed, missed

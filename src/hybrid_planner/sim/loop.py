@@ -779,7 +779,7 @@ class ClosedLoop:
             else:
                 planned = _replan(self.scenario, p.prediction, ego, self.tracks, pts,
                                   self.reference, self.semi, self.goal, self.run_planner,
-                                  reason, known)
+                                  reason, known, frozenset(self.ever_moved))
         finally:
             self.budget = None
         if len(self.plans) > n_plans:
@@ -1180,8 +1180,11 @@ class ClosedLoop:
 def _replan(scenario: Scenario, p: PredictionParams, ego: VehicleState, tracks: tuple,
             pts: FloatArray, reference: TrackPath, semi: bool, goal: Pose,
             run_planner: Callable[..., LadderResult], reason: ReplanReason,
-            known: FloatArray | None = None) -> FloatArray | None:
-    """Start/goal selection (Fig. 4) and the planner call; returns the new path to follow."""
+            known: FloatArray | None = None, vehicles: frozenset[int] = frozenset()
+            ) -> FloatArray | None:
+    """Start/goal selection (Fig. 4) and the planner call; returns the new path to follow.
+    ``vehicles``: ids of the tracks that moved once (a standing one is a vehicle: its full
+    box, completed into the space the sensor did not see, is the obstacle)."""
 
     def planner(start: Pose, goal: Pose, obstacles: list[FloatArray], points: FloatArray,
                 why: ReplanReason) -> FloatArray | None:
@@ -1202,6 +1205,14 @@ def _replan(scenario: Scenario, p: PredictionParams, ego: VehicleState, tracks: 
                 corners = _swept_box(tr.box.corners(), tuple(tr.velocity), horizon_s)
             else:
                 corners = tr.box.corners()
+                if tr.id in vehicles and tr.full_box is not None:
+                    # a vehicle that stands: as much of a car as the sensor could not see
+                    # behind what it saw of it (Track.full_box, grown only into space not
+                    # seen free), never over the ego itself (unstructured-s429594-0017: a car
+                    # re-tracked by its 0.1 m-thin face, its body on the goal, hidden)
+                    full = tr.full_box.corners()
+                    if not convex_polygons_intersect(full, ego_fp):
+                        corners = full
                 if convex_polygons_intersect(corners, ego_fp):
                     # a static box over the ego's own footprint is no solid object but the
                     # hull of a concave cluster round it (the walls of a bay the ego stands
