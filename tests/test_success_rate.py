@@ -73,7 +73,7 @@ def test_generated_scenes_are_collision_free_and_reach_the_goal_floor(
 MORE = 100  # scenes 0..MORE-1 of each environment; the default run drives the first SCENES
 
 
-@pytest.mark.slow  # ~3 min on two workers at a load of 6-9 (slow tests are not run on CI)
+@pytest.mark.slow  # 85 s on two workers at a load of 6 (slow tests are not run on CI)
 def test_a_hundred_scenes_of_each_environment_are_collision_free_and_reach_the_goal(
         tmp_path: Path) -> None:
     """Scenes SCENES..MORE-1 of the same generator seed, simulation seed 0 (what ``evaluate``
