@@ -420,48 +420,93 @@ def assemble_path(
 ) -> tuple[FloatArray, FloatArray]:
     """The dense raw path (M, 3) and directions (M,): every primitive's samples along the node
     chain, then the analytic curve sampled at ``collision_step_m``, ending exactly at the goal.
-    The motions are rotated into their nodes' frames all at once (the same products and sums
-    per sample as one motion at a time)."""
+    The motions are rotated into their nodes' frames, stacked, wrapped and freed of repeated
+    poses in one compiled call (``_assemble_kernel``: the same products and sums per sample as
+    the numpy steps it replaced, which cost ~50 us of small calls per plan)."""
     prims = outcome.primitives or primitives_for(params, wheelbase_m)
-    first = outcome.node_poses[0]
-    poses = [first[None, :]]
-    dirs = [np.zeros(1)]
-    nodes = np.asarray(outcome.node_poses[:-1])
+    samples, prim_dirs = _prim_samples(prims)
     indices = list(outcome.node_primitives[1:])
     snapped = outcome.snapped_motion is not None and len(indices) > 0
     rotated = indices[:-1] if snapped else indices
-    if rotated:
-        samples, prim_dirs = _prim_samples(prims)
-        k = np.asarray(rotated, dtype=np.intp)
-        local = samples[k]  # (n, K, 3)
-        at = nodes[:len(rotated)]
-        c = np.array([math.cos(yaw) for yaw in at[:, 2]])[:, None]
-        s = np.array([math.sin(yaw) for yaw in at[:, 2]])[:, None]
-        x, y, yaw = at[:, 0:1], at[:, 1:2], at[:, 2:3]
-        block = np.stack([x + c * local[..., 0] - s * local[..., 1],
-                          y + s * local[..., 0] + c * local[..., 1],
-                          yaw + local[..., 2]], axis=2)
-        poses.append(block.reshape(-1, 3))
-        dirs.append(np.repeat(prim_dirs[k], local.shape[1]))
-    if snapped:
-        motion = np.asarray(outcome.snapped_motion)
-        poses.append(motion)
-        dirs.append(np.full(len(motion), float(prims[indices[-1]].direction)))
+    # Writable copies: a read-only array would be another compiled signature (compiled on
+    # first use, inside a timed plan).
+    motion = np.array(outcome.snapped_motion, dtype=float) if snapped else _NO_POSES
+    motion_dir = float(prims[indices[-1]].direction) if snapped else 0.0
+    curve, curve_dirs = _NO_POSES, _NO_DIRS
     if outcome.curve is not None:
         last = outcome.node_poses[-1]
-        cp, cd = outcome.curve.sample((float(last[0]), float(last[1]), float(last[2])),
-                                      params.collision_step_m)
-        poses.append(cp[1:])
-        dirs.append(cd[1:])
-    path = np.concatenate(poses, axis=0)
-    path[:, 2] = (path[:, 2] + math.pi) % _TWO_PI - math.pi
-    directions = np.concatenate(dirs)
-    directions[0] = directions[1] if len(directions) > 1 else 1.0
-    # Drop repeated poses (an analytic curve from the goal itself has zero length).
-    keep = np.ones(len(path), dtype=bool)
-    keep[1:] = np.hypot(*np.diff(path[:, :2], axis=0).T) > 1e-9
-    keep[1:] |= np.abs(np.diff(path[:, 2])) > 1e-9
-    return path[keep], directions[keep]
+        curve, curve_dirs = outcome.curve.sample(
+            (float(last[0]), float(last[1]), float(last[2])), params.collision_step_m)
+    path, directions = _assemble_kernel(
+        np.array(outcome.node_poses, dtype=float), np.asarray(rotated, dtype=np.int64),
+        samples, prim_dirs, motion, motion_dir, np.array(curve, dtype=float),
+        np.array(curve_dirs, dtype=float))
+    return np.asarray(path), np.asarray(directions)
+
+
+_NO_POSES = np.zeros((0, 3))
+_NO_DIRS = np.zeros(0)
+
+
+@_jit
+def _assemble_kernel(nodes: np.ndarray, rotated: np.ndarray, samples: np.ndarray,
+                     prim_dirs: np.ndarray, motion: np.ndarray, motion_dir: float,
+                     curve: np.ndarray, curve_dirs: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """``assemble_path``'s arithmetic: the first node, the samples (P, K, 3) of primitive
+    ``rotated[i]`` rotated into node i's frame (x + c u - s v, y + s u + c v, yaw + psi), the
+    bent last motion, the curve's poses after its first; headings wrapped to [-pi, pi); the
+    first direction the second's; the poses that repeat the one before (< 1e-9 m and
+    < 1e-9 rad) dropped."""
+    n_rot = rotated.shape[0]
+    k = samples.shape[1]
+    n_curve = max(curve.shape[0] - 1, 0)
+    total = 1 + n_rot * k + motion.shape[0] + n_curve
+    path = np.empty((total, 3))
+    dirs = np.empty(total)
+    path[0, 0], path[0, 1], path[0, 2] = nodes[0, 0], nodes[0, 1], nodes[0, 2]
+    dirs[0] = 0.0
+    m = 1
+    for i in range(n_rot):
+        x, y, yaw = nodes[i, 0], nodes[i, 1], nodes[i, 2]
+        c = math.cos(yaw)
+        s = math.sin(yaw)
+        p = rotated[i]
+        for j in range(k):
+            u = samples[p, j, 0]
+            v = samples[p, j, 1]
+            path[m, 0] = x + c * u - s * v
+            path[m, 1] = y + s * u + c * v
+            path[m, 2] = yaw + samples[p, j, 2]
+            dirs[m] = prim_dirs[p]
+            m += 1
+    for i in range(motion.shape[0]):
+        path[m, 0], path[m, 1], path[m, 2] = motion[i, 0], motion[i, 1], motion[i, 2]
+        dirs[m] = motion_dir
+        m += 1
+    for i in range(1, curve.shape[0]):
+        path[m, 0], path[m, 1], path[m, 2] = curve[i, 0], curve[i, 1], curve[i, 2]
+        dirs[m] = curve_dirs[i]
+        m += 1
+    for i in range(total):
+        path[i, 2] = (path[i, 2] + math.pi) % _TWO_PI - math.pi
+    dirs[0] = dirs[1] if total > 1 else 1.0
+    keep = np.ones(total, dtype=np.bool_)
+    count = 1
+    for i in range(1, total):
+        keep[i] = (math.hypot(path[i, 0] - path[i - 1, 0], path[i, 1] - path[i - 1, 1]) > 1e-9
+                   or abs(path[i, 2] - path[i - 1, 2]) > 1e-9)
+        if keep[i]:
+            count += 1
+    out = np.empty((count, 3))
+    out_dirs = np.empty(count)
+    m = 0
+    for i in range(total):
+        if keep[i]:
+            out[m, 0], out[m, 1], out[m, 2] = path[i, 0], path[i, 1], path[i, 2]
+            out_dirs[m] = dirs[i]
+            m += 1
+    return out, out_dirs
 
 
 # Per primitive table (the lru-cached tuple of ``primitive_table``, kept alive here so that
