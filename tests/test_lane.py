@@ -293,13 +293,79 @@ def test_traffic_ahead_until_it_has_passed() -> None:
     assert not _view([_track(1, -3.0, 2.0, -2.0)], ego=(2.0, 0.0, 0.0)).traffic_ahead
 
 
+def _scan_returns(boxes: list[tuple[float, float, float, float]],
+                  origin: tuple[float, float] = (2.0, 0.0), range_m: float = 10.0
+                  ) -> np.ndarray:
+    """The LiDAR's returns (sensing/lidar.py, 1 deg bins) of axis-aligned boxes
+    (x0, y0, x1, y1) seen from ``origin``."""
+    from hybrid_planner.geometry import Pose
+    from hybrid_planner.sensing.lidar import LidarParams, scan, world_segments
+
+    polys = [np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]]) for x0, y0, x1, y1 in boxes]
+    return scan(Pose(origin[0], origin[1], 0.0), world_segments(polygons=polys),
+                LidarParams(range_m=range_m)).points
+
+
+def _static(tid: int, x0: float, y0: float, x1: float, y1: float) -> Track:
+    """The track of a static object (never seen moving) covering a box."""
+    return Track(id=tid, box=OrientedBox((0.5 * (x0 + x1), 0.5 * (y0 + y1)), x1 - x0, y1 - y0,
+                                         0.0), velocity=(0.0, 0.0), speed=0.0, is_moving=False,
+                 age_s=2.0, hits=20, time_since_update_s=0.0, points=np.zeros((0, 2)))
+
+
 def test_a_return_in_front_of_the_other_lane_hides_it() -> None:
-    # a parked box beside the road, right in front of the other lane's centre line at x ~ 9
-    wall = np.column_stack([np.full(11, 7.0), np.linspace(1.2, 1.8, 11)])
+    # a wall across the road at x = 7, in front of the other lane's stretch: nothing
+    # beyond it is seen
+    wall = np.column_stack([np.full(41, 7.0), np.linspace(-0.9, 2.95, 41)])
     assert not _view([], returns=wall).visible
+    # across the other lane only: the sensor looks past its end, through the own lane, at
+    # the near side of a car behind it (a point on the lane's centre line behind it is
+    # hidden, but no car is that narrow)
+    assert _view([], returns=wall[wall[:, 1] > 1.0]).visible
     # the same returns beyond the stretch and its look-out: it does not matter
-    far = np.column_stack([np.full(11, 38.0), np.linspace(1.2, 1.8, 11)])
+    far = np.column_stack([np.full(41, 38.0), np.linspace(-0.9, 2.95, 41)])
     assert _view([], returns=far).visible
+
+
+# the obstacle the detour passes (x 10..12.5) and a van close ahead of the ego in its lane
+VAN = (6.0, -0.9, 12.5, 0.9)
+
+
+def test_gate_refuses_an_other_lane_hidden_behind_the_obstacle_it_passes() -> None:
+    """Known answer, refuse: standing 4 m behind a 6.5 m van in its lane (outer side 0.1 m
+    from the lane line), the ego sees only the van's side. A 3 m x 1.5 m car on the other
+    lane's centre line with its near end at x = 9.5 (in range) shows the sensor no more than
+    its end face beyond y = 1.83 (0.92 m: 1.5 m end face, the rest in the van's shadow)."""
+    returns = _scan_returns([VAN])
+    assert not _view([_static(9, *VAN)], returns=returns).visible
+
+
+def test_gate_takes_an_other_lane_with_a_car_parked_in_it_beside_the_path() -> None:
+    """Known answer, take (DEU_Dresden-49_2_I-1 at 0.8 s): a car parked in the other lane
+    beside where the detour goes out hid that lane's centre line behind and inside itself,
+    so the gate waited 3 s and edged out at 0.5 m/s for 4 s, although no vehicle can stand
+    inside a parked car and one beyond it would show its near side. Checked independently
+    with the LiDAR: a car put anywhere on the other lane within range and clear of the
+    parked one gets returns (at least 1 m of its outline in view)."""
+    parked = (0.5, 1.4, 4.4, 2.9)  # in the other lane (y 1..3), beside the ego at x = 2
+    ahead = (10.0, -0.8, 12.5, 0.8)  # what the detour passes
+    returns = _scan_returns([parked, ahead])
+    tracks = [_static(8, *parked), _static(9, *ahead)]
+    assert _view(tracks, returns=returns).visible
+    # independently: every 3 m x 1.5 m car on the other lane's centre line, clear of the
+    # parked car and with its near end within 8 m, is seen by the LiDAR (>= 5 returns:
+    # about 1 m of outline at 1 deg)
+    for x in np.arange(5.0 + 1.5, 10.0, 0.5):
+        car = (x - 1.5, 1.25, x + 1.5, 2.75)
+        pts = _scan_returns([parked, ahead, car])
+        on_car = ((pts[:, 0] >= car[0] - 1e-6) & (pts[:, 0] <= car[2] + 1e-6)
+                  & (pts[:, 1] >= car[1] - 1e-6) & (pts[:, 1] <= car[3] + 1e-6))
+        assert on_car.sum() >= 5, x
+    # the old test point, the lane's centre line, is hidden inside and behind the parked car
+    from hybrid_planner.sim.lane import _hidden
+
+    q = np.column_stack([np.arange(3.0, 5.0, 0.5), np.full(4, 2.0)])
+    assert _hidden(q, (2.0, 0.0), returns, math.radians(1.0), LP.occlusion_margin_m).any()
 
 
 def test_in_the_other_lane_now() -> None:
@@ -470,3 +536,75 @@ def test_standing_close_off_a_road_is_the_same_test_and_the_give_way_goals_are_t
     # a trail shorter than a goal's distance gives no goal that far
     loop.rows["ego"] = rows[-30:]
     assert [d for _, d in loop.trail_goals()] == [1.5]
+
+
+# ------------------------------------------------------------------ who is a conflict
+def test_gate_takes_the_stretch_with_a_car_following_in_the_own_lane() -> None:
+    """Known answer, take (USA_Peach-4_8_T-1 at 2.0-4.6 s): the recorded car following the
+    ego in its lane at 2.3 m/s, predicted straight on, reached the detour's stretch within
+    the slack; the gate waited with it closing in behind, then backed out of the other lane
+    towards it. A car behind in the own lane, driving the same way (or standing), follows
+    the ego: no conflict. A car coming from behind in the OTHER lane (overtaking the ego)
+    still is one, and so is an oncoming car."""
+    follower = Track(id=4, box=OrientedBox((-3.0, 0.0), 3.0, 1.5, 0.0), velocity=(2.3, 0.0),
+                     speed=2.3, is_moving=True, age_s=2.0, hits=20, time_since_update_s=0.0,
+                     points=np.zeros((0, 2)))
+    assert not _view([follower]).conflict
+    standing = replace(follower, velocity=(0.0, 0.0), speed=0.0, is_moving=False)
+    assert not _view([standing], ever=(4,)).conflict
+    overtaking = replace(follower, box=OrientedBox((-3.0, 2.0), 3.0, 1.5, 0.0),
+                         velocity=(3.0, 0.0), speed=3.0)
+    assert _view([overtaking]).conflict
+    assert _view([follower, _track(1, 22.0, 2.0, -2.0)]).conflict
+    # independently: the follower, predicted at constant velocity, does come within the
+    # clearance of the ego's footprint on the stretch within the slack (it would have been
+    # a conflict had it not been recognised as following)
+    poses, s = _detour()
+    first = int(np.argmax(out_of_lane(poses, REF, HALF, GEOM, LP)))
+    t_first = (s[first] - 2.0) / (LP.ego_speed_factor * 2.0)
+    ego_fp = _footprint(tuple(poses[first]))
+    fol = [box(-4.5 + 2.3 * t, -0.75, -1.5 + 2.3 * t, 0.75)
+           for t in np.arange(t_first - LP.slack_s, t_first + LP.slack_s, 0.05)]
+    assert min(ego_fp.distance(f) for f in fol) < LP.clearance_m
+
+
+def test_the_own_lane_follows_the_reference_round_a_tight_turn() -> None:
+    """USA_Peach-4_8_T-1: a left turn of ~6 m radius on the reference itself took the outer
+    front corner of a 4.5 m car 1.7 m off the reference, more than half the 3.1 m lane: the
+    gate saw the ego's own turn as entering the other lane. Following the reference never
+    leaves the own lane; a pose 1 m out of it towards the other side does."""
+    r = 6.0
+    a = np.linspace(0.0, math.pi / 2, 60)
+    straight = np.column_stack([np.linspace(-10, 0, 40, endpoint=False), np.full(40, -r)])
+    arc = np.column_stack([r * np.sin(a), -r * np.cos(a)])
+    after = np.column_stack([np.full(40, r), np.linspace(0, 10, 41)[1:]])
+    pts = np.concatenate([straight, arc, after])
+    yaw = np.arctan2(np.gradient(pts[:, 1]), np.gradient(pts[:, 0]))
+    ref = TrackPath(np.column_stack([pts, yaw]))
+    car = VehicleGeometry(length=4.5, width=1.6, wheelbase=2.6, rear_overhang=0.8)
+    half = 1.55
+    on_ref = np.column_stack([pts, yaw])
+    assert not out_of_lane(on_ref, ref, half, car, LP).any()
+    # the strip of half the lane width alone would not hold the footprint in the turn
+    corners = np.concatenate([car.corners(*p) for p in on_ref[40:100]])
+    from shapely.geometry import LineString, Point
+
+    line = LineString(pts)
+    assert max(line.distance(Point(c)) for c in corners) > half + LP.lane_tolerance_m
+    # 1 m towards the outside of the turn, or to the inside, on the straight before it: out
+    normal = np.column_stack([-np.sin(yaw), np.cos(yaw)])
+    for sign in (1.0, -1.0):
+        moved = on_ref.copy()
+        moved[:, :2] += sign * 1.0 * normal
+        assert out_of_lane(moved[:30], ref, half, car, LP).all()
+    # independently (shapely): a footprint inside the union of the lane strip and the
+    # footprints swept along the reference (grown by the tolerance) is never out
+    from shapely import unary_union
+
+    swept = unary_union([line.buffer(half), *[Polygon(car.corners(*p)) for p in on_ref]])
+    for k in range(45, 95, 5):
+        for d in (0.2, -0.2):
+            pose = on_ref[k] + np.array([d * normal[k, 0], d * normal[k, 1], 0.0])
+            fp = Polygon(car.corners(*pose))
+            if swept.buffer(LP.lane_tolerance_m - 0.02).contains(fp):
+                assert not out_of_lane(pose[None, :], ref, half, car, LP)[0], (k, d)

@@ -46,7 +46,10 @@ class LaneParams:
     clearance_m: float = 0.4  # disc clearance between the ego and a predicted vehicle
     slack_s: float = 1.5  # a vehicle may come this much earlier (or later) than predicted
     lookout_speed_mps: float = 2.0  # an unseen oncoming vehicle's speed (look-out length)
-    occlusion_margin_m: float = 0.5  # a return this much in front of a lane point hides it
+    occlusion_margin_m: float = 0.5  # a return this much in front of a point hides it
+    unseen_length_m: float = 3.0  # the smallest vehicle the other lane is looked at for
+    unseen_width_m: float = 1.5  # (the generator's vehicles; a CommonRoad car is larger)
+    seen_outline_m: float = 1.0  # this much of its outline facing the sensor in view: seen
     sample_step_m: float = 0.5  # spacing of the lane points checked for occlusion
     give_way_horizon_s: float = 2.0  # a give-way plan keeps out of traffic's next 2 s
     give_way_step_m: float = 1.5  # spacing of the give-way goals along the own lane
@@ -55,7 +58,8 @@ class LaneParams:
 
     def __post_init__(self) -> None:
         for name in ("ego_speed_factor", "sample_step_m", "give_way_step_m",
-                     "lookout_speed_mps"):
+                     "lookout_speed_mps", "unseen_length_m", "unseen_width_m",
+                     "seen_outline_m"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name}: must be > 0, got {getattr(self, name)!r}")
         for name in ("lane_tolerance_m", "clearance_m", "slack_s", "occlusion_margin_m",
@@ -89,15 +93,69 @@ def _discs(centre: FloatArray, yaw: FloatArray, length: float, width: float
             math.hypot(0.5 * width, 0.5 * length / _DISCS))
 
 
+def _side_distance(reference: TrackPath, points: FloatArray, s_min: float = -math.inf,
+                   s_max: float = math.inf) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """(K,) arc length of each point's foot on the reference (within [s_min, s_max]), its
+    distance from there, and its side (+1 left of the direction of travel, -1 right)."""
+    s_c, dist = reference.project_points(points, s_min, s_max)
+    n_seg = len(reference.points) - 1
+    i = np.clip(np.searchsorted(reference.s, s_c, side="right") - 1, 0, n_seg - 1)
+    a, b = reference.points[i], reference.points[i + 1]
+    u = b - a
+    cross = u[:, 0] * (points[:, 1] - a[:, 1]) - u[:, 1] * (points[:, 0] - a[:, 0])
+    return s_c, dist, np.where(cross >= 0.0, 1.0, -1.0)
+
+
+_SWEEP_STEP_M = 0.25  # spacing of the reference poses whose footprints widen the own lane
+
+
+def _own_lane_halves(reference: TrackPath, s_lo: float, s_hi: float, half_lane_m: float,
+                     geom: VehicleGeometry) -> tuple[FloatArray, FloatArray, float]:
+    """The own lane's half widths (left, right) on bins of ``_SWEEP_STEP_M`` of arc length
+    from ``s0`` (returned third) covering [s_lo, s_hi]: ``half_lane_m``, or wider where the
+    ego's footprint on the reference itself reaches further (the outer front corner in a
+    tight turn): following its own reference never leaves the own lane."""
+    s0 = max(0.0, s_lo - geom.length - 1.0)
+    s1 = min(reference.length, s_hi + geom.length + 1.0)
+    n_bins = max(math.ceil((s_hi - s_lo) / _SWEEP_STEP_M) + 1, 1)
+    left = np.full(n_bins, half_lane_m)
+    right = np.full(n_bins, half_lane_m)
+    if s1 <= s0:
+        return left, right, s_lo
+    ss = np.append(np.arange(s0, s1, _SWEEP_STEP_M), s1)  # (the last pose too)
+    xs = np.interp(ss, reference.s, reference.points[:, 0])
+    ys = np.interp(ss, reference.s, reference.points[:, 1])
+    yaws = np.interp(ss, reference.s, np.unwrap(reference.yaw))
+    corners = _corners_many(np.column_stack([xs, ys, yaws]), geom).reshape(-1, 2)
+    s_c, dist, side = _side_distance(reference, corners)
+    k = np.floor((s_c - s_lo) / _SWEEP_STEP_M).astype(int)
+    inside = (k >= 0) & (k < n_bins)
+    # (a corner's foot moves continuously with the pose: one bin either side fills the
+    # gaps between the sampled poses)
+    for shift in (-1, 0, 1):
+        kk = np.clip(k + shift, 0, n_bins - 1)
+        on_left = inside & (side > 0)
+        np.maximum.at(left, kk[on_left], dist[on_left])
+        on_right = inside & (side < 0)
+        np.maximum.at(right, kk[on_right], dist[on_right])
+    return left, right, s_lo
+
+
 def out_of_lane(poses: FloatArray, reference: TrackPath, half_lane_m: float,
                 geom: VehicleGeometry, p: LaneParams) -> np.ndarray:
-    """(N,) whether the footprint at each pose leaves the own lane (a corner more than
-    ``lane_tolerance_m`` beyond half the lane width from the reference path)."""
+    """(N,) whether the footprint at each pose leaves the own lane: a corner more than
+    ``lane_tolerance_m`` beyond the lane's side, half the lane width from the reference path,
+    or wider where the footprint on the reference itself reaches further (a tight turn,
+    ``_own_lane_halves``)."""
     if len(poses) == 0:
         return np.zeros(0, dtype=bool)
     corners = _corners_many(poses, geom).reshape(-1, 2)
-    _, dist = reference.project_points(corners)
-    return np.asarray((dist.reshape(-1, 4) > half_lane_m + p.lane_tolerance_m).any(axis=1))
+    s_c, dist, side = _side_distance(reference, corners)
+    left, right, s0 = _own_lane_halves(reference, float(s_c.min()), float(s_c.max()),
+                                       half_lane_m, geom)
+    k = np.clip(np.floor((s_c - s0) / _SWEEP_STEP_M).astype(int), 0, len(left) - 1)
+    limit = np.where(side > 0, left[k], right[k]) + p.lane_tolerance_m
+    return np.asarray((dist > limit).reshape(-1, 4).any(axis=1))
 
 
 def _hidden(points_q: FloatArray, origin: tuple[float, float], returns: FloatArray,
@@ -145,9 +203,12 @@ def lane_view(poses: FloatArray, s_values: FloatArray, ego_pose: tuple[float, fl
     # the ego at each exposed pose: when it gets there
     ex_s = np.concatenate([[ego_s], s_values[first:last]]) if in_other else s_values[first:last]
     t_at = np.maximum(ex_s - ego_s, 0.0) / v_e
-    conflict, standing_conflict = _meets(exposed, t_at, geom, tracks, ever_moved, p)
+    others = [tr for tr, behind in zip(tracks, _following(
+        reference, ref_s - geom.rear_overhang, half_lane_m, tracks, p), strict=True)
+        if not behind]
+    conflict, standing_conflict = _meets(exposed, t_at, geom, others, ever_moved, p)
     visible = _visible(exposed, reference, half_lane_m, exit_ahead / v_e, origin, range_m,
-                       resolution_rad, returns, p)
+                       resolution_rad, returns, tracks, p)
     return LaneView(leaves_lane=True, in_other_lane=in_other, entry_ahead_m=entry_ahead,
                     exit_ahead_m=exit_ahead, conflict=conflict, visible=visible,
                     traffic_ahead=ahead, conflict_standing=standing_conflict,
@@ -164,6 +225,43 @@ def standing_close(ego_pose: tuple[float, float, float], geom: VehicleGeometry,
     close, _ = _meets(np.asarray([ego_pose], dtype=float), np.zeros(1), geom, standing,
                       ever_moved, p)
     return close
+
+
+def _following(reference: TrackPath, rear_s: float, half_lane_m: float,
+               tracks: Sequence[Track], p: LaneParams) -> list[bool]:
+    """Per track: whether it follows the ego: its whole box in the own lane, behind the ego's
+    rear edge (at ``rear_s`` on the reference), not driving against the lane. Such a vehicle
+    meets the ego only by driving into it from behind, its own driver's business: it is no
+    reason to wait at the gate (waiting with a car behind is what gets the ego rear-ended)
+    nor to back out of the other lane towards it."""
+    if not tracks:
+        return []
+    boxes = [tr.box for tr in tracks]
+    corners = _box_corners(np.asarray([b.center for b in boxes], dtype=float),
+                           np.asarray([b.yaw for b in boxes], dtype=float),
+                           np.asarray([b.length for b in boxes], dtype=float),
+                           np.asarray([b.width for b in boxes], dtype=float))
+    pts = corners.reshape(-1, 2)
+    s_c, dist = reference.project_points(pts)
+    # behind the reference's start (where the ego set off; a follower is there): the
+    # offset from its first segment continued backwards
+    p0, p1 = reference.points[0], reference.points[1]
+    u = (p1 - p0) / float(np.hypot(*(p1 - p0)))
+    before = s_c <= 0.0
+    rel = pts[before] - p0
+    s_c[before] = rel @ u
+    dist[before] = np.abs(u[0] * rel[:, 1] - u[1] * rel[:, 0])
+    s_c, dist = s_c.reshape(-1, 4), dist.reshape(-1, 4)
+    out = []
+    for k, tr in enumerate(tracks):
+        behind = bool(np.all(s_c[k] <= rear_s)) and bool(
+            np.all(dist[k] <= half_lane_m + p.lane_tolerance_m))
+        if behind and tr.is_moving:
+            yaw = reference.yaw_at(float(s_c[k].mean()))
+            along = tr.velocity[0] * math.cos(yaw) + tr.velocity[1] * math.sin(yaw)
+            behind = along >= 0.0
+        out.append(behind)
+    return out
 
 
 def _traffic_ahead(reference: TrackPath, ego_s: float, half_lane_m: float,
@@ -215,11 +313,62 @@ def _meets(exposed: FloatArray, t_at: FloatArray, geom: VehicleGeometry,
     return meets, meets and standing
 
 
+def _box_corners(centre: FloatArray, yaw: FloatArray, length: float | FloatArray,
+                 width: float | FloatArray) -> FloatArray:
+    """(K, 4, 2) corners (counter-clockwise) of boxes centred at (K, 2) ``centre``."""
+    u = 0.5 * np.asarray(length, dtype=float).reshape(-1, 1) * np.array([-1.0, 1.0, 1.0, -1.0])
+    v = 0.5 * np.asarray(width, dtype=float).reshape(-1, 1) * np.array([-1.0, -1.0, 1.0, 1.0])
+    c, s = np.cos(yaw)[:, None], np.sin(yaw)[:, None]
+    return np.stack([centre[:, 0:1] + c * u - s * v, centre[:, 1:2] + s * u + c * v], axis=2)
+
+
+def _overlap(a: FloatArray, b: FloatArray) -> np.ndarray:
+    """(K,) whether box k of ``a`` (K, 4, 2) overlaps any box of ``b`` (M, 4, 2): no
+    separating axis among the edge normals of either box."""
+    if len(a) == 0 or len(b) == 0:
+        return np.zeros(len(a), dtype=bool)
+    axes = np.concatenate([
+        np.broadcast_to((a[:, 1] - a[:, 0])[:, None], (len(a), len(b), 2)),
+        np.broadcast_to((a[:, 3] - a[:, 0])[:, None], (len(a), len(b), 2)),
+        np.broadcast_to((b[:, 1] - b[:, 0])[None], (len(a), len(b), 2)),
+        np.broadcast_to((b[:, 3] - b[:, 0])[None], (len(a), len(b), 2))], axis=2
+    ).reshape(len(a), len(b), 4, 2)  # (K, M, axis, xy)
+    pa = np.einsum("kmxd,kcd->kmxc", axes, a)  # a's corners on each axis
+    pb = np.einsum("kmxd,mcd->kmxc", axes, b)
+    apart = (pa.max(axis=3) < pb.min(axis=3)) | (pb.max(axis=3) < pa.min(axis=3))
+    return np.asarray((~apart.any(axis=2)).any(axis=1))
+
+
+def _outline(length: float, width: float, step: float) -> tuple[FloatArray, FloatArray,
+                                                               FloatArray]:
+    """Samples of a box's outline in its own frame (centre at 0, heading +x): (S, 2) points,
+    (S, 2) outward normals, (S,) the outline length each stands for."""
+    pts, normals, weights = [], [], []
+    for (x0, y0), (x1, y1), n in (((-1, -1), (1, -1), (0, -1)), ((1, -1), (1, 1), (1, 0)),
+                                  ((1, 1), (-1, 1), (0, 1)), ((-1, 1), (-1, -1), (-1, 0))):
+        a = np.array([0.5 * length * x0, 0.5 * width * y0])
+        b = np.array([0.5 * length * x1, 0.5 * width * y1])
+        edge = float(np.hypot(*(b - a)))
+        k = max(math.ceil(edge / step), 1)
+        frac = (np.arange(k) + 0.5) / k
+        pts.append(a + frac[:, None] * (b - a))
+        normals.append(np.tile(np.asarray(n, dtype=float), (k, 1)))
+        weights.append(np.full(k, edge / k))
+    return np.concatenate(pts), np.concatenate(normals), np.concatenate(weights)
+
+
 def _visible(exposed: FloatArray, reference: TrackPath, half_lane_m: float, exposure_s: float,
              origin: tuple[float, float], range_m: float, resolution_rad: float,
-             returns: FloatArray, p: LaneParams) -> bool:
-    """Whether the other lane's centre line along the exposed stretch, and the look-out
-    beyond it, is free of occlusion where it lies within the sensor's range."""
+             returns: FloatArray, tracks: Sequence[Track], p: LaneParams) -> bool:
+    """Whether no vehicle could stand unseen in the other lane along the exposed stretch and
+    the look-out beyond it. Candidates: boxes of the smallest vehicle looked for
+    (``unseen_length_m`` x ``unseen_width_m``) on the other lane's centre line every
+    ``sample_step_m``, except where one would overlap a tracked object's box (that place is
+    taken). A candidate is in view when at least ``seen_outline_m`` of its outline that faces
+    the sensor is: within range, and no return in front of it within one angular bin (what a
+    LiDAR would see of a real vehicle there: its near side and the end towards the sensor).
+    A candidate with less than that of its facing outline within range cannot be known from
+    here: what comes from beyond the sensor's range is what giving way is for."""
     if len(exposed) == 0:
         return True
     s_ex, _ = reference.project_points(exposed[:, :2])
@@ -235,10 +384,34 @@ def _visible(exposed: FloatArray, reference: TrackPath, half_lane_m: float, expo
     pts = np.asarray([reference.point_at(float(s)) for s in ss])
     yaw = np.asarray([reference.yaw_at(float(s)) for s in ss])
     normal = np.stack([-np.sin(yaw), np.cos(yaw)], axis=1)
-    q = pts + side * 2.0 * half_lane_m * normal
-    in_range = np.hypot(q[:, 0] - origin[0], q[:, 1] - origin[1]) <= range_m - p.occlusion_margin_m
-    q = q[in_range]
-    return not bool(_hidden(q, origin, returns, resolution_rad, p.occlusion_margin_m).any())
+    centre = pts + side * 2.0 * half_lane_m * normal
+    cand = _box_corners(centre, yaw, p.unseen_length_m, p.unseen_width_m)
+    if tracks:
+        boxes = [tr.box for tr in tracks]
+        objects = _box_corners(np.asarray([b.center for b in boxes], dtype=float),
+                               np.asarray([b.yaw for b in boxes], dtype=float),
+                               np.asarray([b.length for b in boxes], dtype=float),
+                               np.asarray([b.width for b in boxes], dtype=float))
+        keep = ~_overlap(cand, objects)
+        centre, yaw = centre[keep], yaw[keep]
+    if len(centre) == 0:
+        return True
+    loc, loc_n, weight = _outline(p.unseen_length_m, p.unseen_width_m, p.sample_step_m)
+    c, s = np.cos(yaw)[:, None], np.sin(yaw)[:, None]
+    q = np.stack([centre[:, 0:1] + c * loc[:, 0] - s * loc[:, 1],
+                  centre[:, 1:2] + s * loc[:, 0] + c * loc[:, 1]], axis=2)  # (K, S, 2)
+    n = np.stack([c * loc_n[:, 0] - s * loc_n[:, 1], s * loc_n[:, 0] + c * loc_n[:, 1]],
+                 axis=2)
+    to_origin = np.asarray(origin, dtype=float) - q
+    facing = np.einsum("ksd,ksd->ks", n, to_origin) > 0.0
+    in_range = np.hypot(to_origin[..., 0], to_origin[..., 1]) <= range_m - p.occlusion_margin_m
+    known = facing & in_range
+    hidden = np.zeros(known.shape, dtype=bool)
+    hidden[known] = _hidden(q[known], origin, returns, resolution_rad, p.occlusion_margin_m)
+    known_m = (known * weight).sum(axis=1)
+    seen_m = ((known & ~hidden) * weight).sum(axis=1)
+    unseen = (known_m >= p.seen_outline_m) & (seen_m < p.seen_outline_m)
+    return not bool(unseen.any())
 
 
 def give_way_goals(reference: TrackPath, ego_s: float, static_points: FloatArray,
