@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -608,3 +609,47 @@ def test_the_own_lane_follows_the_reference_round_a_tight_turn() -> None:
             fp = Polygon(car.corners(*pose))
             if swept.buffer(LP.lane_tolerance_m - 0.02).contains(fp):
                 assert not out_of_lane(pose[None, :], ref, half, car, LP)[0], (k, d)
+
+
+# ------------------------------------------------------------------ the CommonRoad scenes
+_GATE_WAITS = {"other lane not in view", "oncoming vehicle: waiting for a gap",
+               "other lane still hidden: edging out"}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("name", "by_t", "x_past"), [
+    # past the car standing in the ego's lane (x 37.6..41.6, driving towards -x) by 10 s
+    # (main ad7156d: 13.3 s, after 3 s at the gate and 4 s edging out)
+    ("DEU_Dresden-49_2_I-1.cr.xml", 10.0, 36.0),
+    # through the left turn (heading -x after it) by 7 s (main ad7156d: gate 2.0-4.6 s,
+    # then backed out towards its follower until 11.8 s)
+    ("USA_Peach-4_8_T-1.xml", 7.0, -6.0),
+])
+def test_regression_commonroad_gate_waits_for_nothing_there(name: str, by_t: float,
+                                                             x_past: float) -> None:
+    """DEU_Dresden-49_2_I-1 and USA_Peach-4_8_T-1 (issue 14's goal regions): the gate held
+    the ego for a parked car's own place and for the car following it, and took a tight turn
+    for a lane change. Now the ego never waits at the gate nor gives way there; checked
+    from the result's states with shapely footprints."""
+    pytest.importorskip("commonroad")
+    pytest.importorskip("commonroad_route_planner")
+    from hybrid_planner.convert.commonroad import convert_commonroad
+    from hybrid_planner.sim.loop import simulate
+
+    from .test_commonroad_closed_loop import recheck
+
+    cr = Path(__file__).resolve().parents[1] / "benchmarks" / "data" / "commonroad"
+    s = convert_commonroad(cr / name).scenario
+    r = simulate(s, seed=0)
+    assert not {b.reason for b in r.behaviour} & _GATE_WAITS
+    assert not [p for p in r.plans if p.reason == "give_way"]
+    assert r.collision is None
+    assert recheck(s, r) > 0.0
+    ego = r.agents[0]
+    g = s.ego.vehicle
+    statics = [Polygon(o.polygon) for o in s.static_obstacles]
+    for row in ego.states[::5]:
+        fp = Polygon(g.corners(row[1], row[2], row[3]))
+        assert all(not fp.intersects(o) for o in statics), row
+    k = int(np.searchsorted(ego.states[:, 0], by_t))
+    assert ego.states[k, 1] < x_past, ego.states[k]
