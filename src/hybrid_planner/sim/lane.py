@@ -236,12 +236,7 @@ def _following(reference: TrackPath, rear_s: float, half_lane_m: float,
     nor to back out of the other lane towards it."""
     if not tracks:
         return []
-    boxes = [tr.box for tr in tracks]
-    corners = _box_corners(np.asarray([b.center for b in boxes], dtype=float),
-                           np.asarray([b.yaw for b in boxes], dtype=float),
-                           np.asarray([b.length for b in boxes], dtype=float),
-                           np.asarray([b.width for b in boxes], dtype=float))
-    pts = corners.reshape(-1, 2)
+    pts = _track_corners(tracks).reshape(-1, 2)
     s_c, dist = reference.project_points(pts)
     # behind the reference's start (where the ego set off; a follower is there): the
     # offset from its first segment continued backwards
@@ -322,6 +317,15 @@ def _box_corners(centre: FloatArray, yaw: FloatArray, length: float | FloatArray
     return np.stack([centre[:, 0:1] + c * u - s * v, centre[:, 1:2] + s * u + c * v], axis=2)
 
 
+def _track_corners(tracks: Sequence[Track]) -> FloatArray:
+    """(K, 4, 2) corners of the tracks' boxes."""
+    boxes = [tr.box for tr in tracks]
+    return _box_corners(np.asarray([b.center for b in boxes], dtype=float).reshape(-1, 2),
+                        np.asarray([b.yaw for b in boxes], dtype=float),
+                        np.asarray([b.length for b in boxes], dtype=float),
+                        np.asarray([b.width for b in boxes], dtype=float))
+
+
 def _overlap(a: FloatArray, b: FloatArray) -> np.ndarray:
     """(K,) whether box k of ``a`` (K, 4, 2) overlaps any box of ``b`` (M, 4, 2): no
     separating axis among the edge normals of either box."""
@@ -387,12 +391,7 @@ def _visible(exposed: FloatArray, reference: TrackPath, half_lane_m: float, expo
     centre = pts + side * 2.0 * half_lane_m * normal
     cand = _box_corners(centre, yaw, p.unseen_length_m, p.unseen_width_m)
     if tracks:
-        boxes = [tr.box for tr in tracks]
-        objects = _box_corners(np.asarray([b.center for b in boxes], dtype=float),
-                               np.asarray([b.yaw for b in boxes], dtype=float),
-                               np.asarray([b.length for b in boxes], dtype=float),
-                               np.asarray([b.width for b in boxes], dtype=float))
-        keep = ~_overlap(cand, objects)
+        keep = ~_overlap(cand, _track_corners(tracks))
         centre, yaw = centre[keep], yaw[keep]
     if len(centre) == 0:
         return True
