@@ -1,20 +1,25 @@
 """The other lane: may the ego enter it, and must it give way there? (paper Fig. 11)
 
 In a semistructured scene the ego's own lane is the strip of ``lane_width`` around its
-reference path. A planned detour whose swept footprint leaves that strip borrows the other
-lane. Before entering it, and at every planning period while in it, the ego asks two things:
+reference path, widened where the ego's footprint on the reference itself reaches further (a
+tight turn: following its own reference is never a lane change). A planned detour whose
+swept footprint leaves it borrows the other lane. Before entering it, and at every planning
+period while in it, the ego asks two things, as a driver would:
 
 * **conflict**: does a tracked vehicle (moving, or standing after it once moved), predicted
   at constant velocity, meet the ego on the stretch of the other lane it will still use,
   before it is back in its own lane? The ego is assumed to cover the stretch at
   ``ego_speed_factor`` times its desired speed; a vehicle may be up to ``slack_s`` earlier or
   later than predicted; "meet" means the discs that cover the two footprints come closer
-  than ``clearance_m``.
-* **visible**: is the other lane along that stretch (and a look-out beyond its end that an
-  unseen vehicle at ``lookout_speed_mps`` could cover meanwhile) free of occlusion, as far
-  as the sensor reaches? A point of the other lane is hidden when a return lies in front of it
-  within one angular bin of the sensor. What lies beyond the sensor's range cannot be known;
-  that is what giving way (below) is for.
+  than ``clearance_m``. A vehicle following the ego in its own lane is not asked about: it
+  meets the ego only by driving into it from behind.
+* **visible**: could a vehicle stand unseen in the other lane along that stretch (and a
+  look-out beyond its end that an unseen vehicle at ``lookout_speed_mps`` could cover
+  meanwhile)? A candidate car (``unseen_length_m`` x ``unseen_width_m``) on the lane's centre
+  line is unseen when less than ``seen_outline_m`` of its outline facing the sensor is in view
+  (a point is hidden when a return lies in front of it within one angular bin); a place that a
+  tracked object's box takes holds no car. What lies beyond the sensor's range cannot be
+  known; that is what giving way (below) is for.
 
 Pure geometry on values, no simulation: :func:`lane_view` gives the
 :class:`~hybrid_planner.sim.behaviour.LaneView` the behaviour layer decides on, and
@@ -50,7 +55,7 @@ class LaneParams:
     unseen_length_m: float = 3.0  # the smallest vehicle the other lane is looked at for
     unseen_width_m: float = 1.5  # (the generator's vehicles; a CommonRoad car is larger)
     seen_outline_m: float = 1.0  # this much of its outline facing the sensor in view: seen
-    sample_step_m: float = 0.5  # spacing of the lane points checked for occlusion
+    sample_step_m: float = 0.5  # spacing of the candidates (and of their outline samples)
     give_way_horizon_s: float = 2.0  # a give-way plan keeps out of traffic's next 2 s
     give_way_step_m: float = 1.5  # spacing of the give-way goals along the own lane
     traffic_gives_way: bool = False  # B-ORCA traffic gives way to the ego on a road (off:
@@ -93,11 +98,11 @@ def _discs(centre: FloatArray, yaw: FloatArray, length: float, width: float
             math.hypot(0.5 * width, 0.5 * length / _DISCS))
 
 
-def _side_distance(reference: TrackPath, points: FloatArray, s_min: float = -math.inf,
-                   s_max: float = math.inf) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """(K,) arc length of each point's foot on the reference (within [s_min, s_max]), its
-    distance from there, and its side (+1 left of the direction of travel, -1 right)."""
-    s_c, dist = reference.project_points(points, s_min, s_max)
+def _side_distance(reference: TrackPath, points: FloatArray
+                   ) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """(K,) arc length of each point's foot on the reference, its distance from there, and
+    its side (+1 left of the direction of travel, -1 right)."""
+    s_c, dist = reference.project_points(points)
     n_seg = len(reference.points) - 1
     i = np.clip(np.searchsorted(reference.s, s_c, side="right") - 1, 0, n_seg - 1)
     a, b = reference.points[i], reference.points[i + 1]
