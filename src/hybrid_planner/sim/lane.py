@@ -376,8 +376,9 @@ def _visible(exposed: FloatArray, reference: TrackPath, half_lane_m: float, expo
     taken). A candidate is in view when at least ``seen_outline_m`` of its outline that faces
     the sensor is: within range, and no return in front of it within one angular bin (what a
     LiDAR would see of a real vehicle there: its near side and the end towards the sensor).
-    A candidate with less than that of its facing outline within range cannot be known from
-    here: what comes from beyond the sensor's range is what giving way is for."""
+    A candidate with an end facing the sensor not wholly within range, or with less than
+    ``seen_outline_m`` of its facing outline within range, cannot be known from here: what
+    comes from beyond the sensor's range is what giving way is for."""
     if len(exposed) == 0:
         return True
     s_ex, _ = reference.project_points(exposed[:, :2])
@@ -414,7 +415,10 @@ def _visible(exposed: FloatArray, reference: TrackPath, half_lane_m: float, expo
     hidden[known] = _hidden(q[known], origin, returns, resolution_rad, p.occlusion_margin_m)
     known_m = (known * weight).sum(axis=1)
     seen_m = ((known & ~hidden) * weight).sum(axis=1)
-    unseen = (known_m >= p.seen_outline_m) & (seen_m < p.seen_outline_m)
+    # an end facing the sensor partly beyond its range: the car reaches out of range, what
+    # comes from there is for giving way (and judging it by the sliver in range flickered)
+    end_in_range = ~(facing & (loc_n[:, 0] != 0.0) & ~in_range).any(axis=1)
+    unseen = end_in_range & (known_m >= p.seen_outline_m) & (seen_m < p.seen_outline_m)
     return not bool(unseen.any())
 
 
