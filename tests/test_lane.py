@@ -618,19 +618,18 @@ _GATE_WAITS = {"other lane not in view", "oncoming vehicle: waiting for a gap",
 
 @pytest.mark.slow
 @pytest.mark.parametrize(("name", "by_t", "x_past"), [
-    # past the car standing in the ego's lane (x 37.6..41.6, driving towards -x) by 10 s
-    # (main ad7156d: 13.3 s, after 3 s at the gate and 4 s edging out)
-    ("DEU_Dresden-49_2_I-1.cr.xml", 10.0, 36.0),
     # through the left turn (heading -x after it) by 7 s (main ad7156d: gate 2.0-4.6 s,
     # then backed out towards its follower until 11.8 s)
     ("USA_Peach-4_8_T-1.xml", 7.0, -6.0),
 ])
 def test_regression_commonroad_gate_waits_for_nothing_there(name: str, by_t: float,
                                                              x_past: float) -> None:
-    """DEU_Dresden-49_2_I-1 and USA_Peach-4_8_T-1 (issue 14's goal regions): the gate held
-    the ego for a parked car's own place and for the car following it, and took a tight turn
-    for a lane change. Now the ego never waits at the gate nor gives way there; checked
-    from the result's states with shapely footprints."""
+    """USA_Peach-4_8_T-1 (issue 14's goal regions): the gate took the tight left turn on the
+    ego's own reference for a lane change and the car following it for a conflict. Now the
+    ego never waits at the gate nor gives way there; checked from the result's states with
+    shapely footprints. (DEU_Dresden-49_2_I-1, whose gate waited for a parked car's own
+    place, no longer has parked cars: its vehicles drive on since the converter's 36e1a6b;
+    that case is test_gate_takes_an_other_lane_with_a_car_parked_in_it_beside_the_path.)"""
     pytest.importorskip("commonroad")
     pytest.importorskip("commonroad_route_planner")
     from hybrid_planner.convert.commonroad import convert_commonroad
