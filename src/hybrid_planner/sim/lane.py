@@ -28,6 +28,7 @@ is passing, or ahead of it once past)."""
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable, Collection, Sequence
 from dataclasses import dataclass
@@ -114,36 +115,33 @@ def _side_distance(reference: TrackPath, points: FloatArray
 _SWEEP_STEP_M = 0.25  # spacing of the reference poses whose footprints widen the own lane
 
 
-def _own_lane_halves(reference: TrackPath, s_lo: float, s_hi: float, half_lane_m: float,
-                     geom: VehicleGeometry) -> tuple[FloatArray, FloatArray, float]:
+@functools.lru_cache(maxsize=8)
+def _own_lane_halves(reference: TrackPath, half_lane_m: float, geom: VehicleGeometry
+                     ) -> tuple[FloatArray, FloatArray]:
     """The own lane's half widths (left, right) on bins of ``_SWEEP_STEP_M`` of arc length
-    from ``s0`` (returned third) covering [s_lo, s_hi]: ``half_lane_m``, or wider where the
-    ego's footprint on the reference itself reaches further (the outer front corner in a
-    tight turn): following its own reference never leaves the own lane."""
-    s0 = max(0.0, s_lo - geom.length - 1.0)
-    s1 = min(reference.length, s_hi + geom.length + 1.0)
-    n_bins = max(math.ceil((s_hi - s_lo) / _SWEEP_STEP_M) + 1, 1)
+    along the reference: ``half_lane_m``, or wider where the ego's footprint on the reference
+    itself reaches further (the outer front corner in a tight turn): following its own
+    reference never leaves the own lane. Computed once per reference (a TrackPath does not
+    change; the cache keeps the last few drives' references)."""
+    n_bins = max(math.ceil(reference.length / _SWEEP_STEP_M) + 1, 1)
     left = np.full(n_bins, half_lane_m)
     right = np.full(n_bins, half_lane_m)
-    if s1 <= s0:
-        return left, right, s_lo
-    ss = np.append(np.arange(s0, s1, _SWEEP_STEP_M), s1)  # (the last pose too)
+    ss = np.append(np.arange(0.0, reference.length, _SWEEP_STEP_M), reference.length)
     xs = np.interp(ss, reference.s, reference.points[:, 0])
     ys = np.interp(ss, reference.s, reference.points[:, 1])
     yaws = np.interp(ss, reference.s, np.unwrap(reference.yaw))
     corners = _corners_many(np.column_stack([xs, ys, yaws]), geom).reshape(-1, 2)
     s_c, dist, side = _side_distance(reference, corners)
-    k = np.floor((s_c - s_lo) / _SWEEP_STEP_M).astype(int)
-    inside = (k >= 0) & (k < n_bins)
+    k = np.floor(s_c / _SWEEP_STEP_M).astype(int)
     # (a corner's foot moves continuously with the pose: one bin either side fills the
     # gaps between the sampled poses)
-    for shift in (-1, 0, 1):
-        kk = np.clip(k + shift, 0, n_bins - 1)
-        on_left = inside & (side > 0)
-        np.maximum.at(left, kk[on_left], dist[on_left])
-        on_right = inside & (side < 0)
-        np.maximum.at(right, kk[on_right], dist[on_right])
-    return left, right, s_lo
+    kk = np.clip(np.concatenate([k - 1, k, k + 1]), 0, n_bins - 1)
+    dd, sd = np.tile(dist, 3), np.tile(side, 3)
+    np.maximum.at(left, kk[sd > 0], dd[sd > 0])
+    np.maximum.at(right, kk[sd < 0], dd[sd < 0])
+    for arr in (left, right):
+        arr.setflags(write=False)
+    return left, right
 
 
 def out_of_lane(poses: FloatArray, reference: TrackPath, half_lane_m: float,
@@ -156,9 +154,8 @@ def out_of_lane(poses: FloatArray, reference: TrackPath, half_lane_m: float,
         return np.zeros(0, dtype=bool)
     corners = _corners_many(poses, geom).reshape(-1, 2)
     s_c, dist, side = _side_distance(reference, corners)
-    left, right, s0 = _own_lane_halves(reference, float(s_c.min()), float(s_c.max()),
-                                       half_lane_m, geom)
-    k = np.clip(np.floor((s_c - s0) / _SWEEP_STEP_M).astype(int), 0, len(left) - 1)
+    left, right = _own_lane_halves(reference, float(half_lane_m), geom)
+    k = np.clip(np.floor(s_c / _SWEEP_STEP_M).astype(int), 0, len(left) - 1)
     limit = np.where(side > 0, left[k], right[k]) + p.lane_tolerance_m
     return np.asarray((dist > limit).reshape(-1, 4).any(axis=1))
 
@@ -185,13 +182,14 @@ def lane_view(poses: FloatArray, s_values: FloatArray, ego_pose: tuple[float, fl
     """The other lane along the path ahead (``poses`` at arc lengths ``s_values``; the ego
     at ``ego_pose``, ``ego_s`` on it): where the path enters and leaves it, whether a
     vehicle meets the ego there, and whether the stretch is in view (module docstring)."""
-    now = out_of_lane(np.asarray([ego_pose], dtype=float), reference, half_lane_m, geom, p)
-    in_other = bool(now[0])
     ref_s = reference.project(ego_pose[0], ego_pose[1]).s  # (ego_s is on the path followed)
     ahead = _traffic_ahead(reference, ref_s, half_lane_m, tracks, ever_moved)
     front = s_values >= ego_s
     poses, s_values = poses[front], s_values[front]
-    out = out_of_lane(poses, reference, half_lane_m, geom, p)
+    # the ego now and the path ahead in one go
+    both = out_of_lane(np.concatenate([np.asarray([ego_pose], dtype=float), poses[:, :3]]),
+                       reference, half_lane_m, geom, p)
+    in_other, out = bool(both[0]), both[1:]
     close = standing_close(ego_pose, geom, tracks, ever_moved, p)
     if not in_other and not out.any():
         return LaneView(traffic_ahead=ahead, standing_close=close)
@@ -348,10 +346,11 @@ def _overlap(a: FloatArray, b: FloatArray) -> np.ndarray:
     return np.asarray((~apart.any(axis=2)).any(axis=1))
 
 
+@functools.lru_cache(maxsize=8)
 def _outline(length: float, width: float, step: float) -> tuple[FloatArray, FloatArray,
                                                                FloatArray]:
     """Samples of a box's outline in its own frame (centre at 0, heading +x): (S, 2) points,
-    (S, 2) outward normals, (S,) the outline length each stands for."""
+    (S, 2) outward normals, (S,) the outline length each stands for (read-only: cached)."""
     pts, normals, weights = [], [], []
     for (x0, y0), (x1, y1), n in (((-1, -1), (1, -1), (0, -1)), ((1, -1), (1, 1), (1, 0)),
                                   ((1, 1), (-1, 1), (0, 1)), ((-1, 1), (-1, -1), (-1, 0))):
@@ -363,7 +362,10 @@ def _outline(length: float, width: float, step: float) -> tuple[FloatArray, Floa
         pts.append(a + frac[:, None] * (b - a))
         normals.append(np.tile(np.asarray(n, dtype=float), (k, 1)))
         weights.append(np.full(k, edge / k))
-    return np.concatenate(pts), np.concatenate(normals), np.concatenate(weights)
+    out = np.concatenate(pts), np.concatenate(normals), np.concatenate(weights)
+    for arr in out:
+        arr.setflags(write=False)
+    return out
 
 
 def _visible(exposed: FloatArray, reference: TrackPath, half_lane_m: float, exposure_s: float,
@@ -391,8 +393,9 @@ def _visible(exposed: FloatArray, reference: TrackPath, half_lane_m: float, expo
     ss = np.arange(s0, s1 + 1e-9, p.sample_step_m)
     if len(ss) == 0:
         return True
-    pts = np.asarray([reference.point_at(float(s)) for s in ss])
-    yaw = np.asarray([reference.yaw_at(float(s)) for s in ss])
+    pts = np.column_stack([np.interp(ss, reference.s, reference.points[:, 0]),
+                           np.interp(ss, reference.s, reference.points[:, 1])])
+    yaw = np.interp(ss, reference.s, np.unwrap(reference.yaw))
     normal = np.stack([-np.sin(yaw), np.cos(yaw)], axis=1)
     centre = pts + side * 2.0 * half_lane_m * normal
     cand = _box_corners(centre, yaw, p.unseen_length_m, p.unseen_width_m)
