@@ -78,8 +78,10 @@ class DistanceField:
         # The polygons as arrays, kept for the checkers that share this field (same geometry).
         self.polygons = polygon_arrays(problem.obstacles)
         poly_xy, poly_start, edges, _, poly_boxes = self.polygons
-        segments = _stack_segments([edges] + [polyline_segments(b)
-                                              for b in problem.boundaries])
+        # The road boundaries' segments, kept for the checkers too (same geometry).
+        self.boundary_segments = _stack_segments([polyline_segments(b)
+                                                  for b in problem.boundaries])
+        segments = _stack_segments([edges, self.boundary_segments])
         points = _contiguous(problem.points) if problem.points is not None \
             and len(problem.points) else np.zeros((0, 2))
         # Each item in the bucket of every tile whose window its bounding box reaches.
@@ -89,18 +91,21 @@ class DistanceField:
 
         def buckets(boxes: FloatArray) -> tuple[np.ndarray, np.ndarray]:
             boxes = np.ascontiguousarray(boxes, dtype=float).reshape(-1, 4)
-            if self.eager:  # one window: no buckets needed
-                return np.zeros(ntx * nty + 1, dtype=np.int64), np.zeros(0, dtype=np.int64)
             grown = boxes + np.array([-grow, -grow, grow, grow])
             return _kernels.build_buckets(grown, ox, oy, bcell, ntx, nty)
 
+        # Each segment's bounding box (the obstacle edges' first: the checkers reuse them).
         seg_boxes = np.column_stack([segments.min(axis=1), segments.max(axis=1)]) \
             if len(segments) else np.zeros((0, 4))
         self._boxes = (poly_boxes, seg_boxes, points)
+        if self.eager:  # one window: no buckets needed
+            none = (np.zeros(ntx * nty + 1, dtype=np.int64), np.zeros(0, dtype=np.int64))
+            lists = none * 3
+        else:
+            lists = (*buckets(poly_boxes), *buckets(seg_boxes),
+                     *buckets(np.column_stack([points, points])))
         self.fld: tuple[np.ndarray, ...] = _field.pack_field(
-            fcfg, poly_xy, poly_start, segments, points, ntx * nty,
-            (*buckets(poly_boxes), *buckets(seg_boxes),
-             *buckets(np.column_stack([points, points]))))
+            fcfg, poly_xy, poly_start, segments, points, ntx * nty, lists)
         t = time.perf_counter()
         self.timings = {"rasterise_s": 0.0, "distance_s": 0.0}  # at set-up (eager only)
         if self.eager:
@@ -251,9 +256,8 @@ class FootprintChecker:
         self.hit_distance = (np.minimum(0.5 * v.width, to_end) + m_min
                              - resolution_m * math.sqrt(2.0))
         poly_xy, _, obstacle_edges, edge_owner, _ = self.field.polygons  # same obstacles
-        boundary_edges = [polyline_segments(b) for b in problem.boundaries]
         self._obstacle_segments = obstacle_edges
-        self._boundary_segments = _stack_segments(boundary_edges)
+        self._boundary_segments = self.field.boundary_segments
         obstacle_vertices = [poly_xy]
         if problem.points is not None:
             obstacle_vertices.append(np.asarray(problem.points))
@@ -287,10 +291,10 @@ class FootprintChecker:
         nbx, nby = max(1, math.ceil((x1 - x0) / bcell)), max(1, math.ceil((y1 - y0) / bcell))
         ccfg[_kernels.C_BX0], ccfg[_kernels.C_BY0], ccfg[_kernels.C_BCELL] = x0, y0, bcell
         ccfg[_kernels.C_BNX], ccfg[_kernels.C_BNY] = nbx, nby
-        segs = _contiguous(self._obstacle_segments)
-        verts = _contiguous(self._obstacle_vertices)
-        seg_boxes = np.column_stack([segs.min(axis=1), segs.max(axis=1)]) if len(segs) \
-            else np.zeros((0, 4))
+        # Fresh contiguous float arrays already (polygon_arrays, _stack_points): no copies.
+        segs = np.ascontiguousarray(self._obstacle_segments, dtype=float)
+        verts = np.ascontiguousarray(self._obstacle_vertices, dtype=float)
+        seg_boxes = self.field._boxes[1][:len(segs)]  # the field's, obstacle edges first
         vert_boxes = np.column_stack([verts, verts])
         seg_start, seg_items = _kernels.build_buckets(seg_boxes, x0, y0, bcell, nbx, nby)
         boxes = np.vstack([seg_boxes, vert_boxes])
