@@ -697,18 +697,20 @@ class ClosedLoop:
                else float(self.control_tracker.segment.direction))
         tx, ty = way * math.cos(e.yaw), way * math.sin(e.yaw)
         tol = self.velocity_params.track_margin_m
-        limit = free = math.inf
+        # the returns of every track that does not drive away along the ego's motion (one
+        # contact test for all of them: the first contact with their union is the nearest)
+        own = np.zeros(len(self.pts), dtype=bool)
         for tr in movers:
             vx, vy = (float(v) for v in tr.velocity)
-            along = vx * tx + vy * ty  # the track's speed along the ego's motion
-            if along >= p.receding_speed_mps:
-                continue  # driving away: followed by the velocity planner
-            own = self.passed_close(self.pts[tr.box.contains(self.pts, tol=tol)], 0.0)
-            contact = first_contact_s(poses, s_vals, own, self.ego_geom, 0.0)
-            if math.isfinite(contact):
-                free = min(free, contact - f.s)
-                limit = min(limit, stopping_speed(contact - f.s, p))
-        return limit, free
+            if vx * tx + vy * ty < p.receding_speed_mps:  # else followed (velocity planner)
+                own |= tr.box.contains(self.pts, tol=tol)
+        if not own.any():
+            return math.inf, math.inf
+        contact = first_contact_s(poses, s_vals, self.passed_close(self.pts[own], 0.0),
+                                  self.ego_geom, 0.0)
+        if not math.isfinite(contact):
+            return math.inf, math.inf
+        return stopping_speed(contact - f.s, p), contact - f.s
 
     def observe(self) -> Observation:
         """The behaviour layer's view of this period: the danger assessment of the path ahead
