@@ -65,6 +65,17 @@ def _wrap1(a: float) -> float:
 
 
 @_jit
+def _arc(x0: float, y0: float, h0: float, x1: float, y1: float, h1: float
+         ) -> tuple[float, float, float]:
+    """``_arc_lengths`` of one pair of poses: chord, heading change, arc length."""
+    chord = math.hypot(x1 - x0, y1 - y0)
+    dtheta = _wrap1(h1 - h0)
+    half = 0.5 * abs(dtheta)
+    ratio = half / math.sin(min(half, math.pi - 1e-9)) if half > 1e-9 else 1.0
+    return chord, dtheta, chord * ratio
+
+
+@_jit
 def _arcs_kernel(path: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``_arc_lengths``."""
     m = path.shape[0] - 1
@@ -72,11 +83,8 @@ def _arcs_kernel(path: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     dtheta = np.empty(m)
     arc = np.empty(m)
     for i in range(m):
-        chord[i] = math.hypot(path[i + 1, 0] - path[i, 0], path[i + 1, 1] - path[i, 1])
-        dtheta[i] = _wrap1(path[i + 1, 2] - path[i, 2])
-        half = 0.5 * abs(dtheta[i])
-        ratio = half / math.sin(min(half, math.pi - 1e-9)) if half > 1e-9 else 1.0
-        arc[i] = chord[i] * ratio
+        chord[i], dtheta[i], arc[i] = _arc(path[i, 0], path[i, 1], path[i, 2], path[i + 1, 0],
+                                           path[i + 1, 1], path[i + 1, 2])
     return chord, dtheta, arc
 
 

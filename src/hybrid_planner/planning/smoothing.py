@@ -28,6 +28,7 @@ from ..geometry import FloatArray
 from ._field import squared_edt
 from ._kernels import _jit
 from .collision import FootprintChecker
+from .consistency import _arc
 from .consistency import _arcs_kernel as _arcs
 from .consistency import _wrap1 as _wrap_angle
 from .params import PlannerParams
@@ -46,6 +47,7 @@ class VoronoiField:
         x0, y0, x1, y1 = box
         self.cell = cell_m
         self.origin = (x0, y0)
+        self.grid = np.array([x0, y0, cell_m])  # _cost_and_gradient's grid
         nx = max(2, math.ceil((x1 - x0) / cell_m) + 1)
         ny = max(2, math.ceil((y1 - y0) / cell_m) + 1)
         nodes = np.empty((ny, nx, 2))
@@ -268,12 +270,27 @@ def _bilinear(grid: np.ndarray, ox: float, oy: float, cell: float, px: float,
               py: float) -> tuple[float, float, float]:
     """Bilinear value and gradient (d/dx, d/dy) of ``grid`` (nodes at ox + i cell) at a point."""
     ny, nx = grid.shape
+    ix, iy, tx, ty = _bilinear_cell(nx, ny, ox, oy, cell, px, py)
+    return _bilinear_at(grid, ix, iy, tx, ty, cell)
+
+
+@_jit
+def _bilinear_cell(nx: int, ny: int, ox: float, oy: float, cell: float, px: float,
+                   py: float) -> tuple[int, int, float, float]:
+    """The cell (column, row) of ``_bilinear`` and the point's place in it (0..1 each way)."""
     fx = (px - ox) / cell
     fy = (py - oy) / cell
     ix = min(max(math.floor(fx), 0), nx - 2)
     iy = min(max(math.floor(fy), 0), ny - 2)
     tx = min(max(fx - ix, 0.0), 1.0)
     ty = min(max(fy - iy, 0.0), 1.0)
+    return ix, iy, tx, ty
+
+
+@_jit
+def _bilinear_at(grid: np.ndarray, ix: int, iy: int, tx: float, ty: float, cell: float
+                 ) -> tuple[float, float, float]:
+    """``_bilinear``'s value and gradient in the cell of ``_bilinear_cell``."""
     g00, g10 = grid[iy, ix], grid[iy, ix + 1]
     g01, g11 = grid[iy + 1, ix], grid[iy + 1, ix + 1]
     value = (g00 * (1 - tx) * (1 - ty) + g10 * tx * (1 - ty) + g01 * (1 - tx) * ty
@@ -294,15 +311,17 @@ def _cost_and_gradient(pts: np.ndarray, grad: np.ndarray, rho: np.ndarray, d_obs
     wp, wo, wk, ws, d_max, k_target = w[0], w[1], w[2], w[3], w[4], w[5]
     grad[:, :] = 0.0
     cost = 0.0
+    ny, nx = rho.shape
     for i in range(n):
-        # Voronoi field and obstacle terms, at every point.
+        # Voronoi field and obstacle terms, at every point (both grids share the nodes).
+        ix, iy, tx, ty = _bilinear_cell(nx, ny, ox, oy, cell, pts[i, 0], pts[i, 1])
         if wp != 0.0:
-            v, gx, gy = _bilinear(rho, ox, oy, cell, pts[i, 0], pts[i, 1])
+            v, gx, gy = _bilinear_at(rho, ix, iy, tx, ty, cell)
             cost += wp * v
             grad[i, 0] += wp * gx
             grad[i, 1] += wp * gy
         if wo != 0.0:
-            v, gx, gy = _bilinear(d_obs, ox, oy, cell, pts[i, 0], pts[i, 1])
+            v, gx, gy = _bilinear_at(d_obs, ix, iy, tx, ty, cell)
             short = d_max - v
             if short > 0.0:
                 cost += wo * short * short
@@ -364,27 +383,46 @@ def _conjugate_gradient(pts: np.ndarray, rho: np.ndarray, d_obs: np.ndarray, gri
                         w: np.ndarray, iterations: int) -> np.ndarray:
     """Nonlinear conjugate gradient (Polak-Ribiere+, restarts on non-descent) with an Armijo
     backtracking line search, ``iterations`` steps at most; the first and last two points
-    stay fixed (their gradient is zero)."""
+    stay fixed (their gradient is zero). The array expressions of the formulas (sums in
+    order from 0.0, as numpy's and numba's ``sum``) are loops over the points, without
+    temporaries."""
     x = pts.copy()
+    n = x.shape[0]
     g = np.zeros_like(x)
     f = _cost_and_gradient(x, g, rho, d_obs, grid, w)
-    d = -g
+    d = np.empty_like(x)
+    for i in range(n):
+        d[i, 0], d[i, 1] = -g[i, 0], -g[i, 1]
     g_new = np.zeros_like(x)
     trial = np.zeros_like(x)
     step = 1.0
     for _ in range(iterations):
-        slope = (g * d).sum()
+        slope = 0.0
+        for i in range(n):
+            slope += g[i, 0] * d[i, 0]
+            slope += g[i, 1] * d[i, 1]
         if slope >= 0.0:  # not a descent direction: restart along -g
-            d = -g
-            slope = -(g * g).sum()
+            gg = 0.0
+            for i in range(n):
+                d[i, 0], d[i, 1] = -g[i, 0], -g[i, 1]
+                gg += g[i, 0] * g[i, 0]
+                gg += g[i, 1] * g[i, 1]
+            slope = -gg
         if slope > -1e-12:
             break
         # Start from the last accepted step grown a little; a first step of at most 0.1 m.
-        dn = math.sqrt((d * d).sum())
+        dd = 0.0
+        for i in range(n):
+            dd += d[i, 0] * d[i, 0]
+            dd += d[i, 1] * d[i, 1]
+        dn = math.sqrt(dd)
         alpha = min(2.0 * step, 0.1 / dn) if step != 1.0 else 0.1 / dn
         accepted = False
+        f_trial = f
         for _ in range(20):
-            trial[:, :] = x + alpha * d
+            for i in range(n):
+                trial[i, 0] = x[i, 0] + alpha * d[i, 0]
+                trial[i, 1] = x[i, 1] + alpha * d[i, 1]
             f_trial = _cost_and_gradient(trial, g_new, rho, d_obs, grid, w)
             if f_trial <= f + 1e-4 * alpha * slope:
                 accepted = True
@@ -393,24 +431,20 @@ def _conjugate_gradient(pts: np.ndarray, rho: np.ndarray, d_obs: np.ndarray, gri
         if not accepted:
             break
         step = alpha
-        beta = max(0.0, ((g_new - g) * g_new).sum() / max((g * g).sum(), 1e-300))
-        x[:, :] = trial
+        num = 0.0
+        gg = 0.0
+        for i in range(n):
+            for k in range(2):
+                num += (g_new[i, k] - g[i, k]) * g_new[i, k]
+                gg += g[i, k] * g[i, k]
+        beta = max(0.0, num / max(gg, 1e-300))
         f = f_trial
-        d = -g_new + beta * d
-        g[:, :] = g_new
+        for i in range(n):
+            for k in range(2):
+                x[i, k] = trial[i, k]
+                d[i, k] = -g_new[i, k] + beta * d[i, k]
+                g[i, k] = g_new[i, k]
     return x
-
-
-def _optimise(pts: FloatArray, field: VoronoiField, params: PlannerParams,
-              kappa_target: float) -> FloatArray:
-    if len(pts) <= 4 or params.smooth_iterations == 0:
-        return pts
-    grid = np.array([field.origin[0], field.origin[1], field.cell])
-    w = np.array([params.smooth_weight_voronoi, params.smooth_weight_obstacle,
-                  params.smooth_weight_curvature, params.smooth_weight_smoothness,
-                  params.smooth_obstacle_distance_m, kappa_target])
-    return np.asarray(_conjugate_gradient(np.ascontiguousarray(pts, dtype=float), field.rho,
-                                          field.d_obs, grid, w, params.smooth_iterations))
 
 
 def _resample(points: FloatArray, spacing: float) -> FloatArray:
@@ -571,35 +605,108 @@ def _blend_candidates(piece: FloatArray, index: NDArray[np.intp], keep: int, dir
                       kappa_target: float, kappa_max: float, spacing: float
                       ) -> FloatArray | None:
     """The candidates of ``_smooth_piece`` with the raw path kept up to ``index[keep]`` and
-    from ``index[-1 - keep]``; the first that passes, or None."""
-    flip = math.pi if direction < 0 else 0.0
-    a, b = int(index[keep]), int(index[-1 - keep])
-    t_in = np.array([math.cos(piece[a, 2] + flip), math.sin(piece[a, 2] + flip)])
-    t_out = np.array([math.cos(piece[b, 2] + flip), math.sin(piece[b, 2] + flip)])
-    inner = piece[index[keep:len(index) - keep], :2]
-
-    def optimised(pts: FloatArray) -> FloatArray:
-        if len(pts) < 3:
-            return pts
-        d0 = float(np.hypot(*(pts[1] - pts[0])))
-        d1 = float(np.hypot(*(pts[-1] - pts[-2])))
-        ghosts = np.vstack([pts[0] - d0 * t_in, pts, pts[-1] + d1 * t_out])
-        return _optimise(ghosts, field, params, kappa_target)[1:-1]
-
-    first = optimised(inner)
-    dense = np.empty((2 * len(first) - 1, 2))
-    dense[0::2], dense[1::2] = first, 0.5 * (first[:-1] + first[1:])  # oversampling
-    candidates = [optimised(dense), first, inner + 0.5 * (first - inner),
-                  inner + 0.25 * (first - inner)]
-    head, tail = piece[:a + 1], piece[b:]
-    for pts in candidates:
-        poses = _spline_poses(pts, direction, head, tail, spacing)
-        if not _piece_consistent(poses, direction, piece[0], piece[-1], kappa_max,
-                                 spacing * 1.001):
-            continue
+    from ``index[-1 - keep]``; the first that passes, or None. Compiled but for the collision
+    check: ``_candidate_points`` (both passes of eq. 9 and the four point sets) and
+    ``_next_consistent`` (the first candidate from a given one whose poses keep the
+    contract), then ``checker.all_free`` on those poses."""
+    piece = np.ascontiguousarray(piece, dtype=float)
+    candidates = _candidate_points(piece, np.ascontiguousarray(index, dtype=np.int64), keep,
+                                   direction, field.rho, field.d_obs, field.grid,
+                                   _cost_weights(params, kappa_target), params.smooth_iterations)
+    k = 0
+    while True:
+        k, poses = _next_consistent(candidates, k, piece, int(index[keep]),
+                                    int(index[-1 - keep]), direction, kappa_max, spacing)
+        if k < 0:
+            return None
         if checker.all_free(poses):
             return poses
-    return None
+        k += 1
+
+
+def _cost_weights(params: PlannerParams, kappa_target: float) -> FloatArray:
+    """``_cost_and_gradient``'s ``w``: (w_p, w_o, w_kappa, w_s, d_max, kappa_target)."""
+    return np.array([params.smooth_weight_voronoi, params.smooth_weight_obstacle,
+                     params.smooth_weight_curvature, params.smooth_weight_smoothness,
+                     params.smooth_obstacle_distance_m, kappa_target])
+
+
+@_jit
+def _optimised(pts: np.ndarray, t_in: tuple[float, float], t_out: tuple[float, float],
+               rho: np.ndarray, d_obs: np.ndarray, grid: np.ndarray, w: np.ndarray,
+               iterations: int) -> np.ndarray:
+    """The points (N, 2) after eq. 9's minimisation (``_conjugate_gradient``) with a fixed
+    ghost point one chord behind the first along ``t_in`` and one ahead of the last along
+    ``t_out``; unchanged when fewer than three, or with the ghosts at most four, or no
+    iterations."""
+    n = pts.shape[0]
+    if n < 3:
+        return pts
+    d0 = math.hypot(pts[1, 0] - pts[0, 0], pts[1, 1] - pts[0, 1])
+    d1 = math.hypot(pts[n - 1, 0] - pts[n - 2, 0], pts[n - 1, 1] - pts[n - 2, 1])
+    ghosts = np.empty((n + 2, 2))
+    ghosts[0, 0] = pts[0, 0] - d0 * t_in[0]
+    ghosts[0, 1] = pts[0, 1] - d0 * t_in[1]
+    for i in range(n):
+        ghosts[i + 1, 0], ghosts[i + 1, 1] = pts[i, 0], pts[i, 1]
+    ghosts[n + 1, 0] = pts[n - 1, 0] + d1 * t_out[0]
+    ghosts[n + 1, 1] = pts[n - 1, 1] + d1 * t_out[1]
+    if n + 2 <= 4 or iterations == 0:
+        return ghosts[1:n + 1]
+    return _conjugate_gradient(ghosts, rho, d_obs, grid, w, iterations)[1:n + 1]
+
+
+@_jit
+def _candidate_points(piece: np.ndarray, index: np.ndarray, keep: int, direction: float,
+                      rho: np.ndarray, d_obs: np.ndarray, grid: np.ndarray, w: np.ndarray,
+                      iterations: int
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``_smooth_piece``'s four point sets, in order: the two-pass result (the first pass's
+    points with one put between each pair, minimised again), the first pass (from the raw
+    points ``piece[index[keep:-keep], :2]``), and the first pass pulled halfway and a
+    quarter of the way back to the raw points."""
+    flip = math.pi if direction < 0 else 0.0
+    a, b = index[keep], index[index.shape[0] - 1 - keep]
+    t_in = (math.cos(piece[a, 2] + flip), math.sin(piece[a, 2] + flip))
+    t_out = (math.cos(piece[b, 2] + flip), math.sin(piece[b, 2] + flip))
+    m = index.shape[0] - 2 * keep
+    inner = np.empty((m, 2))
+    for i in range(m):
+        inner[i, 0], inner[i, 1] = piece[index[keep + i], 0], piece[index[keep + i], 1]
+    first = np.ascontiguousarray(_optimised(inner, t_in, t_out, rho, d_obs, grid, w,
+                                            iterations))
+    dense = np.empty((2 * m - 1, 2))  # oversampling
+    for i in range(m):
+        for k in range(2):
+            dense[2 * i, k] = first[i, k]
+            if i + 1 < m:
+                dense[2 * i + 1, k] = 0.5 * (first[i, k] + first[i + 1, k])
+    half = np.empty((m, 2))
+    quarter = np.empty((m, 2))
+    for i in range(m):
+        for k in range(2):
+            half[i, k] = inner[i, k] + 0.5 * (first[i, k] - inner[i, k])
+            quarter[i, k] = inner[i, k] + 0.25 * (first[i, k] - inner[i, k])
+    two = np.ascontiguousarray(_optimised(dense, t_in, t_out, rho, d_obs, grid, w,
+                                          iterations))
+    return two, first, half, quarter
+
+
+@_jit
+def _next_consistent(candidates: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+                     k0: int, piece: np.ndarray, a: int, b: int, direction: float,
+                     kappa_max: float, spacing: float) -> tuple[int, np.ndarray]:
+    """The first candidate from ``k0`` on whose poses (``_spline_poses`` with the raw poses
+    up to ``piece[a]`` and from ``piece[b]``) pass ``_piece_consistent``, and its poses; -1
+    when none does."""
+    head, tail = piece[:a + 1], piece[b:]
+    for k in range(k0, 4):
+        dense = _spline_dense(candidates[k], direction, head, tail, spacing)
+        poses, ok = _resample_checked(dense, spacing, direction, True, piece[0],
+                                      piece[piece.shape[0] - 1], kappa_max, spacing * 1.001)
+        if ok:
+            return k, poses
+    return -1, np.empty((0, 3))
 
 
 @_jit
@@ -644,6 +751,13 @@ def _clamped_spline(u: np.ndarray, pts: np.ndarray, t0x: float, t0y: float, t1x:
     for i in range(n - 2, -1, -1):
         for k in range(2):
             s[i, k] = (rhs[i, k] - upper[i] * s[i + 1, k]) / diag[i]
+    c0 = np.empty((n - 1, 2))  # the cubic Hermite pieces' coefficients, once per piece
+    c1 = np.empty((n - 1, 2))
+    for j in range(n - 1):
+        for k in range(2):
+            t = (s[j, k] + s[j + 1, k] - 2.0 * slope[j, k]) / dx[j]
+            c0[j, k] = t / dx[j]
+            c1[j, k] = (slope[j, k] - s[j, k]) / dx[j] - t
     m_out = grid.shape[0]
     pos = np.empty((m_out, 2))
     vel = np.empty((m_out, 2))
@@ -654,12 +768,9 @@ def _clamped_spline(u: np.ndarray, pts: np.ndarray, t0x: float, t0y: float, t1x:
             j += 1
         h = x - u[j]
         for k in range(2):
-            t = (s[j, k] + s[j + 1, k] - 2.0 * slope[j, k]) / dx[j]
-            c0 = t / dx[j]
-            c1 = (slope[j, k] - s[j, k]) / dx[j] - t
-            c2 = s[j, k]
-            pos[q, k] = ((c0 * h + c1) * h + c2) * h + pts[j, k]
-            vel[q, k] = (3.0 * c0 * h + 2.0 * c1) * h + c2
+            a0, a1, a2 = c0[j, k], c1[j, k], s[j, k]
+            pos[q, k] = ((a0 * h + a1) * h + a2) * h + pts[j, k]
+            vel[q, k] = (3.0 * a0 * h + 2.0 * a1) * h + a2
     return pos, vel
 
 
@@ -684,8 +795,18 @@ def _spline_poses_kernel(pts: np.ndarray, direction: float, head: np.ndarray,
     two fixed points), their chord lengths as knots, the end slopes along the raw headings,
     the C2 clamped spline (``_clamped_spline``) at ``np.linspace(0, u[-1], n + 1)[1:]``,
     n = ceil(4 u[-1] / spacing), headings arctan2 of its derivative, the last pose the raw
-    one, ``head`` + curve + ``tail[1:]`` wrapped and respaced (``_resample_piece``); the
-    same operations as the numpy code it replaced, the same bits."""
+    one, ``head`` + curve + ``tail[1:]`` wrapped (``_spline_dense``) and respaced
+    (``_resample_piece``); the same operations as the numpy code it replaced, the same
+    bits."""
+    return _resample_piece(_spline_dense(pts, direction, head, tail, spacing), spacing,
+                           direction)
+
+
+@_jit
+def _spline_dense(pts: np.ndarray, direction: float, head: np.ndarray, tail: np.ndarray,
+                  spacing: float) -> np.ndarray:
+    """``_spline_poses_kernel``'s poses before the respacing: ``head``, the spline every
+    quarter ``spacing`` and ``tail[1:]``, headings wrapped."""
     first = head[head.shape[0] - 1]
     last = tail[0]
     flip = math.pi if direction < 0 else 0.0
@@ -747,7 +868,7 @@ def _spline_poses_kernel(pts: np.ndarray, direction: float, head: np.ndarray,
         dense[nh + n + i - 1, 2] = tail[i, 2]
     for i in range(dense.shape[0]):
         dense[i, 2] = _wrap_angle(dense[i, 2])
-    return _resample_piece(dense, spacing, direction)
+    return dense
 
 
 @_jit
@@ -756,16 +877,28 @@ def _resample_piece(path: np.ndarray, step_m: float, sign: float) -> np.ndarray:
     (the smoother respaces every candidate; the same formulas, equal to round-off, tests):
     equal arc lengths of at most ``step_m``, each new pose on the circle through its two
     neighbours of the input, the ends kept."""
+    dummy = np.empty(3)
+    return _resample_checked(path, step_m, sign, False, dummy, dummy, 0.0, 0.0)[0]
+
+
+@_jit
+def _resample_checked(path: np.ndarray, step_m: float, sign: float, check: bool,
+                      start: np.ndarray, goal: np.ndarray, kappa_max: float, check_step: float
+                      ) -> tuple[np.ndarray, bool]:
+    """``_resample_piece`` and, with ``check``, ``_piece_consistent(poses, sign, start, goal,
+    kappa_max, check_step)`` of its poses, each step tested as soon as its pose is placed:
+    False at the first failing step (the poses then incomplete), the same verdict (the check
+    is an AND over the steps and the spacing). Without ``check`` the verdict is True."""
     n = path.shape[0]
     if n < 2:
-        return path.copy()
+        return path.copy(), not check
     _, dtheta, seg = _arcs(path)
     any_arc = False
     for i in range(n - 1):
         if seg[i] > 1e-12:
             any_arc = True
     if not any_arc:
-        return path[:1].copy()
+        return path[:1].copy(), not check
     cum = np.empty(n)
     cum[0] = 0.0
     for i in range(n - 1):
@@ -775,6 +908,10 @@ def _resample_piece(path: np.ndarray, step_m: float, sign: float) -> np.ndarray:
     out = np.empty((m + 1, 3))
     out[0] = path[0]
     out[m] = path[n - 1]
+    flip = math.pi if sign < 0 else 0.0
+    if check and not (_end_ok(out[0], start) and _end_ok(out[m], goal)):
+        return out, False
+    lo, hi = math.inf, 0.0
     first = total / m
     delta = (total - first) / (m - 1) if m > 1 else 0.0
     j = 0
@@ -796,7 +933,54 @@ def _resample_piece(path: np.ndarray, step_m: float, sign: float) -> np.ndarray:
         out[q + 1, 0] = path[jj, 0] + length * math.cos(mid)
         out[q + 1, 1] = path[jj, 1] + length * math.sin(mid)
         out[q + 1, 2] = _wrap_angle(path[jj, 2] + turn)
-    return out
+        if check:
+            arc = _step_arc(out, q, flip, kappa_max, check_step)
+            if arc < 0.0:
+                return out, False
+            lo = min(lo, arc)  # steps before the last one
+            hi = max(hi, arc)
+    if not check:
+        return out, True
+    last = _step_arc(out, m - 1, flip, kappa_max, check_step)
+    return out, last >= 0.0 and _evenly_spaced(m + 1, lo, hi, last)
+
+
+@_jit
+def _end_ok(end: np.ndarray, want: np.ndarray) -> bool:
+    """``_piece_consistent``'s test of an end pose: within 1e-6 m and 1e-6 rad."""
+    return not (math.hypot(end[0] - want[0], end[1] - want[1]) > 1e-6
+                or abs(_wrap_angle(end[2] - want[2])) > 1e-6)
+
+
+@_jit
+def _step_arc(path: np.ndarray, i: int, flip: float, kappa_max: float, step_m: float
+              ) -> float:
+    """The arc length of the step from pose ``i`` to ``i + 1`` if it keeps
+    ``_piece_consistent``'s tests (no repeated pose, curvature, chord along the mean heading,
+    at most ``step_m``), else -1."""
+    chord, dtheta, arc = _arc(path[i, 0], path[i, 1], path[i, 2], path[i + 1, 0],
+                              path[i + 1, 1], path[i + 1, 2])
+    if chord <= 1e-9:
+        return -1.0  # a repeated pose
+    if abs(dtheta) / max(arc, 1e-12) > kappa_max * 1.01:
+        return -1.0
+    motion = math.atan2(path[i + 1, 1] - path[i, 1], path[i + 1, 0] - path[i, 0])
+    mean = path[i, 2] + 0.5 * dtheta + flip
+    if abs(_wrap_angle(motion - mean)) * (180.0 / math.pi) > 1.0:
+        return -1.0
+    if arc > step_m * (1.0 + 1e-6):
+        return -1.0
+    return arc
+
+
+@_jit
+def _evenly_spaced(n: int, lo: float, hi: float, last: float) -> bool:
+    """``_piece_consistent``'s spacing test of ``n`` poses: the steps before the last within
+    1 % of the longest (``lo``, ``hi``), the last not longer by more than 1 %."""
+    if n - 1 < 2:
+        return True
+    top = max(hi, 1e-12)
+    return not ((hi - lo) / top > 0.01 or max(0.0, last - hi) / top > 0.01)
 
 
 @_jit
@@ -809,31 +993,16 @@ def _piece_consistent(path: np.ndarray, sign: float, start: np.ndarray, goal: np
     n = path.shape[0]
     if n < 2:
         return False
-    for k in range(2):
-        end = path[0] if k == 0 else path[n - 1]
-        want = start if k == 0 else goal
-        if (math.hypot(end[0] - want[0], end[1] - want[1]) > 1e-6
-                or abs(_wrap_angle(end[2] - want[2])) > 1e-6):
-            return False
-    chord, dtheta, arc = _arcs(path)
+    if not (_end_ok(path[0], start) and _end_ok(path[n - 1], goal)):
+        return False
     flip = math.pi if sign < 0 else 0.0
     lo, hi = math.inf, 0.0
+    arc = 0.0
     for i in range(n - 1):
-        if chord[i] <= 1e-9:
-            return False  # a repeated pose
-        if abs(dtheta[i]) / max(arc[i], 1e-12) > kappa_max * 1.01:
-            return False
-        motion = math.atan2(path[i + 1, 1] - path[i, 1], path[i + 1, 0] - path[i, 0])
-        mean = path[i, 2] + 0.5 * dtheta[i] + flip
-        if abs(_wrap_angle(motion - mean)) * (180.0 / math.pi) > 1.0:
-            return False
-        if arc[i] > step_m * (1.0 + 1e-6):
+        arc = _step_arc(path, i, flip, kappa_max, step_m)
+        if arc < 0.0:
             return False
         if i < n - 2:
-            lo = min(lo, arc[i])
-            hi = max(hi, arc[i])
-    if n - 1 >= 2:
-        top = max(hi, 1e-12)
-        if (hi - lo) / top > 0.01 or max(0.0, arc[n - 2] - hi) / top > 0.01:
-            return False
-    return True
+            lo = min(lo, arc)
+            hi = max(hi, arc)
+    return _evenly_spaced(n, lo, hi, arc)
