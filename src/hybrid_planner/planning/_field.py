@@ -37,7 +37,7 @@ from typing import Any
 
 import numpy as np
 
-from ._compile import _jit
+from ._compile import _jit, np_max, np_min
 
 TILE = 64  # cells per tile side
 
@@ -58,58 +58,6 @@ F_Y1 = 12
 F_SIZE = 13
 
 _INF = 1e300
-
-
-@_jit
-def _envelope(f: np.ndarray, n: int, out: np.ndarray, v: np.ndarray, zn: np.ndarray,
-              zd: np.ndarray, fv: np.ndarray) -> None:
-    """out[q] = min over p with finite f[p] of (q - p)^2 + f[p] (inf if none): the exact 1D
-    squared distance transform (lower envelope of parabolas), f of exact integers (below
-    ``_INF``). The intersections of the parabolas are kept as fractions zn / zd of integers
-    and compared by cross-multiplication, so every decision is the exact one and no
-    division is made (a float division per step cost half of a 20 m grid's transform).
-    ``v`` holds the hull's sites, ``fv`` their f[p] + p^2; zd = 0 stands for -inf."""
-    k = -1
-    for q in range(n):
-        fq = f[q]
-        if fq >= _INF:
-            continue
-        a = np.int64(fq) + q * q
-        if k < 0:
-            k = 0
-            v[0] = q
-            fv[0] = a
-            zd[0] = 0
-            continue
-        num = np.int64(0)
-        den = np.int64(1)
-        while True:
-            num = a - fv[k]
-            den = 2 * (q - v[k])
-            # the intersection with the top site, num / den, at or left of the top's own
-            if zd[k] != 0 and num * zd[k] <= zn[k] * den:
-                k -= 1
-                if k < 0:
-                    break
-            else:
-                break
-        k += 1
-        v[k] = q
-        fv[k] = a
-        if k == 0:
-            zd[0] = 0
-        else:
-            zn[k], zd[k] = num, den
-    if k < 0:
-        for q in range(n):
-            out[q] = _INF
-        return
-    j = 0
-    for q in range(n):
-        while j < k and zn[j + 1] < q * zd[j + 1]:
-            j += 1
-        p = v[j]
-        out[q] = float((q - p) * (q - p) + (fv[j] - p * p))
 
 
 @_jit
@@ -214,55 +162,80 @@ def _squared_edt_rows(occ: np.ndarray, d2: np.ndarray, tiles: np.ndarray, res: f
     in metres (``sqrt(d2) * res``) straight into the (ntiles, TILE, TILE) ``tiles`` of a
     grid ``ntx`` tiles wide (``store_all`` without the whole-grid array in between).
 
-    The column distances are swept row by row (the nearest occupied cell above each cell
-    going down, then below it going up, one running index per column): contiguous loops,
-    where a walk down each column strode across the grid. The upward sweep hands each
-    finished row straight to the envelope. The values are exact integers, so the order of the
-    passes cannot change them (tests: equal to scipy's transform)."""
+    First the column distances, swept row by row (the nearest occupied cell above each cell
+    going down, one running index per column, without a branch: a contiguous loop, where a
+    walk down each column strode across the grid). Then, going up, each row's cells, with the
+    nearest occupied cell below folded in on the way, as the 1D squared distance transform
+    of Felzenszwalb and Huttenlocher: the lower envelope of the parabolas (q - p)^2 + g(p)^2
+    of the row's columns p. Their intersections are kept as fractions zn / zd of integers and
+    compared by cross-multiplication, so every decision is the exact one and no division is
+    made (a float division per step cost half of a 20 m grid's transform); the hull's top
+    site stays in locals (only the sites below it are stored). The values are exact
+    integers, so the order of the passes cannot change them (tests: equal to scipy's
+    transform on random grids)."""
     h, w = occ.shape
-    g = np.empty((h, w))
-    last = np.full(w, -1, dtype=np.int64)
-    for i in range(h):  # the nearest occupied cell at or above, per column
+    # A column distance of h or more: no occupied cell in the column (sentinels far apart
+    # enough that the running differences never come back below h).
+    far = h + w + 1
+    g = np.empty((h, w), dtype=np.int32)  # rows above: i - (nearest occupied row at or above)
+    last = np.full(w, -far, dtype=np.int32)
+    for i in range(h):
         for j in range(w):
-            if occ[i, j]:
-                last[j] = i
-        for j in range(w):
-            g[i, j] = _INF if last[j] < 0 else float(i - last[j])
-    n = max(h, w)
-    f = np.empty(n)
-    out = np.empty(n)
-    v = np.empty(n, dtype=np.int64)
-    zn = np.empty(n + 1, dtype=np.int64)
-    zd = np.empty(n + 1, dtype=np.int64)
-    fv = np.empty(n, dtype=np.int64)
-    below = last  # reused: the nearest occupied cell at or below, per column
-    below[:] = -1
-    for i in range(h - 1, -1, -1):  # along rows: the lower envelope of the columns' parabolas
-        finite = False
-        for j in range(w):
-            if occ[i, j]:
-                below[j] = i
-            gj = g[i, j]
-            if below[j] >= 0 and float(below[j] - i) < gj:
-                gj = float(below[j] - i)
-            if gj < _INF:
-                f[j] = gj * gj
-                finite = True
+            last[j] = i if occ[i, j] else last[j]
+            g[i, j] = i - last[j]
+    below = np.full(w, h + far, dtype=np.int32)  # the nearest occupied row at or below
+    v = np.empty(w + 1, dtype=np.int64)  # the hull below its top: sites,
+    fv = np.empty(w + 1, dtype=np.int64)  # their g^2 + p^2,
+    zn = np.empty(w + 1, dtype=np.int64)  # where each takes over from the one below it:
+    zd = np.empty(w + 1, dtype=np.int64)  # zn / zd (zd = 0: from -inf)
+    out = np.empty(w)
+    for i in range(h - 1, -1, -1):
+        k = -1  # index of the top site
+        tv = tfv = tzn = tzd = 0  # the top site, its g^2 + p^2 and where it takes over
+        for q in range(w):
+            below[q] = i if occ[i, q] else below[q]
+            gq = min(g[i, q], below[q] - i)
+            if gq >= h:
+                continue  # no occupied cell in this column
+            a = int(gq) * gq + q * q
+            if k < 0:
+                k, tv, tfv, tzn, tzd = 0, q, a, 0, 0
+                continue
+            num = a - tfv
+            den = 2 * (q - tv)
+            # the intersection with the top site, num / den, at or left of the top's own
+            while tzd != 0 and num * tzd <= tzn * den:
+                k -= 1
+                tv, tfv, tzn, tzd = v[k], fv[k], zn[k], zd[k]
+                num = a - tfv
+                den = 2 * (q - tv)
+            v[k], fv[k], zn[k], zd[k] = tv, tfv, tzn, tzd
+            k += 1
+            tv, tfv, tzn, tzd = q, a, num, den
+        if k < 0:  # no occupied cell in the grid: every value is inf
+            if ntx == 0:
+                for j in range(w):
+                    d2[i, j] = _INF
             else:
-                f[j] = _INF
-        _envelope(f, w, out, v, zn, zd, fv)
-        if ntx == 0:
-            for j in range(w):
-                d2[i, j] = out[j]
+                base = (i // TILE) * ntx
+                for j in range(w):
+                    tiles[base + j // TILE, i % TILE, j % TILE] = _INF
             continue
+        v[k], fv[k], zn[k], zd[k] = tv, tfv, tzn, tzd
+        j = 0
+        for q in range(w):
+            while j < k and zn[j + 1] < q * zd[j + 1]:
+                j += 1
+            p = v[j]
+            out[q] = float((q - p) * (q - p) + (fv[j] - p * p))
+        if ntx == 0:
+            for q in range(w):
+                d2[i, q] = out[q]
+            continue
+        # Every value of the row is finite: straight runs of square roots, a tile row at a
+        # time.
         base = (i // TILE) * ntx
         r = i % TILE
-        if not finite:  # no occupied cell in the grid: every value is inf
-            for j in range(w):
-                tiles[base + j // TILE, r, j % TILE] = _INF
-            continue
-        # One finite value makes every value of the row finite: straight runs of square
-        # roots, a tile row at a time.
         for tj in range((w + TILE - 1) // TILE):
             row = tiles[base + tj, r]
             j0 = tj * TILE
@@ -313,6 +286,128 @@ def pack_field(fcfg: np.ndarray, poly_xy: np.ndarray, poly_start: np.ndarray,
     head[I_PTS], head[I_NPTS] = len(fcfg) + poly_xy.size + segments.size, len(points)
     head[I_NTILES] = ntiles
     idata = np.concatenate([np.asarray(p, dtype=np.int64) for p in iparts])
+    return np.empty((ntiles, TILE, TILE)), fdata, idata
+
+
+@_jit
+def build_geometry(xy: np.ndarray, counts: np.ndarray, bxy: np.ndarray, bcounts: np.ndarray,
+                   points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                                                np.ndarray, np.ndarray, np.ndarray,
+                                                np.ndarray, np.ndarray, np.ndarray]:
+    """The obstacle geometry in the arrays the field and the checkers use, from the polygons'
+    vertices ``xy`` (K, 2; polygon after polygon, ``counts`` (P,) each), the road boundaries'
+    vertices ``bxy`` (polyline after polyline, ``bcounts`` each) and the points (Q, 2), in one
+    compiled call (as numpy calls these cost ~40 us of a 20 m world's set-up):
+
+    ``poly_start`` (P + 1: each polygon's first vertex), ``edges`` (K, 2, 2: each polygon's
+    edges, the last closing on its first vertex), ``owner`` (K: each edge's polygon),
+    ``poly_boxes`` (P, 4), ``boundary`` (the polylines' segments), ``segments`` (the edges then
+    the boundary segments), ``seg_boxes`` (their boxes: xmin, ymin, xmax, ymax), ``vertices``
+    (the polygons' vertices then the points), ``vertex_boxes`` (each vertex twice: its box)
+    and ``obox`` (4: the bounding box of the edges
+    and vertices, +inf / -inf when there are none). Values as ``polygon_arrays`` and numpy's
+    stacking give them (tests)."""
+    npoly = counts.shape[0]
+    k = xy.shape[0]
+    poly_start = np.zeros(npoly + 1, dtype=np.int64)
+    for p in range(npoly):
+        poly_start[p + 1] = poly_start[p] + counts[p]
+    nb = 0
+    for b in range(bcounts.shape[0]):
+        nb += max(bcounts[b] - 1, 0)
+    segments = np.empty((k + nb, 2, 2))
+    owner = np.empty(k, dtype=np.int64)
+    poly_boxes = np.empty((npoly, 4))
+    for p in range(npoly):
+        a, e = poly_start[p], poly_start[p + 1]
+        bx0, by0, bx1, by1 = xy[a, 0], xy[a, 1], xy[a, 0], xy[a, 1]
+        for i in range(a, e):
+            j = i + 1 if i + 1 < e else a
+            segments[i, 0, 0], segments[i, 0, 1] = xy[i, 0], xy[i, 1]
+            segments[i, 1, 0], segments[i, 1, 1] = xy[j, 0], xy[j, 1]
+            owner[i] = p
+            bx0 = np_min(bx0, xy[i, 0])
+            by0 = np_min(by0, xy[i, 1])
+            bx1 = np_max(bx1, xy[i, 0])
+            by1 = np_max(by1, xy[i, 1])
+        poly_boxes[p, 0], poly_boxes[p, 1], poly_boxes[p, 2], poly_boxes[p, 3] = \
+            bx0, by0, bx1, by1
+    at, v0 = k, 0
+    for b in range(bcounts.shape[0]):
+        for i in range(v0, v0 + bcounts[b] - 1):
+            segments[at, 0, 0], segments[at, 0, 1] = bxy[i, 0], bxy[i, 1]
+            segments[at, 1, 0], segments[at, 1, 1] = bxy[i + 1, 0], bxy[i + 1, 1]
+            at += 1
+        v0 += bcounts[b]
+    seg_boxes = np.empty((k + nb, 4))
+    for i in range(k + nb):
+        ax, ay = segments[i, 0, 0], segments[i, 0, 1]
+        bx, by = segments[i, 1, 0], segments[i, 1, 1]
+        seg_boxes[i, 0], seg_boxes[i, 1] = np_min(ax, bx), np_min(ay, by)
+        seg_boxes[i, 2], seg_boxes[i, 3] = np_max(ax, bx), np_max(ay, by)
+    nq = points.shape[0]
+    vertices = np.empty((k + nq, 2))
+    vertices[:k] = xy
+    vertices[k:] = points
+    vertex_boxes = np.empty((k + nq, 4))
+    vertex_boxes[:, :2] = vertices
+    vertex_boxes[:, 2:] = vertices
+    obox = np.array([np.inf, np.inf, -np.inf, -np.inf])
+    if k + nq > 0:
+        obox[0], obox[1], obox[2], obox[3] = vertices[0, 0], vertices[0, 1], vertices[0, 0], \
+            vertices[0, 1]
+        for i in range(k):
+            obox[0] = min(obox[0], seg_boxes[i, 0])
+            obox[1] = min(obox[1], seg_boxes[i, 1])
+            obox[2] = max(obox[2], seg_boxes[i, 2])
+            obox[3] = max(obox[3], seg_boxes[i, 3])
+        for i in range(k + nq):
+            obox[0] = min(obox[0], vertices[i, 0])
+            obox[1] = min(obox[1], vertices[i, 1])
+            obox[2] = max(obox[2], vertices[i, 0])
+            obox[3] = max(obox[3], vertices[i, 1])
+    return (poly_start, segments[:k], owner, poly_boxes, segments[k:], segments, seg_boxes,
+            vertices, vertex_boxes, obox)
+
+
+@_jit
+def pack_eager(fcfg: np.ndarray, poly_xy: np.ndarray, poly_start: np.ndarray,
+               segments: np.ndarray, points: np.ndarray,
+               ntiles: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``pack_field`` of a field computed at once (every bucket list empty: one window), in
+    one compiled call; the same three arrays."""
+    nf = fcfg.shape[0]
+    npx, nseg, npts = poly_xy.shape[0], segments.shape[0], points.shape[0]
+    fdata = np.empty(nf + 2 * npx + 4 * nseg + 2 * npts)
+    fdata[:nf] = fcfg
+    at = nf
+    for i in range(npx):
+        fdata[at], fdata[at + 1] = poly_xy[i, 0], poly_xy[i, 1]
+        at += 2
+    for i in range(nseg):
+        fdata[at], fdata[at + 1] = segments[i, 0, 0], segments[i, 0, 1]
+        fdata[at + 2], fdata[at + 3] = segments[i, 1, 0], segments[i, 1, 1]
+        at += 4
+    for i in range(npts):
+        fdata[at], fdata[at + 1] = points[i, 0], points[i, 1]
+        at += 2
+    npoly1 = poly_start.shape[0]
+    # head, done flags, polygon starts, then three (start, items) bucket lists: ntiles + 1
+    # zeros each and no items.
+    idata = np.zeros(I_SIZE + ntiles + npoly1 + 3 * (ntiles + 1), dtype=np.int64)
+    idata[I_DONE] = I_SIZE
+    idata[I_PSTART] = I_SIZE + ntiles
+    idata[I_SIZE + ntiles:I_SIZE + ntiles + npoly1] = poly_start
+    at = I_SIZE + ntiles + npoly1
+    for which in (I_PB, I_SB, I_QB):
+        idata[which] = at
+        at += ntiles + 1
+        idata[which + 1] = at  # the (empty) item list
+    idata[I_NPOLY] = npoly1 - 1
+    idata[I_PXY], idata[I_NPXY] = nf, npx
+    idata[I_SEG], idata[I_NSEG] = nf + 2 * npx, nseg
+    idata[I_PTS], idata[I_NPTS] = nf + 2 * npx + 4 * nseg, npts
+    idata[I_NTILES] = ntiles
     return np.empty((ntiles, TILE, TILE)), fdata, idata
 
 

@@ -24,7 +24,7 @@ from ._field import F_NTX, F_NX, F_NY, I_DONE, TILE, compute_tile
 
 # numba's disk cache of this file's kernels holds the _field code they call (and its TILE)
 # but is invalidated only when this file changes: bump with every change of _field.py.
-# _field revision 7 (holonomic neighbours tested inline; column distances swept by rows;
+# _field revision 8 (holonomic neighbours tested inline; column distances swept by rows;
 # integer envelope; rows straight into the tiles; bucket-queue passage flood)
 
 # What the bare pose checks return (``_jit_bare``: no reference counts, no allocation).

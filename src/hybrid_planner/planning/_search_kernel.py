@@ -39,7 +39,7 @@ from ._kernels import (
 
 # numba's disk cache of this file's kernels holds the _field code they call (and its TILE)
 # but is invalidated only when this file changes: bump with every change of _field.py.
-# _field revision 7 (holonomic neighbours tested inline; column distances swept by rows;
+# _field revision 8 (holonomic neighbours tested inline; column distances swept by rows;
 # integer envelope; bucket-queue flood);
 # the same for
 # _kernels.py:

@@ -22,7 +22,6 @@ from numpy.typing import NDArray
 from ..geometry import (
     FloatArray,
     footprint_corners,
-    polyline_segments,
 )
 from ..vehicle import VehicleGeometry
 from . import _field, _kernels
@@ -67,45 +66,45 @@ class DistanceField:
         # Cells a tile's window reaches beyond it: values up to reach_m are exact.
         pad = 0 if self.eager else math.ceil(reach_m / resolution_m) + 1
         self.cap = math.inf if self.eager else pad * resolution_m
-        fcfg = np.zeros(_field.F_SIZE)
-        fcfg[_field.F_OX], fcfg[_field.F_OY] = self.origin
-        fcfg[_field.F_RES] = resolution_m
-        fcfg[_field.F_NX], fcfg[_field.F_NY] = self.nx, self.ny
-        fcfg[_field.F_NTX], fcfg[_field.F_NTY] = ntx, nty
-        fcfg[_field.F_PAD] = pad
-        fcfg[_field.F_CAP] = self.cap
-        fcfg[_field.F_X0:_field.F_Y1 + 1] = problem.bounds
-        # The polygons as arrays, kept for the checkers that share this field (same geometry).
-        self.polygons = polygon_arrays(problem.obstacles)
-        poly_xy, poly_start, edges, _, poly_boxes = self.polygons
-        # The road boundaries' segments, kept for the checkers too (same geometry).
-        self.boundary_segments = _stack_segments([polyline_segments(b)
-                                                  for b in problem.boundaries])
-        segments = _stack_segments([edges, self.boundary_segments])
+        fcfg = np.array([*self.origin, resolution_m, self.nx, self.ny, ntx, nty, pad, self.cap,
+                         *problem.bounds])  # F_OX ... F_Y1
+        # The obstacle geometry in one compiled call (_field.build_geometry), kept for the
+        # checkers that share this field (same geometry): the polygons as arrays (vertices,
+        # each polygon's first vertex, edges, each edge's polygon, boxes), the road
+        # boundaries' segments, every segment (the obstacle
+        # edges first) with its bounding box, the obstacle vertices (polygons', then the
+        # points) and their bounding box.
+        obstacles, boundaries = problem.obstacles, problem.boundaries
+        xy = _concat(obstacles)
+        counts = np.array([len(o) for o in obstacles], dtype=np.int64)
+        bxy = _concat(boundaries)
+        bcounts = np.array([len(b) for b in boundaries], dtype=np.int64)
         points = _contiguous(problem.points) if problem.points is not None \
             and len(problem.points) else np.zeros((0, 2))
-        # Each item in the bucket of every tile whose window its bounding box reaches.
-        grow = (pad + 1) * resolution_m
-        ox, oy = self.origin
-        bcell = tile * resolution_m
-
-        def buckets(boxes: FloatArray) -> tuple[np.ndarray, np.ndarray]:
-            boxes = np.ascontiguousarray(boxes, dtype=float).reshape(-1, 4)
-            grown = boxes + np.array([-grow, -grow, grow, grow])
-            return _kernels.build_buckets(grown, ox, oy, bcell, ntx, nty)
-
-        # Each segment's bounding box (the obstacle edges' first: the checkers reuse them).
-        seg_boxes = np.column_stack([segments.min(axis=1), segments.max(axis=1)]) \
-            if len(segments) else np.zeros((0, 4))
+        (poly_start, edges, owner, poly_boxes, self.boundary_segments, segments, seg_boxes,
+         self.obstacle_vertices, self.vertex_boxes, self.obstacle_box) = _field.build_geometry(
+            xy, counts, bxy, bcounts, points)
+        self.boundary_vertices = bxy
+        self.polygons = (xy, poly_start, edges, owner, poly_boxes)
         self._boxes = (poly_boxes, seg_boxes, points)
         if self.eager:  # one window: no buckets needed
-            none = (np.zeros(ntx * nty + 1, dtype=np.int64), np.zeros(0, dtype=np.int64))
-            lists = none * 3
+            self.fld: tuple[np.ndarray, ...] = _field.pack_eager(
+                fcfg, xy, poly_start, segments, points, ntx * nty)
         else:
+            # Each item in the bucket of every tile whose window its bounding box reaches.
+            grow = (pad + 1) * resolution_m
+            ox, oy = self.origin
+            bcell = tile * resolution_m
+
+            def buckets(boxes: FloatArray) -> tuple[np.ndarray, np.ndarray]:
+                boxes = np.ascontiguousarray(boxes, dtype=float).reshape(-1, 4)
+                grown = boxes + np.array([-grow, -grow, grow, grow])
+                return _kernels.build_buckets(grown, ox, oy, bcell, ntx, nty)
+
             lists = (*buckets(poly_boxes), *buckets(seg_boxes),
                      *buckets(np.column_stack([points, points])))
-        self.fld: tuple[np.ndarray, ...] = _field.pack_field(
-            fcfg, poly_xy, poly_start, segments, points, ntx * nty, lists)
+            self.fld = _field.pack_field(fcfg, xy, poly_start, segments, points, ntx * nty,
+                                         lists)
         t = time.perf_counter()
         self.timings = {"rasterise_s": 0.0, "distance_s": 0.0}  # at set-up (eager only)
         if self.eager:
@@ -255,61 +254,45 @@ class FootprintChecker:
                             - self.offsets)
         self.hit_distance = (np.minimum(0.5 * v.width, to_end) + m_min
                              - resolution_m * math.sqrt(2.0))
-        poly_xy, _, obstacle_edges, edge_owner, _ = self.field.polygons  # same obstacles
+        field = self.field  # the same obstacles: its arrays, no copies
+        _, _, obstacle_edges, edge_owner, _ = field.polygons
         self._obstacle_segments = obstacle_edges
-        self._boundary_segments = self.field.boundary_segments
-        obstacle_vertices = [poly_xy]
-        if problem.points is not None:
-            obstacle_vertices.append(np.asarray(problem.points))
-        self._obstacle_vertices = _stack_points(obstacle_vertices)
-        self._boundary_vertices = _stack_points([np.asarray(b) for b in problem.boundaries])
+        self._boundary_segments = field.boundary_segments
+        self._obstacle_vertices = field.obstacle_vertices
+        self._boundary_vertices = field.boundary_vertices
         # Even-odd point-in-polygon for all polygons at once: edge endpoints and each edge's
         # polygon, by which the crossings are counted (memory O(edges), not edges x polygons).
         self._poly_edges = self._obstacle_segments
         self._edge_owner = edge_owner
         self._n_polygons = len(problem.obstacles)
-        # The same data for the compiled checks (_kernels.pose_free / motion_free).
-        ccfg = np.zeros(_kernels.C_SIZE)
-        ccfg[_kernels.C_CLEAR] = self.clear_distance
-        ccfg[_kernels.C_FX0], ccfg[_kernels.C_FY0] = self.field.origin
-        ccfg[_kernels.C_RES] = resolution_m
-        ccfg[_kernels.C_LENGTH] = v.length
-        ccfg[_kernels.C_WIDTH] = v.width
-        ccfg[_kernels.C_REAR] = v.rear_overhang
-        ccfg[_kernels.C_MOBS] = self.margin
-        ccfg[_kernels.C_MBND] = self.boundary_margin
-        ccfg[_kernels.C_X0:_kernels.C_Y1 + 1] = problem.bounds
         # Between two checked poses the swept footprint may give up this much clearance
         # (_kernels.interval_free); the circles bound the clearance from below.
         self.sweep_tolerance = sweep_tolerance_m
-        ccfg[_kernels.C_SWEEP_TOL] = sweep_tolerance_m
-        ccfg[_kernels.C_LB_OFFSET] = radius + resolution_m * math.sqrt(2.0)
         # Obstacle vertices and edges in 1 m buckets over the bounds, so that the exact check
         # tests only those under the footprint's bounding box.
         x0, y0, x1, y1 = problem.bounds
         bcell = 1.0
         nbx, nby = max(1, math.ceil((x1 - x0) / bcell)), max(1, math.ceil((y1 - y0) / bcell))
-        ccfg[_kernels.C_BX0], ccfg[_kernels.C_BY0], ccfg[_kernels.C_BCELL] = x0, y0, bcell
-        ccfg[_kernels.C_BNX], ccfg[_kernels.C_BNY] = nbx, nby
-        # Fresh contiguous float arrays already (polygon_arrays, _stack_points): no copies.
-        segs = np.ascontiguousarray(self._obstacle_segments, dtype=float)
-        verts = np.ascontiguousarray(self._obstacle_vertices, dtype=float)
-        seg_boxes = self.field._boxes[1][:len(segs)]  # the field's, obstacle edges first
-        vert_boxes = np.column_stack([verts, verts])
+        # The bounding box of every obstacle edge and vertex, grown by 1e-9 m; with no
+        # obstacle (+inf, -inf) a box no footprint meets.
+        ob = field.obstacle_box
+        # The same data for the compiled checks (_kernels.pose_free / motion_free), C_* order.
+        ccfg = np.zeros(_kernels.C_SIZE)
+        ccfg[:_kernels.C_OY1 + 1] = [
+            self.clear_distance, *field.origin, resolution_m, v.length, v.width,
+            v.rear_overhang, self.margin, self.boundary_margin, *problem.bounds, x0, y0, bcell,
+            nbx, nby, sweep_tolerance_m, radius + resolution_m * math.sqrt(2.0),
+            ob[0] - 1e-9, ob[1] - 1e-9, ob[2] + 1e-9, ob[3] + 1e-9]
+        segs = self._obstacle_segments
+        verts = self._obstacle_vertices
+        seg_boxes = field._boxes[1][:len(segs)]  # the field's, obstacle edges first
         seg_start, seg_items = _kernels.build_buckets(seg_boxes, x0, y0, bcell, nbx, nby)
-        boxes = np.vstack([seg_boxes, vert_boxes])
-        if len(boxes):
-            ccfg[_kernels.C_OX0:_kernels.C_OY0 + 1] = boxes[:, :2].min(axis=0) - 1e-9
-            ccfg[_kernels.C_OX1:_kernels.C_OY1 + 1] = boxes[:, 2:].max(axis=0) + 1e-9
-        else:  # no obstacle: a box no footprint meets
-            ccfg[_kernels.C_OX0:_kernels.C_OY0 + 1] = math.inf
-            ccfg[_kernels.C_OX1:_kernels.C_OY1 + 1] = -math.inf
-        vert_start, vert_items = _kernels.build_buckets(vert_boxes, x0, y0, bcell, nbx, nby)
+        vert_start, vert_items = _kernels.build_buckets(field.vertex_boxes, x0, y0, bcell,
+                                                        nbx, nby)
         # (ccfg, offsets, hit_distance, field, geo, gidx): the geometry as two flat arrays
         # (_kernels.pack_geometry: fewer array arguments make each compiled call cheaper).
         self.kernel_args: tuple[Any, ...] = (
-            ccfg, np.ascontiguousarray(self.offsets, dtype=float),
-            np.ascontiguousarray(self.hit_distance, dtype=float), self.field.fld,
+            ccfg, self.offsets, self.hit_distance, field.fld,
             *_kernels.pack_geometry(segs, verts, self._boundary_segments,
                                     self._boundary_vertices, seg_start, seg_items,
                                     vert_start, vert_items))
@@ -429,40 +412,11 @@ class FootprintChecker:
         return float(d.min() - self.circle_radius)
 
 
-def polygon_arrays(polygons: tuple[FloatArray, ...]) -> tuple[
-        FloatArray, NDArray[np.int64], FloatArray, NDArray[np.int64], FloatArray]:
-    """All polygons at once: vertices (K, 2), each polygon's first vertex (P + 1), edges
-    (K, 2, 2, as ``polygon_edges`` gives them, polygon by polygon), each edge's polygon (K,)
-    and bounding boxes (P, 4); without a Python loop per polygon beyond the concatenation
-    (hundreds of boxes in a large world)."""
-    if not polygons:
-        return (np.zeros((0, 2)), np.zeros(1, dtype=np.int64), np.zeros((0, 2, 2)),
-                np.zeros(0, dtype=np.int64), np.zeros((0, 4)))
-    xy = np.ascontiguousarray(np.concatenate([np.asarray(p, dtype=float).reshape(-1, 2)
-                                              for p in polygons]))
-    counts = np.array([len(p) for p in polygons], dtype=np.int64)
-    start = np.zeros(len(polygons) + 1, dtype=np.int64)
-    start[1:] = np.cumsum(counts)
-    nxt = np.arange(1, len(xy) + 1)
-    nxt[start[1:] - 1] = start[:-1]  # each polygon closes on its first vertex
-    edges = np.ascontiguousarray(np.stack([xy, xy[nxt]], axis=1))
-    owner = np.repeat(np.arange(len(polygons), dtype=np.int64), counts)
-    first = start[:-1]
-    boxes = np.column_stack([np.minimum.reduceat(xy[:, 0], first),
-                             np.minimum.reduceat(xy[:, 1], first),
-                             np.maximum.reduceat(xy[:, 0], first),
-                             np.maximum.reduceat(xy[:, 1], first)])
-    return xy, start, edges, owner, boxes
-
-
-def _stack_segments(parts: list[FloatArray]) -> FloatArray:
-    parts = [p for p in parts if len(p)]
-    return np.concatenate(parts, axis=0) if parts else np.zeros((0, 2, 2))
-
-
-def _stack_points(parts: list[FloatArray]) -> FloatArray:
-    parts = [p for p in parts if len(p)]
-    return np.concatenate(parts, axis=0) if parts else np.zeros((0, 2))
+def _concat(arrays: tuple[FloatArray, ...]) -> FloatArray:
+    """The (N, 2) arrays one after the other, as a fresh contiguous float array."""
+    if not arrays:
+        return np.zeros((0, 2))
+    return np.concatenate(arrays, axis=0, dtype=float)
 
 
 def _contiguous(a: FloatArray) -> FloatArray:
