@@ -216,12 +216,13 @@ def test_smoother_gradient_is_the_derivative() -> None:
     w = np.array([1.0, 1.0, 1.0, 1.0, 1.0, 0.2])  # kappa target low: the term is active
     pts = np.cumsum(rng.random((12, 2)) * 0.4, axis=0) + 0.5
     grad = np.zeros_like(pts)
-    f0 = _cost_and_gradient(pts, grad, rho, d_obs, grid, w)
+    f0 = _cost_and_gradient(pts, grad, rho, d_obs, np.empty((1, 1)), grid, w)
     eps = 1e-7
     for i in range(2, 10):
         for j in range(2):
             q = pts.copy()
             q[i, j] += eps
-            numeric = (_cost_and_gradient(q, np.zeros_like(q), rho, d_obs, grid, w) - f0) / eps
+            numeric = (_cost_and_gradient(q, np.zeros_like(q), rho, d_obs, np.empty((1, 1)),
+                                           grid, w) - f0) / eps
             assert numeric == pytest.approx(grad[i, j], rel=1e-4, abs=1e-3)
     assert not grad[:2].any() and not grad[-2:].any()  # the ends stay fixed

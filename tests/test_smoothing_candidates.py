@@ -25,6 +25,8 @@ from hybrid_planner.planning.smoothing import (
 
 from .test_smoothing_spline import _arc_path
 
+_NO_COLUMNS = np.empty((1, 1))  # a whole rho grid: no column distances needed
+
 
 def _in_order(a: np.ndarray) -> float:
     """The sum of ``a``'s elements one after the other from 0.0 (numpy's ``sum`` adds
@@ -41,7 +43,7 @@ def _array_cg(pts: np.ndarray, rho: np.ndarray, d_obs: np.ndarray, grid: np.ndar
     compiled code before round 8)."""
     x = pts.copy()
     g = np.zeros_like(x)
-    f = _cost_and_gradient(x, g, rho, d_obs, grid, w)
+    f = _cost_and_gradient(x, g, rho, d_obs, _NO_COLUMNS, grid, w)
     d = -g
     g_new = np.zeros_like(x)
     step = 1.0
@@ -57,7 +59,7 @@ def _array_cg(pts: np.ndarray, rho: np.ndarray, d_obs: np.ndarray, grid: np.ndar
         tries = 0
         while True:  # Armijo: halve until the decrease is enough, 20 tries at most
             trial = x + alpha * d
-            f_trial = _cost_and_gradient(trial, g_new, rho, d_obs, grid, w)
+            f_trial = _cost_and_gradient(trial, g_new, rho, d_obs, _NO_COLUMNS, grid, w)
             tries += 1
             if f_trial <= f + 1e-4 * alpha * slope or tries == 20:
                 break
@@ -92,7 +94,7 @@ def test_conjugate_gradient_gives_the_array_forms_bits(seed: int, n: int, iterat
     pts = np.cumsum(rng.uniform(0.05, 0.4, (n, 2)), axis=0)
     rho, d_obs, grid = _fields(rng, pts)
     w = np.array([1.0, rng.choice([0.0, 1.0]), 1.0, rng.choice([0.0, 1.0]), 1.0, kappa_target])
-    got = _conjugate_gradient(pts, rho, d_obs, grid, w, iterations)
+    got = _conjugate_gradient(pts, rho, d_obs, _NO_COLUMNS, grid, w, iterations)
     want = _array_cg(pts, rho, d_obs, grid, w, iterations)
     assert got.tobytes() == want.tobytes()
     assert got[:2].tobytes() == pts[:2].tobytes() and got[-2:].tobytes() == pts[-2:].tobytes()
@@ -116,7 +118,8 @@ def _numpy_candidates(piece: np.ndarray, index: np.ndarray, keep: int, direction
         ghosts = np.vstack([pts[0] - d0 * t_in, pts, pts[-1] + d1 * t_out])
         if len(ghosts) <= 4 or iterations == 0:
             return pts
-        return np.asarray(_conjugate_gradient(ghosts, rho, d_obs, grid, w, iterations))[1:-1]
+        return np.asarray(_conjugate_gradient(ghosts, rho, d_obs, _NO_COLUMNS, grid,
+                                                 w, iterations))[1:-1]
 
     first = optimised(inner)
     dense = np.empty((2 * len(first) - 1, 2))
@@ -144,8 +147,8 @@ def test_candidate_points_give_the_numpy_steps_bits(seed: int, sign: float, keep
         return
     rho, d_obs, grid = _fields(rng, piece)
     w = np.array([1.0, 1.0, 1.0, 1.0, 1.0, 0.3])
-    got = _candidate_points(piece, index.astype(np.int64), keep, sign, rho, d_obs, grid, w,
-                            iterations)
+    got = _candidate_points(piece, index.astype(np.int64), keep, sign, rho, d_obs, _NO_COLUMNS,
+                            grid, w, iterations)
     want = _numpy_candidates(piece, index, keep, sign, rho, d_obs, grid, w, iterations)
     assert len(got) == 4
     for g, x in zip(got, want, strict=True):
@@ -205,3 +208,69 @@ def test_fused_respacing_and_check_keep_the_contract_verdict(seed: int, sign: fl
         assert poses.tobytes() == ref.tobytes()
     plain, plain_ok = _resample_checked(path, step, sign, False, start, goal, 0.0, 0.0)
     assert plain_ok and plain.tobytes() == ref.tobytes()
+
+
+class _Checker:
+    """What ``VoronoiField`` reads of a checker: ``field.at_within`` (here the exact
+    distances to discs)."""
+
+    def __init__(self, discs: list[tuple[float, float, float]], snap: bool) -> None:
+        self.field = self
+        self.discs, self.snap = discs, snap
+
+    def at_within(self, nodes: np.ndarray, reach: float) -> np.ndarray:
+        d = np.full(nodes.shape[:-1], 10.0)
+        for cx, cy, r in self.discs:
+            d = np.minimum(d, np.maximum(np.hypot(nodes[..., 0] - cx, nodes[..., 1] - cy) - r,
+                                         0.0))
+        return np.round(d / 0.1) * 0.1 if self.snap else d
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.integers(0, 2**31 - 1), st.integers(0, 6), st.booleans(),
+       st.sampled_from([3.0, 1.0]))
+def test_lazily_filled_voronoi_field_is_the_whole_grids(seed: int, discs: int, snap: bool,
+                                                        reach: float) -> None:
+    """``VoronoiField``'s rho_V, filled node by node as the optimisation reads it, is the
+    whole grid of ``_voronoi_rho`` (itself scipy's field bit for bit,
+    tests/test_plan_speedups.py), and the optimisation on it is the one on the whole grid."""
+    from hybrid_planner.planning.smoothing import VoronoiField, _voronoi_rho, _voronoi_rho_scipy
+
+    rng = np.random.default_rng(seed)
+    checker = _Checker([(rng.uniform(0, 12), rng.uniform(0, 8), rng.uniform(0.1, 2.0))
+                        for _ in range(discs)], snap)
+    field = VoronoiField(checker, (0.0, 0.0, float(rng.uniform(6, 12)), 8.0), 0.25,  # type: ignore[arg-type]
+                         reach, 0.3)
+    whole = _voronoi_rho(field.d_obs, 0.125, 0.25, reach, reach ** 2, 0.3)
+    if whole is None:
+        whole = _voronoi_rho_scipy(field.d_obs, 0.25, reach, 0.3)
+    pts = np.cumsum(rng.uniform(0.05, 0.4, (int(rng.integers(5, 30)), 2)), axis=0)
+    w = np.array([1.0, 1.0, 1.0, 1.0, 1.0, 0.3])
+    got = _conjugate_gradient(pts, field.rho, field.d_obs, field.gcol, field.grid, w, 10)
+    want = _conjugate_gradient(pts, whole, field.d_obs, _NO_COLUMNS, field.grid[:3], w, 10)
+    assert got.tobytes() == want.tobytes()
+    read = ~np.isnan(field.rho)
+    assert field.rho[read].tobytes() == whole[read].tobytes()
+    assert field.filled_rho().tobytes() == whole.tobytes()
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.integers(0, 2**31 - 1), st.integers(1, 40), st.floats(-50.0, 50.0),
+       st.floats(-50.0, 50.0), st.sampled_from([0.25, 0.1, 0.3]))
+def test_compiled_set_up_gives_numpys_values(seed: int, n: int, x0: float, y0: float,
+                                             cell: float) -> None:
+    """The smoother's box, cusps and grid nodes as the numpy expressions they replaced."""
+    from hybrid_planner.planning.smoothing import _box_and_cuts, _grid_nodes
+
+    rng = np.random.default_rng(seed)
+    raw = rng.uniform(-20.0, 20.0, (n, 3))
+    dirs = np.where(rng.random(n) < 0.7, 1.0, -1.0)
+    box, cuts = _box_and_cuts(raw, dirs, 4.0)
+    assert box == (float(raw[:, 0].min() - 4.0), float(raw[:, 1].min() - 4.0),
+                   float(raw[:, 0].max() + 4.0), float(raw[:, 1].max() + 4.0))
+    assert cuts.tolist() == (np.nonzero(dirs[1:] != dirs[:-1])[0] + 1).tolist()
+    nx, ny = int(rng.integers(2, 30)), int(rng.integers(2, 30))
+    want = np.empty((ny, nx, 2))
+    want[:, :, 0] = (x0 + np.arange(nx) * cell)[None, :]
+    want[:, :, 1] = (y0 + np.arange(ny) * cell)[:, None]
+    assert _grid_nodes(x0, y0, cell, nx, ny).tobytes() == want.tobytes()

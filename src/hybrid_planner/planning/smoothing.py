@@ -25,6 +25,7 @@ from numpy.typing import NDArray
 from scipy import ndimage
 
 from ..geometry import FloatArray
+from ._compile import _jit_bare
 from ._field import squared_edt
 from ._kernels import _jit
 from .collision import FootprintChecker
@@ -47,20 +48,30 @@ class VoronoiField:
         x0, y0, x1, y1 = box
         self.cell = cell_m
         self.origin = (x0, y0)
-        self.grid = np.array([x0, y0, cell_m])  # _cost_and_gradient's grid
         nx = max(2, math.ceil((x1 - x0) / cell_m) + 1)
         ny = max(2, math.ceil((y1 - y0) / cell_m) + 1)
-        nodes = np.empty((ny, nx, 2))
-        nodes[:, :, 0] = (x0 + np.arange(nx) * cell_m)[None, :]
-        nodes[:, :, 1] = (y0 + np.arange(ny) * cell_m)[:, None]
+        nodes = _grid_nodes(x0, y0, cell_m, nx, ny)
         # The planner's fine distance field, read at the nodes of this grid.
         # Exact up to the reach (and a bilinear cell beyond it).
-        d_obs = checker.field.at_within(nodes, reach_m + 2.0 * cell_m)
-        rho = _voronoi_rho(d_obs, 0.5 * cell_m, cell_m, reach_m, reach_m ** 2, falloff)
-        if rho is None:  # no Voronoi edge cell although two obstacles: numpy and scipy
-            rho = _voronoi_rho_scipy(d_obs, cell_m, reach_m, falloff)
-        self.rho = rho
+        d_obs = np.ascontiguousarray(checker.field.at_within(nodes, reach_m + 2.0 * cell_m),
+                                     dtype=float)
+        # rho_V is filled node by node as the optimisation reads it (NaN until then; the
+        # same values as the whole grid of ``_voronoi_rho``, tests): the two distance
+        # transforms' labels and edges are global, the nodes read a corridor of the path.
+        gcol, state = _voronoi_columns(d_obs, 0.5 * cell_m)
+        if state == _VOR_SCIPY:  # no Voronoi edge cell although two obstacles: scipy's
+            self.rho = _voronoi_rho_scipy(d_obs, cell_m, reach_m, falloff)
+            state = _VOR_FILLED
+        else:
+            self.rho = np.full(d_obs.shape, np.nan)
+        self.grid = np.array([x0, y0, cell_m, float(state), reach_m, reach_m ** 2, falloff])
+        self.gcol = gcol
         self.d_obs = d_obs
+
+    def filled_rho(self) -> FloatArray:
+        """The whole grid of rho_V (every node filled)."""
+        _fill_rho(self.rho, self.d_obs, self.gcol, self.grid)
+        return self.rho
 
     def sample(self, grid: FloatArray, pts: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Bilinear values (N,) and gradients (N, 2) of ``grid`` at points (N, 2)."""
@@ -78,6 +89,18 @@ class VoronoiField:
         dx = ((g10 - g00) * (1 - ty) + (g11 - g01) * ty) / self.cell
         dy = ((g01 - g00) * (1 - tx) + (g11 - g10) * tx) / self.cell
         return value, np.stack([dx, dy], axis=1)
+
+
+@_jit
+def _grid_nodes(x0: float, y0: float, cell_m: float, nx: int, ny: int) -> np.ndarray:
+    """The nodes (ny, nx, 2) x0 + i cell_m, y0 + j cell_m (numpy's ``x0 + arange(n) * cell``)."""
+    nodes = np.empty((ny, nx, 2))
+    for j in range(ny):
+        y = y0 + float(j) * cell_m
+        for i in range(nx):
+            nodes[j, i, 0] = x0 + float(i) * cell_m
+            nodes[j, i, 1] = y
+    return nodes
 
 
 def _voronoi_rho(d_obs: FloatArray, occupied_below: float, cell_m: float, reach_m: float,
@@ -218,35 +241,65 @@ def feature_transform(sites: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return fr, fc
 
 
+# ``_voronoi_edges`` / ``_voronoi_columns``'s outcome (``VoronoiField.grid[3]``): fewer than
+# two obstacles (no edge: d_V = 1e6 everywhere), edges found, two obstacles without an edge
+# cell between them (scipy's field instead), and a grid given whole (nothing to fill).
+_VOR_NONE, _VOR_EDGES, _VOR_SCIPY, _VOR_FILLED = 0, 1, 2, 3
+
+
 @_jit
-def _voronoi_kernel(d_obs: np.ndarray, occupied_below: float, cell_m: float, reach_m: float,
-                    reach_sq: float, falloff: float) -> tuple[np.ndarray, bool]:
-    """``_voronoi_rho_scipy``'s rho_V with our labelling, feature transform and distance
-    transform (the same values: the labels only meet in comparisons, the nearest sites are
-    scipy's, the distances exact), and the same arithmetic per cell. False where two
-    obstacles leave no edge cell (then the caller asks scipy)."""
+def _voronoi_edges(d_obs: np.ndarray, occupied_below: float) -> tuple[np.ndarray, int]:
+    """The generalised Voronoi diagram's edge cells of ``_voronoi_rho_scipy`` (free cells
+    whose nearest obstacle, by our labelling and feature transform, differs from a right or
+    lower neighbour's: the same cells, the labels only meet in comparisons and the nearest
+    sites are scipy's) and the outcome (``_VOR_NONE``, ``_VOR_EDGES``, ``_VOR_SCIPY``)."""
     h, w = d_obs.shape
     occupied = np.empty((h, w), dtype=np.bool_)
     for i in range(h):
         for j in range(w):
             occupied[i, j] = d_obs[i, j] <= occupied_below
     labels, count = _label4(occupied)
+    edge = np.zeros((h, w), dtype=np.bool_)
+    if count < 2:
+        return edge, _VOR_NONE
+    fr, fc = feature_transform(occupied)
+    any_edge = False
+    for i in range(h):
+        for j in range(w):
+            here = labels[fr[i, j], fc[i, j]]
+            e = j + 1 < w and here != labels[fr[i, j + 1], fc[i, j + 1]]
+            if i + 1 < h and here != labels[fr[i + 1, j], fc[i + 1, j]]:
+                e = True
+            e = e and not occupied[i, j]
+            edge[i, j] = e
+            any_edge = any_edge or e
+    return edge, (_VOR_EDGES if any_edge else _VOR_SCIPY)
+
+
+@_jit
+def _rho_value(d_obs: float, d_vor: float, reach_m: float, reach_sq: float,
+               falloff: float) -> float:
+    """rho_V of one node from its d_O and d_V (``_voronoi_rho_scipy``'s arithmetic)."""
+    d_o = max(d_obs, 0.0)
+    if d_o > reach_m:
+        return 0.0
+    t = d_o - reach_m
+    return (falloff / (falloff + d_o)) * (d_vor / max(d_o + d_vor, 1e-9)) * (t * t) / reach_sq
+
+
+@_jit
+def _voronoi_kernel(d_obs: np.ndarray, occupied_below: float, cell_m: float, reach_m: float,
+                    reach_sq: float, falloff: float) -> tuple[np.ndarray, bool]:
+    """``_voronoi_rho_scipy``'s rho_V with our labelling, feature transform and distance
+    transform (the same values: ``_voronoi_edges``' cells, the distances exact), and the same
+    arithmetic per cell. False where two obstacles leave no edge cell (then the caller asks
+    scipy)."""
+    h, w = d_obs.shape
+    edge, state = _voronoi_edges(d_obs, occupied_below)
     d_vor = np.full((h, w), 1e6)
-    if count >= 2:
-        fr, fc = feature_transform(occupied)
-        edge = np.zeros((h, w), dtype=np.bool_)
-        any_edge = False
-        for i in range(h):
-            for j in range(w):
-                here = labels[fr[i, j], fc[i, j]]
-                e = j + 1 < w and here != labels[fr[i, j + 1], fc[i, j + 1]]
-                if i + 1 < h and here != labels[fr[i + 1, j], fc[i + 1, j]]:
-                    e = True
-                e = e and not occupied[i, j]
-                edge[i, j] = e
-                any_edge = any_edge or e
-        if not any_edge:
-            return d_vor, False
+    if state == _VOR_SCIPY:
+        return d_vor, False
+    if state == _VOR_EDGES:
         d2 = squared_edt(edge)
         for i in range(h):
             for j in range(w):
@@ -254,15 +307,75 @@ def _voronoi_kernel(d_obs: np.ndarray, occupied_below: float, cell_m: float, rea
     rho = np.empty((h, w))
     for i in range(h):
         for j in range(w):
-            d_o = max(d_obs[i, j], 0.0)
-            if d_o > reach_m:
-                rho[i, j] = 0.0
-                continue
-            dv = d_vor[i, j]
-            t = d_o - reach_m
-            rho[i, j] = (falloff / (falloff + d_o)) * (dv / max(d_o + dv, 1e-9)) * (t * t) \
-                / reach_sq
+            rho[i, j] = _rho_value(d_obs[i, j], d_vor[i, j], reach_m, reach_sq, falloff)
     return rho, True
+
+
+@_jit
+def _voronoi_columns(d_obs: np.ndarray, occupied_below: float) -> tuple[np.ndarray, int]:
+    """``_voronoi_edges``' outcome and, with edges, each cell's squared distance (cells,
+    exact) to the nearest edge cell of its column (inf where the column has none): the first
+    pass of the distance transform, whose second ``_rho_node`` does for the nodes it is
+    asked."""
+    h, w = d_obs.shape
+    edge, state = _voronoi_edges(d_obs, occupied_below)
+    if state != _VOR_EDGES:
+        return np.empty((1, 1)), state
+    g = np.empty((h, w))
+    last = np.full(w, -1, dtype=np.int64)
+    for i in range(h):  # the nearest edge at or above, then at or below
+        for j in range(w):
+            if edge[i, j]:
+                last[j] = i
+            g[i, j] = math.inf if last[j] < 0 else float(i - last[j])
+    last[:] = -1
+    for i in range(h - 1, -1, -1):
+        for j in range(w):
+            if edge[i, j]:
+                last[j] = i
+            if last[j] >= 0 and float(last[j] - i) < g[i, j]:
+                g[i, j] = float(last[j] - i)
+            g[i, j] *= g[i, j]
+    return g, state
+
+
+@_jit_bare
+def _rho_node(rho: np.ndarray, i: int, j: int, d_obs: np.ndarray, gcol: np.ndarray,
+              grid: np.ndarray) -> None:
+    """Fill node (i, j) of the lazily filled ``rho`` (NaN until then) with
+    ``_voronoi_kernel``'s value: d_V from the squared column distances ``gcol``, the squared
+    distance min over columns k of gcol[i, k] + (j - k)^2 (integers, exact: the distance
+    transform's value), searched outwards from column j until (j - k)^2 cannot be less.
+    Without numba's reference counts (four arrays a call, once per node read)."""
+    if rho[i, j] == rho[i, j] or grid[3] == _VOR_FILLED:
+        return
+    reach_m, reach_sq, falloff = grid[4], grid[5], grid[6]
+    if max(d_obs[i, j], 0.0) > reach_m:
+        rho[i, j] = 0.0
+        return
+    d_vor = 1e6
+    if grid[3] == _VOR_EDGES:
+        w = gcol.shape[1]
+        best = gcol[i, j]
+        for r in range(1, w):
+            rr = float(r * r)
+            if rr >= best:
+                break
+            if j - r >= 0 and gcol[i, j - r] + rr < best:
+                best = gcol[i, j - r] + rr
+            if j + r < w and gcol[i, j + r] + rr < best:
+                best = gcol[i, j + r] + rr
+        d_vor = math.sqrt(best) * grid[2]
+    rho[i, j] = _rho_value(d_obs[i, j], d_vor, reach_m, reach_sq, falloff)
+
+
+@_jit
+def _fill_rho(rho: np.ndarray, d_obs: np.ndarray, gcol: np.ndarray, grid: np.ndarray) -> None:
+    """Every node of a lazily filled ``rho``."""
+    h, w = rho.shape
+    for i in range(h):
+        for j in range(w):
+            _rho_node(rho, i, j, d_obs, gcol, grid)
 
 
 @_jit
@@ -302,20 +415,27 @@ def _bilinear_at(grid: np.ndarray, ix: int, iy: int, tx: float, ty: float, cell:
 
 @_jit
 def _cost_and_gradient(pts: np.ndarray, grad: np.ndarray, rho: np.ndarray, d_obs: np.ndarray,
-                       grid: np.ndarray, w: np.ndarray) -> float:
+                       gcol: np.ndarray, grid: np.ndarray, w: np.ndarray) -> float:
     """J of eq. 9 for the polyline ``pts`` (n, 2) and its gradient into ``grad`` (n, 2; zero
-    at the two fixed points of each end). ``grid`` = (origin x, origin y, cell); ``w`` =
-    (w_p, w_o, w_kappa, w_s, d_max, kappa_target)."""
+    at the two fixed points of each end). ``grid`` = (origin x, origin y, cell) for a whole
+    ``rho``, or ``VoronoiField.grid`` for its lazily filled one (``_rho_node``, with the
+    column distances ``gcol``); ``w`` = (w_p, w_o, w_kappa, w_s, d_max, kappa_target)."""
     n = pts.shape[0]
     ox, oy, cell = grid[0], grid[1], grid[2]
     wp, wo, wk, ws, d_max, k_target = w[0], w[1], w[2], w[3], w[4], w[5]
     grad[:, :] = 0.0
     cost = 0.0
     ny, nx = rho.shape
+    lazy = grid.shape[0] > 3 and grid[3] != _VOR_FILLED
     for i in range(n):
         # Voronoi field and obstacle terms, at every point (both grids share the nodes).
         ix, iy, tx, ty = _bilinear_cell(nx, ny, ox, oy, cell, pts[i, 0], pts[i, 1])
         if wp != 0.0:
+            if lazy:
+                for r in range(iy, iy + 2):
+                    for c in range(ix, ix + 2):
+                        if rho[r, c] != rho[r, c]:  # not filled yet
+                            _rho_node(rho, r, c, d_obs, gcol, grid)
             v, gx, gy = _bilinear_at(rho, ix, iy, tx, ty, cell)
             cost += wp * v
             grad[i, 0] += wp * gx
@@ -379,8 +499,8 @@ def _cost_and_gradient(pts: np.ndarray, grad: np.ndarray, rho: np.ndarray, d_obs
 
 
 @_jit
-def _conjugate_gradient(pts: np.ndarray, rho: np.ndarray, d_obs: np.ndarray, grid: np.ndarray,
-                        w: np.ndarray, iterations: int) -> np.ndarray:
+def _conjugate_gradient(pts: np.ndarray, rho: np.ndarray, d_obs: np.ndarray, gcol: np.ndarray,
+                        grid: np.ndarray, w: np.ndarray, iterations: int) -> np.ndarray:
     """Nonlinear conjugate gradient (Polak-Ribiere+, restarts on non-descent) with an Armijo
     backtracking line search, ``iterations`` steps at most; the first and last two points
     stay fixed (their gradient is zero). The array expressions of the formulas (sums in
@@ -389,7 +509,7 @@ def _conjugate_gradient(pts: np.ndarray, rho: np.ndarray, d_obs: np.ndarray, gri
     x = pts.copy()
     n = x.shape[0]
     g = np.zeros_like(x)
-    f = _cost_and_gradient(x, g, rho, d_obs, grid, w)
+    f = _cost_and_gradient(x, g, rho, d_obs, gcol, grid, w)
     d = np.empty_like(x)
     for i in range(n):
         d[i, 0], d[i, 1] = -g[i, 0], -g[i, 1]
@@ -423,7 +543,7 @@ def _conjugate_gradient(pts: np.ndarray, rho: np.ndarray, d_obs: np.ndarray, gri
             for i in range(n):
                 trial[i, 0] = x[i, 0] + alpha * d[i, 0]
                 trial[i, 1] = x[i, 1] + alpha * d[i, 1]
-            f_trial = _cost_and_gradient(trial, g_new, rho, d_obs, grid, w)
+            f_trial = _cost_and_gradient(trial, g_new, rho, d_obs, gcol, grid, w)
             if f_trial <= f + 1e-4 * alpha * slope:
                 accepted = True
                 break
@@ -543,13 +663,17 @@ def smooth_path(
     spacing = params.path_spacing_m(wheelbase_m) if spacing_m is None else spacing_m
     kappa_max = params.max_curvature(wheelbase_m)
     kappa_target = params.smooth_kappa_fraction * kappa_max
-    pad = params.smooth_voronoi_reach_m + 1.0
-    box = (float(raw[:, 0].min() - pad), float(raw[:, 1].min() - pad),
-           float(raw[:, 0].max() + pad), float(raw[:, 1].max() + pad))
+    raw = np.ascontiguousarray(raw, dtype=float)
+    directions = np.ascontiguousarray(directions, dtype=float)
+    box, cuts = _box_and_cuts(raw, directions, params.smooth_voronoi_reach_m + 1.0)
     field = VoronoiField(checker, box, params.smooth_grid_m, params.smooth_voronoi_reach_m,
                          params.smooth_voronoi_falloff)
-    cuts = np.nonzero(directions[1:] != directions[:-1])[0] + 1
     bounds = [0, *cuts.tolist(), len(raw) - 1]
+    if len(bounds) == 2:  # one driving direction: the piece is the path
+        direction = float(directions[min(len(raw) - 1, 1)])
+        poses = _smooth_piece(raw, direction, field, checker, params, kappa_target,
+                              kappa_max, spacing)
+        return None if poses is None else (poses, np.full(len(poses), direction))
     out_pts: list[FloatArray] = []
     out_dirs: list[FloatArray] = []
     any_smoothed = False
@@ -568,6 +692,25 @@ def smooth_path(
     if not any_smoothed:
         return None
     return np.concatenate(out_pts, axis=0), np.concatenate(out_dirs)
+
+
+@_jit
+def _box_and_cuts(raw: np.ndarray, directions: np.ndarray, pad: float
+                  ) -> tuple[tuple[float, float, float, float], np.ndarray]:
+    """The raw poses' box grown by ``pad`` (xmin, ymin, xmax, ymax) and the indices where the
+    direction changes (the cusps)."""
+    x0, y0 = raw[0, 0], raw[0, 1]
+    x1, y1 = x0, y0
+    for i in range(1, raw.shape[0]):
+        x0, x1 = min(x0, raw[i, 0]), max(x1, raw[i, 0])
+        y0, y1 = min(y0, raw[i, 1]), max(y1, raw[i, 1])
+    cuts = np.empty(directions.shape[0], dtype=np.int64)
+    n = 0
+    for i in range(1, directions.shape[0]):
+        if directions[i] != directions[i - 1]:
+            cuts[n] = i
+            n += 1
+    return (x0 - pad, y0 - pad, x1 + pad, y1 + pad), cuts[:n]
 
 
 def _smooth_piece(piece: FloatArray, direction: float, field: VoronoiField,
@@ -611,7 +754,7 @@ def _blend_candidates(piece: FloatArray, index: NDArray[np.intp], keep: int, dir
     contract), then ``checker.all_free`` on those poses."""
     piece = np.ascontiguousarray(piece, dtype=float)
     candidates = _candidate_points(piece, np.ascontiguousarray(index, dtype=np.int64), keep,
-                                   direction, field.rho, field.d_obs, field.grid,
+                                   direction, field.rho, field.d_obs, field.gcol, field.grid,
                                    _cost_weights(params, kappa_target), params.smooth_iterations)
     k = 0
     while True:
@@ -633,8 +776,8 @@ def _cost_weights(params: PlannerParams, kappa_target: float) -> FloatArray:
 
 @_jit
 def _optimised(pts: np.ndarray, t_in: tuple[float, float], t_out: tuple[float, float],
-               rho: np.ndarray, d_obs: np.ndarray, grid: np.ndarray, w: np.ndarray,
-               iterations: int) -> np.ndarray:
+               rho: np.ndarray, d_obs: np.ndarray, gcol: np.ndarray, grid: np.ndarray,
+               w: np.ndarray, iterations: int) -> np.ndarray:
     """The points (N, 2) after eq. 9's minimisation (``_conjugate_gradient``) with a fixed
     ghost point one chord behind the first along ``t_in`` and one ahead of the last along
     ``t_out``; unchanged when fewer than three, or with the ghosts at most four, or no
@@ -653,13 +796,13 @@ def _optimised(pts: np.ndarray, t_in: tuple[float, float], t_out: tuple[float, f
     ghosts[n + 1, 1] = pts[n - 1, 1] + d1 * t_out[1]
     if n + 2 <= 4 or iterations == 0:
         return ghosts[1:n + 1]
-    return _conjugate_gradient(ghosts, rho, d_obs, grid, w, iterations)[1:n + 1]
+    return _conjugate_gradient(ghosts, rho, d_obs, gcol, grid, w, iterations)[1:n + 1]
 
 
 @_jit
 def _candidate_points(piece: np.ndarray, index: np.ndarray, keep: int, direction: float,
-                      rho: np.ndarray, d_obs: np.ndarray, grid: np.ndarray, w: np.ndarray,
-                      iterations: int
+                      rho: np.ndarray, d_obs: np.ndarray, gcol: np.ndarray, grid: np.ndarray,
+                      w: np.ndarray, iterations: int
                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """``_smooth_piece``'s four point sets, in order: the two-pass result (the first pass's
     points with one put between each pair, minimised again), the first pass (from the raw
@@ -673,7 +816,7 @@ def _candidate_points(piece: np.ndarray, index: np.ndarray, keep: int, direction
     inner = np.empty((m, 2))
     for i in range(m):
         inner[i, 0], inner[i, 1] = piece[index[keep + i], 0], piece[index[keep + i], 1]
-    first = np.ascontiguousarray(_optimised(inner, t_in, t_out, rho, d_obs, grid, w,
+    first = np.ascontiguousarray(_optimised(inner, t_in, t_out, rho, d_obs, gcol, grid, w,
                                             iterations))
     dense = np.empty((2 * m - 1, 2))  # oversampling
     for i in range(m):
@@ -687,7 +830,7 @@ def _candidate_points(piece: np.ndarray, index: np.ndarray, keep: int, direction
         for k in range(2):
             half[i, k] = inner[i, k] + 0.5 * (first[i, k] - inner[i, k])
             quarter[i, k] = inner[i, k] + 0.25 * (first[i, k] - inner[i, k])
-    two = np.ascontiguousarray(_optimised(dense, t_in, t_out, rho, d_obs, grid, w,
+    two = np.ascontiguousarray(_optimised(dense, t_in, t_out, rho, d_obs, gcol, grid, w,
                                           iterations))
     return two, first, half, quarter
 
