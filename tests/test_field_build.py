@@ -8,7 +8,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from scipy import ndimage
@@ -31,15 +31,20 @@ def _grids(max_side: int) -> st.SearchStrategy[np.ndarray]:
 
 @settings(max_examples=300, deadline=None)
 @given(_grids(70))
+@example(np.ones((3, 4), dtype=bool))
+@example(np.eye(5, dtype=bool))
 def test_squared_edt_equals_scipys_on_random_grids(occ: np.ndarray) -> None:
-    d2 = _field.squared_edt(occ)
-    assert d2.shape == occ.shape and d2.dtype == np.float64
-    if not occ.any():
-        assert (d2 == 1e300).all()  # no occupied cell: "infinitely" far
-        return
-    expect = ndimage.distance_transform_edt(~occ) ** 2
-    # Both exact: scipy's squared float distances round to the integers we store.
-    np.testing.assert_array_equal(d2, np.round(expect))
+    full_rows = occ.copy()
+    full_rows[::3] = True  # rows wholly occupied (the rim, a boundary along a row)
+    for grid in (occ, full_rows):
+        d2 = _field.squared_edt(grid)
+        assert d2.shape == grid.shape and d2.dtype == np.float64
+        if not grid.any():
+            assert (d2 == 1e300).all()  # no occupied cell: "infinitely" far
+            continue
+        expect = ndimage.distance_transform_edt(~grid) ** 2
+        # Both exact: scipy's squared float distances round to the integers we store.
+        np.testing.assert_array_equal(d2, np.round(expect))
 
 
 @settings(max_examples=60, deadline=None)

@@ -72,24 +72,22 @@ def _rasterise(fcfg: np.ndarray, poly_xy: np.ndarray, poly_start: np.ndarray,
     ox, oy, res = fcfg[F_OX], fcfg[F_OY], fcfg[F_RES]
     nx, ny = int(fcfg[F_NX]), int(fcfg[F_NY])
     x0, y0, x1, y1 = fcfg[F_X0], fcfg[F_Y0], fcfg[F_X1], fcfg[F_Y1]
-    occ = np.zeros((h, w), dtype=np.bool_)
+    # The columns off the grid or outside the bounds, once: every row inside takes them.
+    outside = np.zeros(w, dtype=np.bool_)
+    for j in range(w):
+        c = c0 + j
+        if c < 0 or c >= nx:
+            outside[j] = True
+        else:
+            cx = ox + (c + 0.5) * res
+            outside[j] = cx < x0 or cx > x1
+    occ = np.empty((h, w), dtype=np.bool_)
     for i in range(h):
         r = r0 + i
-        if r < 0 or r >= ny:
-            occ[i, :] = True
-            continue
         cy = oy + (r + 0.5) * res
-        if cy < y0 or cy > y1:
-            occ[i, :] = True
-            continue
+        row_out = r < 0 or r >= ny or cy < y0 or cy > y1
         for j in range(w):
-            c = c0 + j
-            if c < 0 or c >= nx:
-                occ[i, j] = True
-            else:
-                cx = ox + (c + 0.5) * res
-                if cx < x0 or cx > x1:
-                    occ[i, j] = True
+            occ[i, j] = row_out or outside[j]
     xs = np.empty(max(1, poly_xy.shape[0]))
     for pi in range(polys.shape[0]):
         p = polys[pi]
@@ -190,44 +188,54 @@ def _squared_edt_rows(occ: np.ndarray, d2: np.ndarray, tiles: np.ndarray, res: f
     zd = np.empty(w + 1, dtype=np.int64)  # zn / zd (zd = 0: from -inf)
     out = np.empty(w)
     for i in range(h - 1, -1, -1):
-        k = -1  # index of the top site
-        tv = tfv = tzn = tzd = 0  # the top site, its g^2 + p^2 and where it takes over
+        # A row whose every cell is occupied (the rim outside the bounds, a road boundary
+        # along the row): every distance 0, no envelope.
+        free = 0
         for q in range(w):
-            below[q] = i if occ[i, q] else below[q]
-            gq = min(g[i, q], below[q] - i)
-            if gq >= h:
-                continue  # no occupied cell in this column
-            a = int(gq) * gq + q * q
-            if k < 0:
-                k, tv, tfv, tzn, tzd = 0, q, a, 0, 0
-                continue
-            num = a - tfv
-            den = 2 * (q - tv)
-            # the intersection with the top site, num / den, at or left of the top's own
-            while tzd != 0 and num * tzd <= tzn * den:
-                k -= 1
-                tv, tfv, tzn, tzd = v[k], fv[k], zn[k], zd[k]
+            free += not occ[i, q]
+        if free == 0:
+            for q in range(w):
+                below[q] = i
+                out[q] = 0.0
+        else:
+            k = -1  # index of the top site
+            tv = tfv = tzn = tzd = 0  # the top site, its g^2 + p^2 and where it takes over
+            for q in range(w):
+                below[q] = i if occ[i, q] else below[q]
+                gq = min(g[i, q], below[q] - i)
+                if gq >= h:
+                    continue  # no occupied cell in this column
+                a = int(gq) * gq + q * q
+                if k < 0:
+                    k, tv, tfv, tzn, tzd = 0, q, a, 0, 0
+                    continue
                 num = a - tfv
                 den = 2 * (q - tv)
+                # the intersection with the top site, num / den, at or left of the top's own
+                while tzd != 0 and num * tzd <= tzn * den:
+                    k -= 1
+                    tv, tfv, tzn, tzd = v[k], fv[k], zn[k], zd[k]
+                    num = a - tfv
+                    den = 2 * (q - tv)
+                v[k], fv[k], zn[k], zd[k] = tv, tfv, tzn, tzd
+                k += 1
+                tv, tfv, tzn, tzd = q, a, num, den
+            if k < 0:  # no occupied cell in the grid: every value is inf
+                if ntx == 0:
+                    for j in range(w):
+                        d2[i, j] = _INF
+                else:
+                    base = (i // TILE) * ntx
+                    for j in range(w):
+                        tiles[base + j // TILE, i % TILE, j % TILE] = _INF
+                continue
             v[k], fv[k], zn[k], zd[k] = tv, tfv, tzn, tzd
-            k += 1
-            tv, tfv, tzn, tzd = q, a, num, den
-        if k < 0:  # no occupied cell in the grid: every value is inf
-            if ntx == 0:
-                for j in range(w):
-                    d2[i, j] = _INF
-            else:
-                base = (i // TILE) * ntx
-                for j in range(w):
-                    tiles[base + j // TILE, i % TILE, j % TILE] = _INF
-            continue
-        v[k], fv[k], zn[k], zd[k] = tv, tfv, tzn, tzd
-        j = 0
-        for q in range(w):
-            while j < k and zn[j + 1] < q * zd[j + 1]:
-                j += 1
-            p = v[j]
-            out[q] = float((q - p) * (q - p) + (fv[j] - p * p))
+            j = 0
+            for q in range(w):
+                while j < k and zn[j + 1] < q * zd[j + 1]:
+                    j += 1
+                p = v[j]
+                out[q] = float((q - p) * (q - p) + (fv[j] - p * p))
         if ntx == 0:
             for q in range(w):
                 d2[i, q] = out[q]

@@ -233,7 +233,7 @@ class FootprintChecker:
         v = self.vehicle
         seg = v.length / circles
         # Circle centres on the axis, measured forward from the rear axle (m).
-        self.offsets = -v.rear_overhang + seg * (np.arange(circles) + 0.5)
+        self.offsets = np.array([-v.rear_overhang + seg * (i + 0.5) for i in range(circles)])
         radius = math.hypot(0.5 * seg, 0.5 * v.width)
         # A query point may lie up to half a cell diagonal from the cell centre whose distance
         # the field stores.
@@ -250,10 +250,10 @@ class FootprintChecker:
         # Below these (per circle) the pose surely collides: the footprint holds the disc of
         # radius min(width / 2, distance to the nearer end) around each centre, and the true
         # distance exceeds the stored one by at most a cell diagonal.
-        to_end = np.minimum(self.offsets + v.rear_overhang, v.length - v.rear_overhang
-                            - self.offsets)
-        self.hit_distance = (np.minimum(0.5 * v.width, to_end) + m_min
-                             - resolution_m * math.sqrt(2.0))
+        diag = resolution_m * math.sqrt(2.0)
+        self.hit_distance = np.array([
+            min(0.5 * v.width, min(o + v.rear_overhang, v.length - v.rear_overhang - o)) + m_min
+            - diag for o in self.offsets.tolist()])
         field = self.field  # the same obstacles: its arrays, no copies
         _, _, obstacle_edges, edge_owner, _ = field.polygons
         self._obstacle_segments = obstacle_edges

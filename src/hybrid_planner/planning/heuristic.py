@@ -105,15 +105,18 @@ def centre_passage(problem: PlanningProblem, field: DistanceField, margin_m: flo
     v = problem.vehicle
     radius = 0.5 * min(v.length, v.width) + margin_m
     shift = 0.5 * v.length - v.rear_overhang
-    ends = np.array([[problem.start.x + shift * math.cos(problem.start.yaw),
-                      problem.start.y + shift * math.sin(problem.start.yaw)],
-                     [problem.goal.x + shift * math.cos(problem.goal.yaw),
-                      problem.goal.y + shift * math.sin(problem.goal.yaw)]])
-    row, col = field.cell_of(ends)
     proof, wide = radius - math.sqrt(2.0) * field.resolution, radius + 0.5 * tolerance_m
     if max(proof, wide) > field.reach:
         raise ValueError("distance field reach below the passage test's threshold")
-    cells = (int(row[0]), int(col[0]), int(row[1]), int(col[1]))
+    # The cells of the car's centre at the start and at the goal (``field.cell_of`` of the
+    # two points in scalar arithmetic: the same operations, without ~9 us of numpy calls).
+    ox, oy, res = field.origin[0], field.origin[1], field.resolution
+    cells: list[int] = []
+    for pose in (problem.start, problem.goal):
+        cx = pose.x + shift * math.cos(pose.yaw)
+        cy = pose.y + shift * math.sin(pose.yaw)
+        cells += (min(max(math.floor((cy - oy) / res), 0), field.ny - 1),
+                  min(max(math.floor((cx - ox) / res), 0), field.nx - 1))
     # The cells clearing the wider threshold are a subset of those clearing the proof's
     # (the tolerance is >= 0, PlannerParams): a chain at the wider one is one at both, so an
     # open world costs one flood; otherwise the proof's threshold decides "narrow" or "no".
