@@ -87,6 +87,44 @@ def fake_threaded(scenario: Any, seed: int) -> dict[str, Any]:
     return fake_result(scenario, seed)
 
 
+WARM_UP_S = 1.5  # a fake runner's once-per-process load, longer than the tests' time limit
+_WARM_UPS = {"SlowWarmUp": 0, "SlowWarmUpThreads": 0}  # warm-ups done in this process
+
+
+class SlowWarmUp:
+    """A runner with a slow once-per-process load, done by ``warm_up`` or, when nobody called
+    it, by the first task itself (as the closed loop loads its kernels on its first drive).
+    Each record says how many warm-ups its process has done and which process it ran in."""
+
+    def warm_up(self) -> None:
+        time.sleep(WARM_UP_S)
+        _WARM_UPS[type(self).__name__] += 1
+
+    def __call__(self, scenario: Any, seed: int) -> dict[str, Any]:
+        if not _WARM_UPS[type(self).__name__]:
+            self.warm_up()
+        rec = fake_result(scenario, seed)
+        rec["warm_ups"], rec["pid"] = _WARM_UPS[type(self).__name__], os.getpid()
+        return rec
+
+
+class SlowWarmUpThreads(SlowWarmUp):
+    """The same, counted apart (in-process Dask workers share this test process)."""
+
+    def warm_up(self) -> None:
+        super().warm_up()
+
+
+class DyingWarmUp:
+    """A runner whose warm-up kills its process."""
+
+    def warm_up(self) -> None:
+        os._exit(3)
+
+    def __call__(self, scenario: Any, seed: int) -> dict[str, Any]:
+        return fake_result(scenario, seed)
+
+
 def _lines(out: Path) -> list[dict[str, Any]]:
     return [json.loads(x) for x in (out / RESULTS_FILE).read_text().splitlines()]
 
@@ -154,6 +192,33 @@ def test_a_scenario_deaf_to_the_alarm_is_killed_at_the_hard_limit(tmp_path: Path
     by_index = {int(r["scenario"][-4:]): r for r in run.records}
     assert by_index[0]["outcome"] == "error" and "worker killed" in by_index[0]["error"]
     assert by_index[1]["outcome"] != "error" and by_index[2]["outcome"] != "error"
+
+
+def test_a_workers_warm_up_runs_once_before_its_first_task_outside_the_time_limit(
+        tmp_path: Path) -> None:
+    tasks = tasks_from_generator("unstructured", 6, 9)
+    run = run_campaign(tasks, tmp_path, runner=SlowWarmUp(), workers=2, time_limit_s=0.5)
+    records = run.records
+    assert [r["outcome"] for r in records] == [fake_result(t.load(), 0)["outcome"]
+                                               for t in tasks]  # no error, no time limit
+    assert {r["warm_ups"] for r in records} == {1}
+    assert len({r["pid"] for r in records}) <= 2  # no worker was replaced
+    assert max(r["wall_time_s"] for r in records) < 0.5
+
+
+def test_without_the_warm_up_the_first_task_pays_for_the_load(tmp_path: Path) -> None:
+    """The test above can fail: the same load done inside the first task exceeds the limit."""
+    rec = execute(tasks_from_generator("unstructured", 1, 9)[0], SlowWarmUpThreads(), 0.5)
+    assert rec["outcome"] == "error" and "time limit" in rec["error"]
+    _WARM_UPS["SlowWarmUpThreads"] = 0
+
+
+def test_a_warm_up_that_kills_its_worker_fails_the_tasks_not_the_campaign(
+        tmp_path: Path) -> None:
+    tasks = tasks_from_generator("unstructured", 2, 9)
+    run = run_campaign(tasks, tmp_path, runner=DyingWarmUp(), workers=1, time_limit_s=5.0)
+    assert [r["outcome"] for r in run.records] == ["error", "error"]
+    assert all("died while starting, 3 times in a row" in r["error"] for r in run.records)
 
 
 def test_summary_is_consistent_with_the_lines(tmp_path: Path) -> None:
@@ -254,6 +319,18 @@ def test_dask_local_cluster_streams_into_the_same_file(tmp_path: Path) -> None:
     assert by_index[5]["outcome"] != "error"
 
 
+def test_dask_workers_warm_up_once_before_the_task_clock(tmp_path: Path) -> None:
+    distributed = pytest.importorskip("distributed")
+    tasks = tasks_from_generator("unstructured", 4, 9)
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
+                                  dashboard_address=None) as cluster, \
+            distributed.Client(cluster) as client:
+        run = run_campaign(tasks, tmp_path, runner=SlowWarmUpThreads(), dask_client=client,
+                           time_limit_s=0.5)
+    assert all(r["outcome"] != "error" for r in run.records)
+    assert {r["warm_ups"] for r in run.records} == {1}  # one process, one warm-up
+
+
 def _closed_loop_available() -> bool:
     try:
         import hybrid_planner.sim.loop  # noqa: F401
@@ -277,6 +354,31 @@ def test_paper_validation_100_scenarios_collision_free(env: str, tmp_path: Path)
 
 
 _WALL_CLOCK = WALL_CLOCK_FIELDS
+
+
+@needs_closed_loop
+def test_the_default_runners_warm_up_drives_and_changes_no_later_drive(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    import hybrid_planner as hp
+    from hybrid_planner.evaluation.campaign import SimulateRunner
+    from hybrid_planner.sim import loop
+
+    scenario = hp.load_scenario(ROOT / "examples" / "fig10_unstructured.yaml")
+
+    def drive() -> dict[str, Any]:
+        d = hp.simulate(scenario, seed=1).to_dict()
+        return {k: v for k, v in d.items() if k not in _WALL_CLOCK}
+
+    before = drive()
+    driven: list[float] = []
+    real = loop.simulate
+    monkeypatch.setattr(loop, "_DRIVEN", False)
+    monkeypatch.setattr(loop, "simulate", lambda sc, seed: driven.append(sc.duration_s)
+                        or real(sc, seed=seed))
+    SimulateRunner().warm_up()
+    SimulateRunner().warm_up()  # once per process
+    assert driven == [loop.WARM_UP_DRIVE_S] * 2 and loop._DRIVEN
+    assert drive() == before
 
 
 def test_save_results_keeps_each_full_result_equal_to_a_fresh_drive(tmp_path: Path) -> None:

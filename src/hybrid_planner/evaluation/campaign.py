@@ -5,7 +5,10 @@ The unit of work is a :class:`Task` (a scenario file, its text, or a generated s
 the simulation seed); its key ``(scenario name, seed)`` identifies its line in the results.
 The function that runs one scenario is injectable (``runner(scenario, seed) -> dict``, a
 module-level function so that it pickles); the default is the closed loop
-:func:`hybrid_planner.sim.loop.simulate`, imported lazily.
+:func:`hybrid_planner.sim.loop.simulate`, imported lazily. A runner may also have a
+``warm_up()`` (no arguments, no result): every worker process calls it once, before it takes
+its first task, so that the per-task time limit never counts what a process loads once (the
+default runner's loads the closed loop's compiled kernels: :func:`hybrid_planner.sim.loop.warm_up`).
 
 Fault isolation. Locally every worker is a process of its own (``forkserver`` or ``spawn``,
 never ``fork``: a forked copy of a parent holding threads and locks can hang). The parent hands
@@ -294,6 +297,13 @@ class SimulateRunner:
                 rec["replay_error"] = f"{type(exc).__name__}: {exc}"
         return rec
 
+    def warm_up(self) -> None:
+        """Load the closed loop's compiled kernels (:func:`hybrid_planner.sim.loop.warm_up`):
+        a worker calls it before its first task, outside the task's time limit."""
+        from ..sim.loop import warm_up
+
+        warm_up()
+
     def _with_artifacts(self, scenario: Scenario, seed: int) -> Record:
         import tempfile
 
@@ -370,6 +380,30 @@ def error_record(task: Task, message: str, wall_time_s: float | None = None) -> 
 def compact_result(result: Mapping[str, Any]) -> Record:
     """A result without its bulky per-step fields (:data:`BULKY_FIELDS`), as plain values."""
     return {k: _plain(v) for k, v in result.items() if k not in BULKY_FIELDS}
+
+
+_WARMED_UP: set[tuple[str, str]] = set()  # the runners' warm-ups done in this process
+_WARM_UP_LOCK = threading.Lock()
+
+
+def warm_up_runner(runner: Runner) -> None:
+    """Call ``runner.warm_up()`` if the runner has one, once per process for each warm-up
+    (the campaign's workers call it before they take a task; Dask worker threads wait for
+    the one that runs it). A warm-up that raises is not retried: the tasks then load what
+    they need themselves, and report their own errors."""
+    warm = getattr(runner, "warm_up", None)
+    if not callable(warm):
+        return
+    key = (str(getattr(warm, "__module__", "")),
+           str(getattr(warm, "__qualname__", type(runner).__qualname__)))
+    with _WARM_UP_LOCK:
+        if key in _WARMED_UP:
+            return
+        try:
+            warm()
+        except Exception:
+            pass
+        _WARMED_UP.add(key)
 
 
 def _call_with_limit(runner: Runner, scenario: Scenario, seed: int,
@@ -734,14 +768,16 @@ class _Peekable:
 
 
 _READY = "ready"
+START_DEATHS_PER_ERROR = 3  # workers dead while starting, in a row, that fail the next task
 
 
 def _worker_main(conn: Connection, runner: Runner, time_limit_s: float | None) -> None:
     # Ctrl-C belongs to the parent, which stops the workers itself; a worker that saw it too
     # would die mid-scenario and be misreported as a crash.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    warm_up_runner(runner)
     try:
-        conn.send(_READY)  # started and imported: the parent's clock may begin
+        conn.send(_READY)  # started, imported, warmed up: the parent's clock may begin
     except OSError:
         return
     while True:
@@ -769,16 +805,27 @@ class _Worker:
         self.deadline = math.inf
         self.ready = False
 
+    def check_ready(self) -> bool:
+        """Whether the worker has reported ready (without waiting); raises OSError if it died
+        while starting. A worker's start (spawn, imports, the runner's warm-up: seconds on a
+        loaded machine, minutes on a cold numba cache) is no task's: the hard limit is the
+        scenario's, so its clock starts only once the worker is ready, and the parent goes on
+        serving the other workers meanwhile."""
+        if self.ready:
+            return True
+        try:
+            if not self.conn.poll():
+                if not self.proc.is_alive():
+                    raise OSError("worker died while starting")
+                return False
+            if self.conn.recv() != _READY:
+                raise OSError("worker sent something before it was ready")
+        except EOFError as exc:  # died while starting
+            raise OSError("worker died while starting") from exc
+        self.ready = True
+        return True
+
     def give(self, task: Task, hard_limit_s: float | None) -> None:
-        if not self.ready:
-            # A worker's start (spawn, imports) on a loaded machine can take seconds; the hard
-            # limit is the scenario's, so its clock starts only once the worker is ready.
-            try:
-                if self.conn.recv() != _READY:
-                    raise OSError("worker sent something before it was ready")
-            except EOFError as exc:  # died while starting
-                raise OSError("worker died while starting") from exc
-            self.ready = True
         self.task = task
         self.deadline = time.monotonic() + hard_limit_s if hard_limit_s else math.inf
         self.conn.send(task)
@@ -830,22 +877,34 @@ def _run_local(todo: Iterator[Task], runner: Runner, time_limit_s: float | None,
     hard = None if time_limit_s is None else time_limit_s + max(2.0, 0.25 * time_limit_s)
     pending = _Peekable(todo)
     pool = [_Worker(ctx, runner, time_limit_s) for _ in range(n_workers)]
+    start_deaths = 0  # workers in a row that died before they were ready
     try:
         while True:
             for i, w in enumerate(pool):
                 if w.task is None and pending:
                     try:
-                        w.give(pending[0], hard)
-                        pending.popleft()
-                    except OSError:  # died while idle: replace it, the task stays queued
-                        w.stop(kill=True)
+                        if w.check_ready():
+                            start_deaths = 0
+                            w.give(pending[0], hard)
+                            pending.popleft()
+                    except OSError:  # died while starting or idle: replace it, the task
+                        w.stop(kill=True)  # stays queued
                         pool[i] = _Worker(ctx, runner, time_limit_s)
+                        if not w.ready:
+                            start_deaths += 1
+                    if start_deaths >= START_DEATHS_PER_ERROR and pending:
+                        # (a runner's warm-up that kills its process): no endless restarts
+                        start_deaths = 0
+                        emit(error_record(pending.popleft(), "worker process died while "
+                                          f"starting, {START_DEATHS_PER_ERROR} times in a row"))
             busy = [w for w in pool if w.task is not None]
-            if not busy:
+            starting = [w for w in pool if not w.ready] if pending else []
+            if not busy and not starting:
                 break
-            timeout = max(0.0, min(w.deadline for w in busy) - time.monotonic())
-            wait([w.conn for w in busy] + [w.proc.sentinel for w in busy],
-                 timeout=None if math.isinf(timeout) else timeout)
+            timeout = min((w.deadline for w in busy), default=math.inf) - time.monotonic()
+            waited = busy + starting
+            wait([w.conn for w in waited] + [w.proc.sentinel for w in waited],
+                 timeout=None if math.isinf(timeout) else max(0.0, timeout))
             for w in busy:
                 task = w.task
                 assert task is not None
@@ -880,6 +939,13 @@ def _run_local(todo: Iterator[Task], runner: Runner, time_limit_s: float | None,
 # --- Dask ----------------------------------------------------------------------------------------
 
 
+def _execute_warm(task: Task, runner: Runner, time_limit_s: float | None) -> Record:
+    """:func:`execute` on a Dask worker: the runner's warm-up first (once per worker process),
+    before the task's clock starts."""
+    warm_up_runner(runner)
+    return execute(task, runner, time_limit_s)
+
+
 def _run_dask(todo: Iterator[Task], runner: Runner, time_limit_s: float | None,
               emit: Callable[[Record], None], address: str | None, client: Any) -> None:
     try:
@@ -902,7 +968,7 @@ def _run_dask(todo: Iterator[Task], runner: Runner, time_limit_s: float | None,
 
         def submit() -> None:
             task = queue.popleft()
-            fut = client.submit(execute, task, runner, time_limit_s, pure=False,
+            fut = client.submit(_execute_warm, task, runner, time_limit_s, pure=False,
                                 key=f"hybrid-planner-{task.name}-{task.seed}-{os.urandom(4).hex()}")
             futures[fut] = task
             ac.add(fut)

@@ -29,7 +29,8 @@ from ..geometry import (
     wrap_angle,
 )
 from ..perception import DetectionParams, Track, Tracker, TrackerParams, detect
-from ..planning import PlannerParams, PlanningProblem, PlanResult, warm_up
+from ..planning import PlannerParams, PlanningProblem, PlanResult
+from ..planning import warm_up as warm_up_planner
 from ..scenario.model import GoalRegion, Scenario
 from ..sensing import LidarParams, scan
 from ..traffic import (
@@ -81,6 +82,35 @@ from .result import AgentTrack, Frame, Outcome, PlanRecord, SimResult, direction
 from .world import World
 
 _WARMED = False  # the planner's and the loop's kernels are loaded (ClosedLoop, once)
+_DRIVEN = False  # warm_up drove its scenes (once per process)
+WARM_UP_DRIVE_S = 2.0  # how long warm_up drives each environment's first generated scene
+
+
+def _load_kernels() -> None:
+    global _WARMED
+    if not _WARMED:
+        warm_up_planner()
+        warm_up_loop()
+        _WARMED = True
+
+
+def warm_up() -> None:
+    """Load every compiled kernel a drive uses (numba's disk cache; compiled on the very first
+    run), once per process, for callers that time whole drives (a campaign's per-task time
+    limit): the planner's and the loop step's, as the first ClosedLoop of a process does, and
+    those that load on a drive's first steps (the perception's, the tracker's, B-ORCA's),
+    with the argument types the loop passes, by driving the first generated scene of each
+    environment for :data:`WARM_UP_DRIVE_S`. Changes no later drive."""
+    global _DRIVEN
+    _load_kernels()
+    if _DRIVEN:
+        return
+    from ..scenario.generate import generate_scenario
+
+    for environment in ("unstructured", "semistructured"):
+        scenario = generate_scenario(environment, 0, 0)
+        simulate(replace(scenario, duration_s=WARM_UP_DRIVE_S), seed=0)
+    _DRIVEN = True
 
 
 def _check(obj: object, positive: tuple[str, ...] = (), non_negative: tuple[str, ...] = ()
@@ -298,13 +328,9 @@ class ClosedLoop:
         self.dets: tuple[FloatArray, ...] = ()  # corners of the last sweep's boxes
         self.track_views: tuple[TrackView, ...] = ()
         self.scenario, self.seed = scenario, int(seed)
-        global _WARMED
-        if not _WARMED:
-            # A once-per-process load of compiled kernels: neither wall nor plan time (the
-            # planner's is a tiny plan each way, ~5-10 ms, once per process, not per drive).
-            warm_up()
-            warm_up_loop()
-            _WARMED = True
+        # A once-per-process load of compiled kernels: neither wall nor plan time (the
+        # planner's is a tiny plan each way, ~5-10 ms, once per process, not per drive).
+        _load_kernels()
         self.wall0 = time.perf_counter()
         self.dt = dt = scenario.dt_s
         self.n_steps = math.floor(scenario.duration_s / dt + 1e-9)
