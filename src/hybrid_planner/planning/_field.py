@@ -58,6 +58,7 @@ F_Y1 = 12
 F_SIZE = 13
 
 _INF = 1e300
+U = np.uint64  # an array index known to be >= 0 (see _squared_edt_rows)
 
 
 @_jit
@@ -168,9 +169,15 @@ def _squared_edt_rows(occ: np.ndarray, d2: np.ndarray, tiles: np.ndarray, res: f
     of the row's columns p. Their intersections are kept as fractions zn / zd of integers and
     compared by cross-multiplication, so every decision is the exact one and no division is
     made (a float division per step cost half of a 20 m grid's transform); the hull's top
-    site stays in locals (only the sites below it are stored). The values are exact
-    integers, so the order of the passes cannot change them (tests: equal to scipy's
-    transform on random grids)."""
+    site stays in locals (only the sites below it are stored). A row wholly occupied (the
+    rim outside the bounds, a road boundary along a row) is all zeros without an envelope.
+    The values are exact integers, so the order of the passes cannot change them (tests:
+    equal to scipy's transform on random grids).
+
+    Every array is indexed with unsigned integers (``U``): with a signed index numba adds a
+    negative-index fix-up to each access, which cost a third of this transform (170 -> 123 us
+    on a 206 x 206 grid). The unsigned values only index, never enter the arithmetic (numba
+    types an unsigned-signed mix as float)."""
     h, w = occ.shape
     # A column distance of h or more: no occupied cell in the column (sentinels far apart
     # enough that the running differences never come back below h).
@@ -178,9 +185,11 @@ def _squared_edt_rows(occ: np.ndarray, d2: np.ndarray, tiles: np.ndarray, res: f
     g = np.empty((h, w), dtype=np.int32)  # rows above: i - (nearest occupied row at or above)
     last = np.full(w, -far, dtype=np.int32)
     for i in range(h):
+        ui = U(i)
         for j in range(w):
-            last[j] = i if occ[i, j] else last[j]
-            g[i, j] = i - last[j]
+            uj = U(j)
+            last[uj] = i if occ[ui, uj] else last[uj]
+            g[ui, uj] = i - last[uj]
     below = np.full(w, h + far, dtype=np.int32)  # the nearest occupied row at or below
     v = np.empty(w + 1, dtype=np.int64)  # the hull below its top: sites,
     fv = np.empty(w + 1, dtype=np.int64)  # their g^2 + p^2,
@@ -188,21 +197,21 @@ def _squared_edt_rows(occ: np.ndarray, d2: np.ndarray, tiles: np.ndarray, res: f
     zd = np.empty(w + 1, dtype=np.int64)  # zn / zd (zd = 0: from -inf)
     out = np.empty(w)
     for i in range(h - 1, -1, -1):
-        # A row whose every cell is occupied (the rim outside the bounds, a road boundary
-        # along the row): every distance 0, no envelope.
+        ui = U(i)
         free = 0
         for q in range(w):
-            free += not occ[i, q]
+            free += not occ[ui, U(q)]
         if free == 0:
             for q in range(w):
-                below[q] = i
-                out[q] = 0.0
+                below[U(q)] = i
+                out[U(q)] = 0.0
         else:
             k = -1  # index of the top site
             tv = tfv = tzn = tzd = 0  # the top site, its g^2 + p^2 and where it takes over
             for q in range(w):
-                below[q] = i if occ[i, q] else below[q]
-                gq = min(g[i, q], below[q] - i)
+                uq = U(q)
+                below[uq] = i if occ[ui, uq] else below[uq]
+                gq = min(g[ui, uq], below[uq] - i)
                 if gq >= h:
                     continue  # no occupied cell in this column
                 a = int(gq) * gq + q * q
@@ -214,41 +223,45 @@ def _squared_edt_rows(occ: np.ndarray, d2: np.ndarray, tiles: np.ndarray, res: f
                 # the intersection with the top site, num / den, at or left of the top's own
                 while tzd != 0 and num * tzd <= tzn * den:
                     k -= 1
-                    tv, tfv, tzn, tzd = v[k], fv[k], zn[k], zd[k]
+                    uk = U(k)
+                    tv, tfv, tzn, tzd = v[uk], fv[uk], zn[uk], zd[uk]
                     num = a - tfv
                     den = 2 * (q - tv)
-                v[k], fv[k], zn[k], zd[k] = tv, tfv, tzn, tzd
+                uk = U(k)
+                v[uk], fv[uk], zn[uk], zd[uk] = tv, tfv, tzn, tzd
                 k += 1
                 tv, tfv, tzn, tzd = q, a, num, den
             if k < 0:  # no occupied cell in the grid: every value is inf
                 if ntx == 0:
                     for j in range(w):
-                        d2[i, j] = _INF
+                        d2[ui, U(j)] = _INF
                 else:
                     base = (i // TILE) * ntx
                     for j in range(w):
-                        tiles[base + j // TILE, i % TILE, j % TILE] = _INF
+                        tiles[U(base + j // TILE), U(i % TILE), U(j % TILE)] = _INF
                 continue
-            v[k], fv[k], zn[k], zd[k] = tv, tfv, tzn, tzd
+            uk = U(k)
+            v[uk], fv[uk], zn[uk], zd[uk] = tv, tfv, tzn, tzd
             j = 0
             for q in range(w):
-                while j < k and zn[j + 1] < q * zd[j + 1]:
+                while j < k and zn[U(j + 1)] < q * zd[U(j + 1)]:
                     j += 1
-                p = v[j]
-                out[q] = float((q - p) * (q - p) + (fv[j] - p * p))
+                uj = U(j)
+                p = v[uj]
+                out[U(q)] = float((q - p) * (q - p) + (fv[uj] - p * p))
         if ntx == 0:
             for q in range(w):
-                d2[i, q] = out[q]
+                d2[ui, U(q)] = out[U(q)]
             continue
         # Every value of the row is finite: straight runs of square roots, a tile row at a
         # time.
         base = (i // TILE) * ntx
-        r = i % TILE
+        r = U(i % TILE)
         for tj in range((w + TILE - 1) // TILE):
-            row = tiles[base + tj, r]
+            row = tiles[U(base + tj), r]
             j0 = tj * TILE
             for jj in range(min(TILE, w - j0)):
-                row[jj] = math.sqrt(out[j0 + jj]) * res
+                row[U(jj)] = math.sqrt(out[U(j0 + jj)]) * res
 
 
 # Offsets into ``idata`` (the integer blob of ``fld``; ``fdata`` starts with ``fcfg``).
