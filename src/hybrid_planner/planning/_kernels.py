@@ -145,7 +145,8 @@ G_SEGSTART = 7  # where in gidx the bucket lists start (build_buckets: start arr
 G_SEGITEMS = 8
 G_VERTSTART = 9
 G_VERTITEMS = 10
-G_SIZE = 11
+G_OBNORM = 11  # the boundary segments' unit normals and offsets (nx, ny, n . a), from geo[G_OBNORM]
+G_SIZE = 12
 
 
 def pack_geometry(obs_segments: np.ndarray, obs_vertices: np.ndarray,
@@ -156,13 +157,23 @@ def pack_geometry(obs_segments: np.ndarray, obs_vertices: np.ndarray,
     segments and vertices and the obstacle buckets (``build_buckets``), in that order."""
     parts = [np.asarray(a, dtype=float).ravel()
              for a in (obs_segments, obs_vertices, bnd_segments, bnd_vertices)]
-    geo = np.concatenate(parts)
+    # Each boundary segment's line (unit normal n, offset n . a; zero for a point): the
+    # distance of a footprint to that line bounds its distance to the segment from below.
+    bs = np.asarray(bnd_segments, dtype=float).reshape(-1, 2, 2)
+    d = bs[:, 1] - bs[:, 0]
+    norm = np.sqrt(d[:, 0] ** 2 + d[:, 1] ** 2)
+    safe = np.where(norm > 0.0, norm, 1.0)
+    nx = np.where(norm > 0.0, -d[:, 1] / safe, 0.0)
+    ny = np.where(norm > 0.0, d[:, 0] / safe, 0.0)
+    lines = np.column_stack([nx, ny, nx * bs[:, 0, 0] + ny * bs[:, 0, 1]]).ravel()
+    geo = np.concatenate([*parts, lines])
     head = np.zeros(G_SIZE, dtype=np.int64)
     head[G_NSEG], head[G_NVERT] = len(obs_segments), len(obs_vertices)
     head[G_NBSEG], head[G_NBVERT] = len(bnd_segments), len(bnd_vertices)
     head[G_OVERT] = parts[0].size
     head[G_OBSEG] = head[G_OVERT] + parts[1].size
     head[G_OBVERT] = head[G_OBSEG] + parts[2].size
+    head[G_OBNORM] = head[G_OBVERT] + parts[3].size
     at = G_SIZE
     lists = (seg_start, seg_items, vert_start, vert_items)
     for k, part in zip((G_SEGSTART, G_SEGITEMS, G_VERTSTART, G_VERTITEMS), lists,
@@ -319,11 +330,18 @@ def _exact_free_cs(x: float, y: float, c: float, s: float, ccfg: np.ndarray,
                                  geo, gidx, ccfg)
 
 
-CACHE_ROWS = 8  # chain caches: [0] clearances of the previous pose known, [1:3] them,
-# [3:5] their caps, [5] its circle distances known, [CACHE_TILE] the tile a check needs;
+CACHE_ROWS = 16  # chain caches: [0] clearances of the previous pose known, [1:3] them,
+# [3:5] their caps, [5] its circle distances known, [CACHE_TILE] the tile a check needs,
+# [CACHE_LB] the previous pose's lower bounds of its clearances known, [CACHE_LB + 1:3] them,
+# [CACHE_LB + 3] the current pose's known, [CACHE_LB + 4:6] them, [CACHE_QC], [CACHE_QS] the
+# cosine and sine of the previous pose's heading (every chain start sets them);
 # from CACHE_ROWS the previous pose's circle distances, then the current one's, then
 # interval_free's stack of intervals (new_chain_cache)
 CACHE_TILE = 6
+CACHE_LB = 7
+CACHE_QC = 13
+CACHE_QS = 14
+_LB_EPS = 1e-9  # what a lower bound must clear beyond a threshold to stand for the exact test
 _STACK_ROWS = 40  # interval_free's halvings in flight (rows of 11 values)
 _STACK_COLS = 11
 
@@ -404,16 +422,22 @@ def begin_chain(x: float, y: float, yaw: float, ccfg: np.ndarray, offsets: np.nd
         cache[CACHE_ROWS + i] = tiles[t, row % TILE, col % TILE]
     cache[0] = 0.0
     cache[5] = 1.0
+    cache[CACHE_LB] = 0.0
+    cache[CACHE_QC] = c
+    cache[CACHE_QS] = s
     return True
 
 
 @_jit_bare
-def start_chain(cache: np.ndarray, n_circles: int) -> None:
-    """The pose just checked by ``pose_free`` starts a chain of motions."""
+def start_chain(yaw: float, cache: np.ndarray, n_circles: int) -> None:
+    """The pose (heading ``yaw``) just checked by ``pose_free`` starts a chain of motions."""
     for i in range(n_circles):
         cache[CACHE_ROWS + i] = cache[CACHE_ROWS + n_circles + i]
     cache[0] = 0.0
     cache[5] = 1.0
+    cache[CACHE_LB] = 0.0
+    cache[CACHE_QC] = math.cos(yaw)
+    cache[CACHE_QS] = math.sin(yaw)
 
 
 @_jit_bare
@@ -425,18 +449,32 @@ def step_free(qx: float, qy: float, qyaw: float, px: float, py: float, pyaw: flo
     (``pose_free``) and the motion between them (``interval_free``); p becomes the chain's
     last. ``HIT``, ``FREE`` or ``NEED_TILE`` (nothing changed yet: compute it and ask
     again)."""
-    pc = math.cos(pyaw)
-    ps = math.sin(pyaw)
+    return step_free_cs(qx, qy, qyaw, px, py, pyaw, math.cos(pyaw), math.sin(pyaw), ccfg,
+                        offsets, hit_distance, distance, geo, gidx, cache)
+
+
+@_jit_bare
+def step_free_cs(qx: float, qy: float, qyaw: float, px: float, py: float, pyaw: float,
+                 pc: float, ps: float, ccfg: np.ndarray, offsets: np.ndarray,
+                 hit_distance: np.ndarray, distance: Any, geo: np.ndarray, gidx: np.ndarray,
+                 cache: np.ndarray) -> int:
+    """``step_free`` with the cosine and sine (pc, ps) of p's heading given."""
     code = _pose_free_cs(px, py, pc, ps, ccfg, offsets, hit_distance, distance, geo, gidx, cache)
     if code != FREE:
         return code
-    if not _interval_free_cs(qx, qy, qyaw, px, py, pyaw, pc, ps, ccfg, offsets, distance,
-                             geo, gidx, cache):
+    cache[CACHE_LB + 3] = 0.0
+    if not _interval_free_cs(qx, qy, qyaw, px, py, pyaw, pc, ps, ccfg, offsets, geo, gidx,
+                             cache):
         return HIT
     n = offsets.shape[0]
     for i in range(n):
         cache[CACHE_ROWS + i] = cache[CACHE_ROWS + n + i]
     cache[5] = 1.0
+    cache[CACHE_LB] = cache[CACHE_LB + 3]
+    cache[CACHE_LB + 1] = cache[CACHE_LB + 4]
+    cache[CACHE_LB + 2] = cache[CACHE_LB + 5]
+    cache[CACHE_QC] = pc
+    cache[CACHE_QS] = ps
     return FREE
 
 
@@ -456,7 +494,7 @@ def motion_free(poses: np.ndarray, ccfg: np.ndarray, offsets: np.ndarray,
         compute_tile(distance, int(cache[CACHE_TILE]))
     if code == HIT:
         return False
-    start_chain(cache, offsets.shape[0])
+    start_chain(poses[0, 2], cache, offsets.shape[0])
     for i in range(1, poses.shape[0]):
         while True:
             code = step_free(poses[i - 1, 0], poses[i - 1, 1], poses[i - 1, 2], poses[i, 0],
@@ -533,6 +571,48 @@ def _point_box_sq(cx: float, cy: float, c: float, s: float, hl: float, hw: float
     u = max(abs(c * dx + s * dy) - hl, 0.0)
     v = max(abs(-s * dx + c * dy) - hw, 0.0)
     return u * u + v * v
+
+
+@_jit_bare
+def _clearance_bounds(x: float, y: float, c: float, s: float, ccfg: np.ndarray,
+                      geo: np.ndarray, gidx: np.ndarray) -> tuple[float, float]:
+    """Lower bounds (m) of ``clearances`` (uncapped) of the pose whose heading has cosine
+    and sine (c, s), from the obstacles and from the boundaries and bounds, without square
+    roots or bucket walks: the bounds' distance from the footprint's bounding box; per
+    boundary segment the larger of the footprint's distance to the segment's line and the
+    gap between the two bounding boxes; per boundary vertex its larger distance from the
+    footprint's two axes' slabs; the gap between the footprint's bounding box and that of
+    every obstacle. Each may be negative (then it says nothing)."""
+    length = ccfg[C_LENGTH]
+    shift = 0.5 * length - ccfg[C_REAR]
+    cx = x + shift * c
+    cy = y + shift * s
+    hl = 0.5 * length
+    hw = 0.5 * ccfg[C_WIDTH]
+    ex = abs(c) * hl + abs(s) * hw
+    ey = abs(s) * hl + abs(c) * hw
+    lo_b = min(cx - ex - ccfg[C_X0], ccfg[C_X1] - cx - ex, cy - ey - ccfg[C_Y0],
+               ccfg[C_Y1] - cy - ey)
+    os_ = gidx[G_OBSEG]
+    on = gidx[G_OBNORM]
+    for j in range(gidx[G_NBSEG]):
+        e = os_ + 4 * j
+        f = on + 3 * j
+        nx = geo[f]
+        ny = geo[f + 1]
+        line = (abs(nx * cx + ny * cy - geo[f + 2])
+                - abs(nx * c + ny * s) * hl - abs(ny * c - nx * s) * hw)
+        gap = max(min(geo[e], geo[e + 2]) - cx - ex, cx - ex - max(geo[e], geo[e + 2]),
+                  min(geo[e + 1], geo[e + 3]) - cy - ey, cy - ey - max(geo[e + 1], geo[e + 3]))
+        lo_b = min(lo_b, max(line, gap))
+    ov = gidx[G_OBVERT]
+    for j in range(gidx[G_NBVERT]):
+        dx = geo[ov + 2 * j] - cx
+        dy = geo[ov + 2 * j + 1] - cy
+        lo_b = min(lo_b, max(abs(c * dx + s * dy) - hl, abs(-s * dx + c * dy) - hw))
+    lo_o = max(ccfg[C_OX0] - cx - ex, cx - ex - ccfg[C_OX1], ccfg[C_OY0] - cy - ey,
+               cy - ey - ccfg[C_OY1])
+    return lo_o, lo_b
 
 
 @_jit_bare
@@ -687,14 +767,16 @@ def interval_free(ax: float, ay: float, ayaw: float, bx: float, by: float, byaw:
     half the tolerance (conservative advancement). Cheap where the circles' lower bound
     already suffices. ``cache`` (``new_chain_cache``) holds the circles' distances at a and
     b and carries b's clearances to the next interval of the chain (``step_free``)."""
+    cache[CACHE_QC] = math.cos(ayaw)
+    cache[CACHE_QS] = math.sin(ayaw)
     return _interval_free_cs(ax, ay, ayaw, bx, by, byaw, math.cos(byaw), math.sin(byaw), ccfg,
-                             offsets, distance, geo, gidx, cache)
+                             offsets, geo, gidx, cache)
 
 
 @_jit_bare
 def _interval_free_cs(ax: float, ay: float, ayaw: float, bx: float, by: float, byaw: float,
                       bc: float, bs: float, ccfg: np.ndarray, offsets: np.ndarray,
-                      distance: Any, geo: np.ndarray, gidx: np.ndarray, cache: np.ndarray) -> bool:
+                      geo: np.ndarray, gidx: np.ndarray, cache: np.ndarray) -> bool:
     """``interval_free`` with the cosine and sine (bc, bs) of b's heading given."""
     tol = ccfg[C_SWEEP_TOL]
     m_obs = ccfg[C_MOBS]
@@ -713,6 +795,19 @@ def _interval_free_cs(ax: float, ay: float, ayaw: float, bx: float, by: float, b
     if cache[5] > 0.0 and _circles_clear(arc, turn, max(m_obs, m_bnd) - tol, ccfg, offsets,
                                          cache):
         return True
+    # Lower bounds of the clearances at a and b (cheap, b's kept for the next interval):
+    # where they already pass the test below (with _LB_EPS to spare, far above round-off),
+    # so do the clearances (both poses are free: a capped clearance is at least the margin).
+    if cache[CACHE_LB] > 0.0:
+        la_o, la_b = cache[CACHE_LB + 1], cache[CACHE_LB + 2]
+    else:
+        la_o, la_b = _clearance_bounds(ax, ay, cache[CACHE_QC], cache[CACHE_QS], ccfg, geo,
+                                       gidx)
+    lb_o, lb_b = _clearance_bounds(bx, by, bc, bs, ccfg, geo, gidx)
+    cache[CACHE_LB + 3], cache[CACHE_LB + 4], cache[CACHE_LB + 5] = 1.0, lb_o, lb_b
+    if (la_o + lb_o - d >= 2.0 * (m_obs - tol) + _LB_EPS
+            and la_b + lb_b - d >= 2.0 * (m_bnd - tol) + _LB_EPS):
+        return True
     # Clearances beyond these caps already suffice (the next interval of the chain reuses
     # b's when its own caps are no larger).
     cap_o = m_obs + d
@@ -720,8 +815,8 @@ def _interval_free_cs(ax: float, ay: float, ayaw: float, bx: float, by: float, b
     if known and cache[3] >= cap_o and cache[4] >= cap_b:
         ca_o, ca_b = cache[1], cache[2]
     else:
-        ca_o, ca_b = clearances(ax, ay, ayaw, ccfg, geo, gidx,
-                                cap_o, cap_b)
+        ca_o, ca_b = _clearances_cs(ax, ay, cache[CACHE_QC], cache[CACHE_QS], ccfg, geo, gidx,
+                                    cap_o, cap_b)
     cb_o, cb_b = _clearances_cs(bx, by, bc, bs, ccfg, geo, gidx, cap_o, cap_b)
     cache[0], cache[1], cache[2], cache[3], cache[4] = 1.0, cb_o, cb_b, cap_o, cap_b
     if ca_o + cb_o - d >= 2.0 * (m_obs - tol) and ca_b + cb_b - d >= 2.0 * (m_bnd - tol):

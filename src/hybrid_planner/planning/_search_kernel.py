@@ -27,14 +27,18 @@ import numpy as np
 
 from ._field import compute_tile, holo_value
 from ._kernels import (
+    CACHE_LB,
+    CACHE_QC,
+    CACHE_QS,
     CACHE_ROWS,
     CACHE_TILE,
     HIT,
     NEED_TILE,
     _jit,
+    _jit_bare,
     begin_chain,
     new_chain_cache,
-    step_free,
+    step_free_cs,
 )
 
 # numba's disk cache of this file's kernels holds the _field code they call (and its TILE)
@@ -106,14 +110,14 @@ T_SIZE = 8
 
 # Python's float remainder returns x unchanged for 0 < x < 2 pi: the remainder (a call into
 # numba's helper, ~5 ns) only outside, the same bits.
-@_jit
+@_jit_bare
 def _mod2pi(a: float) -> float:
     if 0.0 < a < _TWO_PI:
         return a
     return a % _TWO_PI
 
 
-@_jit
+@_jit_bare
 def _wrap(a: float) -> float:
     t = a + _PI
     if not 0.0 < t < _TWO_PI:
@@ -492,17 +496,20 @@ def curve_free(x: float, y: float, yaw: float, word: np.ndarray, n: int, radius:
         for k in range(1, m + 1):
             dist = length * k / m
             if abs(kappa) < 1e-12:
-                px = x + dist * math.cos(yaw)
-                py = y + dist * math.sin(yaw)
+                pc = math.cos(yaw)
+                ps = math.sin(yaw)
+                px = x + dist * pc
+                py = y + dist * ps
                 pyaw = yaw
             else:
                 pyaw = yaw + kappa * dist
-                px = x + (math.sin(pyaw) - math.sin(yaw)) / kappa
-                py = y - (math.cos(pyaw) - math.cos(yaw)) / kappa
+                pc = math.cos(pyaw)
+                ps = math.sin(pyaw)
+                px = x + (ps - math.sin(yaw)) / kappa
+                py = y - (pc - math.cos(yaw)) / kappa
             while True:
-                code = step_free(qx, qy, qyaw, px, py, pyaw, ccfg, offsets, hit_distance,
-                                 distance, geo, gidx,
-                                 cache)
+                code = step_free_cs(qx, qy, qyaw, px, py, pyaw, pc, ps, ccfg, offsets,
+                                    hit_distance, distance, geo, gidx, cache)
                 if code != NEED_TILE:
                     break
                 compute_tile(distance, int(cache[CACHE_TILE]))
@@ -539,7 +546,7 @@ def _heuristic(x: float, y: float, yaw: float, scfg: np.ndarray, reverse: bool,
     return max(nh, hh - scfg[S_HSLACK])
 
 
-@_jit
+@_jit_bare
 def _key(x: float, y: float, yaw: float, scfg: np.ndarray, icfg: np.ndarray) -> int:
     """Closed-set index of (cell x, cell y, heading bin); -1 outside the grid."""
     cell = scfg[S_CELL]
@@ -552,7 +559,7 @@ def _key(x: float, y: float, yaw: float, scfg: np.ndarray, icfg: np.ndarray) -> 
     return (row * icfg[I_NCOL] + col) * bins + b
 
 
-@_jit
+@_jit_bare
 def _less(hf: np.ndarray, hn: np.ndarray, i: int, j: int) -> bool:
     # (f, h, node) order, as Python's heapq of tuples.
     if hf[i, 0] != hf[j, 0]:
@@ -562,14 +569,14 @@ def _less(hf: np.ndarray, hn: np.ndarray, i: int, j: int) -> bool:
     return hn[i] < hn[j]
 
 
-@_jit
+@_jit_bare
 def _swap(hf: np.ndarray, hn: np.ndarray, i: int, j: int) -> None:
     f0, f1, n = hf[i, 0], hf[i, 1], hn[i]
     hf[i, 0], hf[i, 1], hn[i] = hf[j, 0], hf[j, 1], hn[j]
     hf[j, 0], hf[j, 1], hn[j] = f0, f1, n
 
 
-@_jit
+@_jit_bare
 def _push(hf: np.ndarray, hn: np.ndarray, size: int, f: float, h: float, node: int) -> int:
     i = size
     hf[i, 0] = f
@@ -585,7 +592,7 @@ def _push(hf: np.ndarray, hn: np.ndarray, size: int, f: float, h: float, node: i
     return size + 1
 
 
-@_jit
+@_jit_bare
 def _pop(hf: np.ndarray, hn: np.ndarray, size: int) -> int:
     """Moves the smallest entry to index ``size - 1``; returns the new size."""
     last = size - 1
@@ -618,7 +625,7 @@ def new_cell_table(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return np.full(n, -1, dtype=np.int64), np.full(n, np.inf), np.zeros(n, dtype=np.bool_)
 
 
-@_jit
+@_jit_bare
 def _slot(hkeys: np.ndarray, key: int) -> int:
     """The slot holding ``key``, or the empty slot where it would go."""
     mask = hkeys.shape[0] - 1
@@ -788,6 +795,9 @@ def search_run(
                 cache[CACHE_ROWS + k] = parent_circles[CACHE_ROWS + k]
             cache[0] = 0.0
             cache[5] = 1.0
+            cache[CACHE_LB] = 0.0
+            cache[CACHE_QC] = c
+            cache[CACHE_QS] = s
             for j in range(n_samples):
                 lx = prim_samples[i, j, 0]
                 ly = prim_samples[i, j, 1]
@@ -796,9 +806,11 @@ def search_run(
                 pyaw = yaw + prim_samples[i, j, 2]
                 # The pose, and the motion to it (a corner can sweep past a vertex between
                 # two samples).
+                pc = math.cos(pyaw)
+                ps = math.sin(pyaw)
                 while True:
-                    code = step_free(qx, qy, qyaw, px, py, pyaw, ccfg, offsets,
-                                     hit_distance, distance, geo, gidx, cache)
+                    code = step_free_cs(qx, qy, qyaw, px, py, pyaw, pc, ps, ccfg, offsets,
+                                        hit_distance, distance, geo, gidx, cache)
                     if code != NEED_TILE:
                         break
                     compute_tile(distance, int(cache[CACHE_TILE]))
