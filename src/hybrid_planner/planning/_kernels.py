@@ -361,12 +361,12 @@ def pose_free(x: float, y: float, yaw: float, ccfg: np.ndarray, offsets: np.ndar
     A circle in a tile not computed yet gives ``NEED_TILE`` (its index in
     ``cache[CACHE_TILE]``): the caller computes it (``_field.compute_tile``) and asks again,
     which repeats the same steps."""
-    return _pose_free_cs(x, y, math.cos(yaw), math.sin(yaw), ccfg, offsets, hit_distance,
+    return pose_free_cs(x, y, math.cos(yaw), math.sin(yaw), ccfg, offsets, hit_distance,
                          distance, geo, gidx, cache)
 
 
 @_jit_bare
-def _pose_free_cs(x: float, y: float, c: float, s: float, ccfg: np.ndarray,
+def pose_free_cs(x: float, y: float, c: float, s: float, ccfg: np.ndarray,
                   offsets: np.ndarray, hit_distance: np.ndarray, distance: Any,
                   geo: np.ndarray, gidx: np.ndarray, cache: np.ndarray) -> int:
     """``pose_free`` of the heading whose cosine and sine are (c, s)."""
@@ -429,18 +429,6 @@ def begin_chain(x: float, y: float, yaw: float, ccfg: np.ndarray, offsets: np.nd
 
 
 @_jit_bare
-def start_chain(yaw: float, cache: np.ndarray, n_circles: int) -> None:
-    """The pose (heading ``yaw``) just checked by ``pose_free`` starts a chain of motions."""
-    for i in range(n_circles):
-        cache[CACHE_ROWS + i] = cache[CACHE_ROWS + n_circles + i]
-    cache[0] = 0.0
-    cache[5] = 1.0
-    cache[CACHE_LB] = 0.0
-    cache[CACHE_QC] = math.cos(yaw)
-    cache[CACHE_QS] = math.sin(yaw)
-
-
-@_jit_bare
 def step_free(qx: float, qy: float, qyaw: float, px: float, py: float, pyaw: float,
               ccfg: np.ndarray, offsets: np.ndarray, hit_distance: np.ndarray,
               distance: Any, geo: np.ndarray, gidx: np.ndarray,
@@ -459,13 +447,24 @@ def step_free_cs(qx: float, qy: float, qyaw: float, px: float, py: float, pyaw: 
                  hit_distance: np.ndarray, distance: Any, geo: np.ndarray, gidx: np.ndarray,
                  cache: np.ndarray) -> int:
     """``step_free`` with the cosine and sine (pc, ps) of p's heading given."""
-    code = _pose_free_cs(px, py, pc, ps, ccfg, offsets, hit_distance, distance, geo, gidx, cache)
+    code = pose_free_cs(px, py, pc, ps, ccfg, offsets, hit_distance, distance, geo, gidx, cache)
     if code != FREE:
         return code
+    if _motion_step(qx, qy, qyaw, px, py, pyaw, pc, ps, ccfg, offsets, geo, gidx, cache):
+        return FREE
+    return HIT
+
+
+@_jit_bare
+def _motion_step(qx: float, qy: float, qyaw: float, px: float, py: float, pyaw: float,
+                 pc: float, ps: float, ccfg: np.ndarray, offsets: np.ndarray, geo: np.ndarray,
+                 gidx: np.ndarray, cache: np.ndarray) -> bool:
+    """The motion from the chain's last pose q to the free pose p (its circles' distances in
+    ``cache``'s current row): ``interval_free``; p becomes the chain's last."""
     cache[CACHE_LB + 3] = 0.0
     if not _interval_free_cs(qx, qy, qyaw, px, py, pyaw, pc, ps, ccfg, offsets, geo, gidx,
                              cache):
-        return HIT
+        return False
     n = offsets.shape[0]
     for i in range(n):
         cache[CACHE_ROWS + i] = cache[CACHE_ROWS + n + i]
@@ -475,7 +474,56 @@ def step_free_cs(qx: float, qy: float, qyaw: float, px: float, py: float, pyaw: 
     cache[CACHE_LB + 2] = cache[CACHE_LB + 5]
     cache[CACHE_QC] = pc
     cache[CACHE_QS] = ps
-    return FREE
+    return True
+
+
+# A chain checked poses first (every pose, stopping at the first that collides), then the
+# motions between them: the same verdict as pose and motion in turn (both must pass), but a
+# chain that ends in a colliding pose, as most rejected ones do beside a road boundary, no
+# longer pays for the motions before it. Rows of the buffer (new_chain_buffer): x, y, yaw,
+# cos and sine of the heading, then the circles' distances (row 0: the chain's start).
+_B_C = 3
+_B_S = 4
+_B_D = 5
+
+
+@_jit
+def new_chain_buffer(n_poses: int, n_circles: int) -> np.ndarray:
+    return np.empty((n_poses, _B_D + n_circles))
+
+
+@_jit_bare
+def buffer_pose(buf: np.ndarray, j: int, x: float, y: float, yaw: float, c: float, s: float,
+                cache: np.ndarray, row: int, n_circles: int) -> None:
+    """Row j of ``buf``: a free pose, the cosine and sine of its heading and its circles'
+    distances from ``cache`` (``row``: ``CACHE_ROWS`` for a chain start of ``begin_chain``,
+    ``CACHE_ROWS + n_circles`` for a pose just checked by ``pose_free_cs``)."""
+    buf[j, 0], buf[j, 1], buf[j, 2], buf[j, _B_C], buf[j, _B_S] = x, y, yaw, c, s
+    for i in range(n_circles):
+        buf[j, _B_D + i] = cache[row + i]
+
+
+@_jit_bare
+def motions_free(buf: np.ndarray, k: int, ccfg: np.ndarray, offsets: np.ndarray,
+                 geo: np.ndarray, gidx: np.ndarray, cache: np.ndarray) -> bool:
+    """Whether the motions from row 0 of ``buf`` through rows 1 .. k - 1 (free poses,
+    ``buffer_pose``) are free (``interval_free`` in turn)."""
+    n = offsets.shape[0]
+    for i in range(n):
+        cache[CACHE_ROWS + i] = buf[0, _B_D + i]
+    cache[0] = 0.0
+    cache[5] = 1.0
+    cache[CACHE_LB] = 0.0
+    cache[CACHE_QC] = buf[0, _B_C]
+    cache[CACHE_QS] = buf[0, _B_S]
+    for j in range(1, k):
+        for i in range(n):
+            cache[CACHE_ROWS + n + i] = buf[j, _B_D + i]
+        if not _motion_step(buf[j - 1, 0], buf[j - 1, 1], buf[j - 1, 2], buf[j, 0], buf[j, 1],
+                            buf[j, 2], buf[j, _B_C], buf[j, _B_S], ccfg, offsets, geo, gidx,
+                            cache):
+            return False
+    return True
 
 
 @_jit
@@ -485,27 +533,23 @@ def motion_free(poses: np.ndarray, ccfg: np.ndarray, offsets: np.ndarray,
     between consecutive poses along the arc through them (``interval_free``)."""
     if poses.shape[0] == 0:
         return True
-    cache = new_chain_cache(offsets.shape[0])
-    while True:
-        code = pose_free(poses[0, 0], poses[0, 1], poses[0, 2], ccfg, offsets, hit_distance,
-                         distance, geo, gidx, cache)
-        if code != NEED_TILE:
-            break
-        compute_tile(distance, int(cache[CACHE_TILE]))
-    if code == HIT:
-        return False
-    start_chain(poses[0, 2], cache, offsets.shape[0])
-    for i in range(1, poses.shape[0]):
+    n = offsets.shape[0]
+    cache = new_chain_cache(n)
+    buf = new_chain_buffer(poses.shape[0], n)
+    for i in range(poses.shape[0]):
+        c = math.cos(poses[i, 2])
+        s = math.sin(poses[i, 2])
         while True:
-            code = step_free(poses[i - 1, 0], poses[i - 1, 1], poses[i - 1, 2], poses[i, 0],
-                             poses[i, 1], poses[i, 2], ccfg, offsets, hit_distance, distance,
-                             geo, gidx, cache)
+            code = pose_free_cs(poses[i, 0], poses[i, 1], c, s, ccfg, offsets, hit_distance,
+                                distance, geo, gidx, cache)
             if code != NEED_TILE:
                 break
             compute_tile(distance, int(cache[CACHE_TILE]))
         if code == HIT:
             return False
-    return True
+        buffer_pose(buf, i, poses[i, 0], poses[i, 1], poses[i, 2], c, s, cache,
+                    CACHE_ROWS + n, n)
+    return motions_free(buf, poses.shape[0], ccfg, offsets, geo, gidx, cache)
 
 
 # --- between two checked poses: the swept motion (conservative advancement) ---

@@ -27,9 +27,6 @@ import numpy as np
 
 from ._field import compute_tile, holo_value
 from ._kernels import (
-    CACHE_LB,
-    CACHE_QC,
-    CACHE_QS,
     CACHE_ROWS,
     CACHE_TILE,
     HIT,
@@ -37,8 +34,11 @@ from ._kernels import (
     _jit,
     _jit_bare,
     begin_chain,
+    buffer_pose,
+    motions_free,
+    new_chain_buffer,
     new_chain_cache,
-    step_free_cs,
+    pose_free_cs,
 )
 
 # numba's disk cache of this file's kernels holds the _field code they call (and its TILE)
@@ -47,9 +47,10 @@ from ._kernels import (
 # integer envelope; bucket-queue flood);
 # the same for
 # _kernels.py:
-# _kernels revision 6 (bare checks, NEED_TILE; cheap rejections before square roots; cos,
+# _kernels revision 7 (bare checks, NEED_TILE; cheap rejections before square roots; cos,
 # sin once per pose; one root per rectangle-segment distance; remainders only out of range;
-# geometry in two flat arrays; the obstacles' box)
+# geometry in two flat arrays; the obstacles' box; lower bounds of the clearances; chains
+# checked poses first)
 
 _TWO_PI = 2.0 * math.pi
 _PI = math.pi
@@ -483,10 +484,18 @@ def curve_free(x: float, y: float, yaw: float, word: np.ndarray, n: int, radius:
     (x, y, yaw) is free, sampled exactly like ``CurvePath.sample`` (every segment in
     ceil(|length| / step) equal steps), the motion between samples included, stopping at the
     first collision."""
-    qx, qy, qyaw = x, y, yaw  # the pose before the next sample
-    cache = new_chain_cache(offsets.shape[0])
+    n_circles = offsets.shape[0]
+    cache = new_chain_cache(n_circles)
+    total = 1  # the start, then every sample
+    for seg in range(n):
+        if abs(word[seg, 1]) >= 1e-12:
+            total += max(1, math.ceil(abs(word[seg, 1]) / step - 1e-9))
+    buf = new_chain_buffer(total, n_circles)
     while not begin_chain(x, y, yaw, ccfg, offsets, distance, cache):
         compute_tile(distance, int(cache[CACHE_TILE]))
+    buffer_pose(buf, 0, x, y, yaw, math.cos(yaw), math.sin(yaw), cache, CACHE_ROWS, n_circles)
+    j = 1
+    # Every sample pose first (stopping at the first that collides), then the motions.
     for seg in range(n):
         length = word[seg, 1]
         if abs(length) < 1e-12:
@@ -508,14 +517,15 @@ def curve_free(x: float, y: float, yaw: float, word: np.ndarray, n: int, radius:
                 px = x + (ps - math.sin(yaw)) / kappa
                 py = y - (pc - math.cos(yaw)) / kappa
             while True:
-                code = step_free_cs(qx, qy, qyaw, px, py, pyaw, pc, ps, ccfg, offsets,
-                                    hit_distance, distance, geo, gidx, cache)
+                code = pose_free_cs(px, py, pc, ps, ccfg, offsets, hit_distance, distance, geo,
+                                    gidx, cache)
                 if code != NEED_TILE:
                     break
                 compute_tile(distance, int(cache[CACHE_TILE]))
             if code == HIT:
                 return False
-            qx, qy, qyaw = px, py, pyaw
+            buffer_pose(buf, j, px, py, pyaw, pc, ps, cache, CACHE_ROWS + n_circles, n_circles)
+            j += 1
         # The next segment starts from this one's exact end.
         if abs(kappa) < 1e-12:
             x, y = x + length * math.cos(yaw), y + length * math.sin(yaw)
@@ -524,7 +534,7 @@ def curve_free(x: float, y: float, yaw: float, word: np.ndarray, n: int, radius:
             x = x + (math.sin(nyaw) - math.sin(yaw)) / kappa
             y = y - (math.cos(nyaw) - math.cos(yaw)) / kappa
             yaw = nyaw
-    return True
+    return motions_free(buf, j, ccfg, offsets, geo, gidx, cache)
 
 
 # --- the search ---
@@ -693,8 +703,8 @@ def search_run(
     cap = nodes.shape[0]
     steps = 0
     n_circles = offsets.shape[0]
-    cache = new_chain_cache(n_circles)  # step_free's state along one primitive
-    parent_circles = new_chain_cache(n_circles)
+    cache = new_chain_cache(n_circles)  # the checks' state along one primitive
+    buf = new_chain_buffer(n_samples + 1, n_circles)  # the node, then the primitive's poses
     while True:
         node = st[T_PENDING]
         if node < 0:
@@ -768,8 +778,9 @@ def search_run(
         c = math.cos(yaw)
         s = math.sin(yaw)
         p_parent = links[node, 1]
-        while not begin_chain(x, y, yaw, ccfg, offsets, distance, parent_circles):
-            compute_tile(distance, int(parent_circles[CACHE_TILE]))
+        while not begin_chain(x, y, yaw, ccfg, offsets, distance, cache):
+            compute_tile(distance, int(cache[CACHE_TILE]))
+        buffer_pose(buf, 0, x, y, yaw, c, s, cache, CACHE_ROWS, n_circles)
         dir_parent = prim_dir[p_parent] if p_parent >= 0 else 0
         steer_parent = prim_steer[p_parent] if p_parent >= 0 else 0.0
         for i in range(n_prims):
@@ -790,35 +801,29 @@ def search_run(
             if hkeys[slot] == nk and g >= hg[slot]:
                 continue
             ok = True
-            qx, qy, qyaw = x, y, yaw
-            for k in range(n_circles):  # the chain starts at the node
-                cache[CACHE_ROWS + k] = parent_circles[CACHE_ROWS + k]
-            cache[0] = 0.0
-            cache[5] = 1.0
-            cache[CACHE_LB] = 0.0
-            cache[CACHE_QC] = c
-            cache[CACHE_QS] = s
             for j in range(n_samples):
                 lx = prim_samples[i, j, 0]
                 ly = prim_samples[i, j, 1]
                 px = x + c * lx - s * ly
                 py = y + s * lx + c * ly
                 pyaw = yaw + prim_samples[i, j, 2]
-                # The pose, and the motion to it (a corner can sweep past a vertex between
-                # two samples).
                 pc = math.cos(pyaw)
                 ps = math.sin(pyaw)
                 while True:
-                    code = step_free_cs(qx, qy, qyaw, px, py, pyaw, pc, ps, ccfg, offsets,
-                                        hit_distance, distance, geo, gidx, cache)
+                    code = pose_free_cs(px, py, pc, ps, ccfg, offsets, hit_distance, distance,
+                                        geo, gidx, cache)
                     if code != NEED_TILE:
                         break
                     compute_tile(distance, int(cache[CACHE_TILE]))
                 if code == HIT:
                     ok = False
                     break
-                qx, qy, qyaw = px, py, pyaw
-            if not ok:
+                buffer_pose(buf, j + 1, px, py, pyaw, pc, ps, cache, CACHE_ROWS + n_circles,
+                            n_circles)
+            # Every pose first, then the motions between them (a corner can sweep past a
+            # vertex between two samples): the same verdict, the motions only where it is
+            # still open.
+            if not ok or not motions_free(buf, n_samples + 1, ccfg, offsets, geo, gidx, cache):
                 continue
             hn_ = _heuristic(nx_, ny_, nyaw, scfg, reverse, hdist)
             if hn_ == math.inf:

@@ -32,9 +32,10 @@ from .collision import FootprintChecker
 from .curves import CurvePath
 
 # numba's disk cache of this file's kernels holds the _kernels code they call but checks only
-# this file: _kernels revision 6 (cheap rejections before square roots; cos, sin once per
+# this file: _kernels revision 7 (cheap rejections before square roots; cos, sin once per
 # pose; one root per rectangle-segment distance; remainders only out of range; geometry in
-# two flat arrays; the obstacles' box); _field revision 7 (holonomic neighbours tested
+# two flat arrays; the obstacles' box; lower bounds of the clearances; chains checked poses
+# first); _field revision 7 (holonomic neighbours tested
 # inline; rows swept; integer envelope; rows straight into the tiles; bucket-queue flood)
 
 _STEP_M = 0.02  # grid step along and across the pocket pose (m)
