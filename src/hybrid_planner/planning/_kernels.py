@@ -618,6 +618,22 @@ def _point_box_sq(cx: float, cy: float, c: float, s: float, hl: float, hw: float
 
 
 @_jit_bare
+def _bare_box(x: float, y: float, c: float, s: float, ccfg: np.ndarray
+              ) -> tuple[float, float, float, float, float, float]:
+    """The bare footprint of a rear-axle pose (heading cosine and sine c, s): its centre,
+    half length and width, and the half extents of its bounding box."""
+    length = ccfg[C_LENGTH]
+    shift = 0.5 * length - ccfg[C_REAR]
+    cx = x + shift * c
+    cy = y + shift * s
+    hl = 0.5 * length
+    hw = 0.5 * ccfg[C_WIDTH]
+    ex = abs(c) * hl + abs(s) * hw
+    ey = abs(s) * hl + abs(c) * hw
+    return cx, cy, hl, hw, ex, ey
+
+
+@_jit_bare
 def _clearance_bounds(x: float, y: float, c: float, s: float, ccfg: np.ndarray,
                       geo: np.ndarray, gidx: np.ndarray) -> tuple[float, float]:
     """Lower bounds (m) of ``clearances`` (uncapped) of the pose whose heading has cosine
@@ -627,14 +643,7 @@ def _clearance_bounds(x: float, y: float, c: float, s: float, ccfg: np.ndarray,
     gap between the two bounding boxes; per boundary vertex its larger distance from the
     footprint's two axes' slabs; the gap between the footprint's bounding box and that of
     every obstacle. Each may be negative (then it says nothing)."""
-    length = ccfg[C_LENGTH]
-    shift = 0.5 * length - ccfg[C_REAR]
-    cx = x + shift * c
-    cy = y + shift * s
-    hl = 0.5 * length
-    hw = 0.5 * ccfg[C_WIDTH]
-    ex = abs(c) * hl + abs(s) * hw
-    ey = abs(s) * hl + abs(c) * hw
+    cx, cy, hl, hw, ex, ey = _bare_box(x, y, c, s, ccfg)
     lo_b = min(cx - ex - ccfg[C_X0], ccfg[C_X1] - cx - ex, cy - ey - ccfg[C_Y0],
                ccfg[C_Y1] - cy - ey)
     os_ = gidx[G_OBSEG]
@@ -673,14 +682,7 @@ def _clearances_cs(x: float, y: float, c: float, s: float, ccfg: np.ndarray,
                    geo: np.ndarray, gidx: np.ndarray, cap_obs: float,
                    cap_bnd: float) -> tuple[float, float]:
     """``clearances`` of the heading whose cosine and sine are (c, s)."""
-    length = ccfg[C_LENGTH]
-    shift = 0.5 * length - ccfg[C_REAR]
-    cx = x + shift * c
-    cy = y + shift * s
-    hl = 0.5 * length
-    hw = 0.5 * ccfg[C_WIDTH]
-    ex = abs(c) * hl + abs(s) * hw
-    ey = abs(s) * hl + abs(c) * hw
+    cx, cy, hl, hw, ex, ey = _bare_box(x, y, c, s, ccfg)
     # The bounds: each corner's distance to the four sides (negative outside).
     d_bnd = cap_bnd
     for k in range(4):
