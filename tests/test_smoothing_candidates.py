@@ -274,3 +274,84 @@ def test_compiled_set_up_gives_numpys_values(seed: int, n: int, x0: float, y0: f
     want[:, :, 0] = (x0 + np.arange(nx) * cell)[None, :]
     want[:, :, 1] = (y0 + np.arange(ny) * cell)[:, None]
     assert _grid_nodes(x0, y0, cell, nx, ny).tobytes() == want.tobytes()
+
+
+def _python_cost(pts: np.ndarray, rho: np.ndarray, d_obs: np.ndarray, grid: np.ndarray,
+                 w: np.ndarray) -> tuple[float, np.ndarray]:
+    """J of eq. 9 and its gradient in plain Python, every turn through atan2 (the compiled
+    cost skips atan2 where a bound proves the curvature term zero)."""
+    n = len(pts)
+    ox, oy, cell = grid[:3]
+    wp, wo, wk, ws, d_max, k_target = w
+    grad = np.zeros_like(pts)
+    cost = 0.0
+    ny, nx = rho.shape
+    for i in range(n):
+        fx, fy = (pts[i, 0] - ox) / cell, (pts[i, 1] - oy) / cell
+        ix, iy = min(max(math.floor(fx), 0), nx - 2), min(max(math.floor(fy), 0), ny - 2)
+        tx, ty = min(max(fx - ix, 0.0), 1.0), min(max(fy - iy, 0.0), 1.0)
+        for g in (rho, d_obs):
+            g00, g10, g01, g11 = g[iy, ix], g[iy, ix + 1], g[iy + 1, ix], g[iy + 1, ix + 1]
+            v = (g00 * (1 - tx) * (1 - ty) + g10 * tx * (1 - ty) + g01 * (1 - tx) * ty
+                 + g11 * tx * ty)
+            gx = ((g10 - g00) * (1 - ty) + (g11 - g01) * ty) / cell
+            gy = ((g01 - g00) * (1 - tx) + (g11 - g10) * tx) / cell
+            if g is rho:
+                cost += wp * v
+                grad[i] += (wp * gx, wp * gy)
+            elif d_max - v > 0.0:
+                short = d_max - v
+                cost += wo * short * short
+                grad[i] -= (2.0 * wo * short * gx, 2.0 * wo * short * gy)
+    for i in range(1, n - 1):
+        ux, uy = pts[i] - pts[i - 1]
+        vx, vy = pts[i + 1] - pts[i]
+        sx, sy = vx - ux, vy - uy
+        cost += ws * (sx * sx + sy * sy)
+        grad[i - 1] += (2.0 * ws * sx, 2.0 * ws * sy)
+        grad[i] -= (4.0 * ws * sx, 4.0 * ws * sy)
+        grad[i + 1] += (2.0 * ws * sx, 2.0 * ws * sy)
+        nu = max(float(np.hypot(ux, uy)), 1e-9)  # libm's hypot, as numba (not CPython's)
+        nv = max(float(np.hypot(vx, vy)), 1e-9)
+        cross, dot = ux * vy - uy * vx, ux * vx + uy * vy
+        theta = math.atan2(cross, dot)
+        excess = abs(theta) / nu - k_target
+        if excess > 0.0:
+            cost += wk * excess * excess
+            denom = (nu * nv) * (nu * nv)  # numba's ** 2 and ** 3: products
+            dtu = ((dot * vy - cross * vx) / denom, (-dot * vx - cross * vy) / denom)
+            dtv = ((-dot * uy - cross * ux) / denom, (dot * ux - cross * uy) / denom)
+            sign = 1.0 if theta > 0 else (-1.0 if theta < 0 else 0.0)
+            a = abs(theta) / (nu * (nu * nu))
+            dku = (sign * dtu[0] / nu - a * ux, sign * dtu[1] / nu - a * uy)
+            dkv = (sign * dtv[0] / nu, sign * dtv[1] / nu)
+            c2 = 2.0 * wk * excess
+            grad[i - 1] -= (c2 * dku[0], c2 * dku[1])
+            grad[i] += (c2 * (dku[0] - dkv[0]), c2 * (dku[1] - dkv[1]))
+            grad[i + 1] += (c2 * dkv[0], c2 * dkv[1])
+    grad[:2] = 0.0
+    grad[n - 2:] = 0.0
+    return cost, grad
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.integers(0, 2**31 - 1), st.integers(3, 40), st.sampled_from([0.05, 0.3, 0.45, 2.0]),
+       st.sampled_from([0.0, 0.05, 0.5, 2.0]), st.sampled_from([1e-4, 0.02, 0.3]))
+def test_cost_skips_atan2_only_where_the_curvature_term_is_zero(
+        seed: int, n: int, kappa_target: float, turn: float, step: float) -> None:
+    """The compiled J and gradient are the plain formulas' bits on polylines whose turns
+    run from straight to sharp (some just under and over the target), steps down to 0.1 mm."""
+    rng = np.random.default_rng(seed)
+    heading = np.cumsum(rng.normal(0.0, turn * step, n)) + rng.uniform(-3, 3)
+    if rng.random() < 0.3:  # turns of exactly the target curvature, within round-off
+        heading = np.arange(n) * kappa_target * step * rng.choice([0.99, 1.0, 1.01])
+    lengths = step * rng.uniform(0.5, 1.5, n)
+    pts = np.cumsum(np.column_stack([lengths * np.cos(heading), lengths * np.sin(heading)]),
+                    axis=0) + 2.0
+    rho, d_obs, grid = _fields(rng, pts)
+    w = np.array([1.0, 1.0, 1.0, 1.0, 1.0, kappa_target])
+    grad = np.zeros_like(pts)
+    cost = _cost_and_gradient(pts, grad, rho, d_obs, _NO_COLUMNS, grid, w)
+    want_cost, want_grad = _python_cost(pts, rho, d_obs, grid, w)
+    assert cost == want_cost or (math.isnan(cost) and math.isnan(want_cost))
+    assert grad.tobytes() == want_grad.tobytes()

@@ -35,9 +35,9 @@ from .consistency import _wrap1 as _wrap_angle
 from .params import PlannerParams
 
 # numba's disk cache of this file's kernels holds the _field code they call but checks only
-# this file: _field revision 7 (holonomic neighbours tested inline; rows swept; integer
-# envelope; rows straight into the tiles; bucket-queue flood); consistency revision 1
-# (_wrap1's remainder only out of range)
+# this file: _field revision 8 (holonomic neighbours tested inline; rows swept; integer
+# envelope; rows straight into the tiles; bucket-queue flood; branchless int32 column pass);
+# consistency revision 2 (_wrap1's remainder only out of range; _arc per pair of poses)
 
 
 class VoronoiField:
@@ -176,23 +176,26 @@ def feature_transform(sites: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     a b c > 0``), and each cell takes the first hull site at least as near as the next one.
     Needs at least one site."""
     h, w = sites.shape
-    fr = np.full((h, w), -1, dtype=np.int64)
+    fr = np.empty((h, w), dtype=np.int64)
     fc = np.zeros((h, w), dtype=np.int64)
-    for j in range(w):  # down each column: the nearest site above and below
-        above = -1
-        for i in range(h):
+    last = np.full(w, -1, dtype=np.int64)
+    for i in range(h):  # down each column, swept row by row: the nearest site at or above
+        for j in range(w):
             if sites[i, j]:
-                above = i
-            fr[i, j] = above
-        below = -1
-        for i in range(h - 1, -1, -1):
+                last[j] = i
+            fr[i, j] = last[j]
+    last[:] = -1
+    for i in range(h - 1, -1, -1):  # and at or below: the nearer (of two equally near, above)
+        for j in range(w):
             if sites[i, j]:
-                below = i
+                last[j] = i
+            below = last[j]
             if below >= 0 and (fr[i, j] < 0 or below - i < i - fr[i, j]):
                 fr[i, j] = below
-            if fr[i, j] >= 0:
-                fc[i, j] = j
+    # A column's site lies in that column (fc[i, j] = j wherever fr[i, j] >= 0): the hull
+    # keeps each site's column and its row offset.
     hull = np.empty(w, dtype=np.int64)
+    hoff = np.empty(w, dtype=np.int64)
     row_r = np.empty(w, dtype=np.int64)
     row_c = np.empty(w, dtype=np.int64)
     for i in range(h):  # then along each row
@@ -200,42 +203,38 @@ def feature_transform(sites: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         for j in range(w):
             if fr[i, j] < 0:
                 continue
-            off = float(fr[i, j] - i)
-            w_r = off * off
-            along = float(fc[i, j])
+            off = fr[i, j] - i
+            w_r = float(off * off)
+            along = float(j)
             while top >= 1:
-                p1 = hull[top]
-                p2 = hull[top - 1]
-                f1 = float(fc[i, p1])
-                a = f1 - float(fc[i, p2])
+                f1 = float(hull[top])
+                a = f1 - float(hull[top - 1])
                 b = along - f1
                 c = a + b
-                tu = float(fr[i, p2] - i)
-                tv = float(fr[i, p1] - i)
+                tu = float(hoff[top - 1])
+                tv = float(hoff[top])
                 if c * (tv * tv) - b * (tu * tu) - a * w_r - a * b * c <= 0.0:
                     break
                 top -= 1
             top += 1
             hull[top] = j
+            hoff[top] = off
         if top < 0:
             continue
         k = 0
         for j in range(w):
-            p = hull[k]
-            t0 = float(fr[i, p] - i)
-            t1 = float(fc[i, p] - j)
+            t0 = float(hoff[k])
+            t1 = float(hull[k] - j)
             best = t0 * t0 + t1 * t1
             while k < top:
-                q = hull[k + 1]
-                u0 = float(fr[i, q] - i)
-                u1 = float(fc[i, q] - j)
+                u0 = float(hoff[k + 1])
+                u1 = float(hull[k + 1] - j)
                 nxt = u0 * u0 + u1 * u1
                 if best <= nxt:
                     break
                 best = nxt
                 k += 1
-            p = hull[k]
-            row_r[j], row_c[j] = fr[i, p], fc[i, p]
+            row_r[j], row_c[j] = hoff[k] + i, hull[k]
         for j in range(w):
             fr[i, j], fc[i, j] = row_r[j], row_c[j]
     return fr, fc
@@ -245,6 +244,7 @@ def feature_transform(sites: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 # two obstacles (no edge: d_V = 1e6 everywhere), edges found, two obstacles without an edge
 # cell between them (scipy's field instead), and a grid given whole (nothing to fill).
 _VOR_NONE, _VOR_EDGES, _VOR_SCIPY, _VOR_FILLED = 0, 1, 2, 3
+_QUARTER_PI_SQ = 0.25 * math.pi * math.pi  # (pi / 2)^2
 
 
 @_jit
@@ -263,12 +263,16 @@ def _voronoi_edges(d_obs: np.ndarray, occupied_below: float) -> tuple[np.ndarray
     if count < 2:
         return edge, _VOR_NONE
     fr, fc = feature_transform(occupied)
+    near = np.empty((h, w), dtype=np.int64)  # the nearest obstacle's label
+    for i in range(h):
+        for j in range(w):
+            near[i, j] = labels[fr[i, j], fc[i, j]]
     any_edge = False
     for i in range(h):
         for j in range(w):
-            here = labels[fr[i, j], fc[i, j]]
-            e = j + 1 < w and here != labels[fr[i, j + 1], fc[i, j + 1]]
-            if i + 1 < h and here != labels[fr[i + 1, j], fc[i + 1, j]]:
+            here = near[i, j]
+            e = j + 1 < w and here != near[i, j + 1]
+            if i + 1 < h and here != near[i + 1, j]:
                 e = True
             e = e and not occupied[i, j]
             edge[i, j] = e
@@ -427,6 +431,8 @@ def _cost_and_gradient(pts: np.ndarray, grad: np.ndarray, rho: np.ndarray, d_obs
     cost = 0.0
     ny, nx = rho.shape
     lazy = grid.shape[0] > 3 and grid[3] != _VOR_FILLED
+    skip_turns = k_target > 1e-6
+    k_sq = k_target * k_target
     for i in range(n):
         # Voronoi field and obstacle terms, at every point (both grids share the nodes).
         ix, iy, tx, ty = _bilinear_cell(nx, ny, ox, oy, cell, pts[i, 0], pts[i, 1])
@@ -465,10 +471,19 @@ def _cost_and_gradient(pts: np.ndarray, grad: np.ndarray, rho: np.ndarray, d_obs
             grad[i + 1, 1] += 2.0 * ws * sy
         # Curvature: kappa_i = |turn angle between dx_i and dx_{i+1}| / |dx_i|.
         if wk != 0.0:
-            nu = max(math.hypot(ux, uy), 1e-9)
-            nv = max(math.hypot(vx, vy), 1e-9)
             cross = ux * vy - uy * vx
             dot = ux * vx + uy * vy
+            # A turn of less than 90 deg is at most pi/2 sin|theta| = pi/2 |cross| / (|u| |v|):
+            # where that keeps 1 % below the target (squared: 0.98; steps of 1 mm and more,
+            # round-off far smaller) the term is surely zero, without hypot and atan2.
+            if skip_turns and dot > 0.0:
+                nu2 = ux * ux + uy * uy
+                nv2 = vx * vx + vy * vy
+                if (nu2 > 1e-6 and nv2 > 1e-6 and _QUARTER_PI_SQ * (cross * cross)
+                        <= 0.98 * k_sq * (nu2 * nu2) * nv2):
+                    continue
+            nu = max(math.hypot(ux, uy), 1e-9)
+            nv = max(math.hypot(vx, vy), 1e-9)
             theta = math.atan2(cross, dot)
             excess = abs(theta) / nu - k_target
             if excess > 0.0:
