@@ -14,6 +14,7 @@ from hybrid_planner.geometry import (
     OrientedBox,
     Pose,
     convex_polygons_intersect,
+    convex_polygons_intersect_many,
     footprint_corners,
     points_in_polygon,
     polygon_distance,
@@ -184,3 +185,47 @@ def test_corners_of_floats_have_the_array_paths_bits() -> None:
     # a known answer: a 4 x 2 box at (1, 2) turned by 90 deg, rear-right corner first
     np.testing.assert_allclose(rectangle_corners(1.0, 2.0, 4.0, 2.0, math.pi / 2),
                                [[2.0, 0.0], [2.0, 4.0], [0.0, 4.0], [0.0, 0.0]], atol=1e-12)
+
+
+def _convex(rng: np.random.Generator, n: int) -> np.ndarray:
+    """A random convex polygon of n vertices, counter-clockwise (points on an ellipse)."""
+    t = np.sort(rng.uniform(0.0, 2.0 * math.pi, n))
+    rx, ry, rot = rng.uniform(0.3, 3.0), rng.uniform(0.3, 3.0), rng.uniform(-math.pi, math.pi)
+    x, y = rx * np.cos(t), ry * np.sin(t)
+    c, s = math.cos(rot), math.sin(rot)
+    return np.column_stack([c * x - s * y, s * x + c * y]) + rng.uniform(-4.0, 4.0, 2)
+
+
+def test_convex_polygons_intersect_many_is_every_pair_and_agrees_with_shapely() -> None:
+    rng = np.random.default_rng(11)
+    for n, m in ((4, 4), (3, 6), (5, 4)):
+        a = np.array([_convex(rng, n) for _ in range(30)])
+        b = np.array([_convex(rng, m) for _ in range(7)])
+        got = convex_polygons_intersect_many(a, b)
+        assert got.shape == (30, 7) and got.dtype == bool
+        pairs = [[convex_polygons_intersect(p, q) for q in b] for p in a]
+        assert got.tolist() == pairs
+        shapely = [[Polygon(p).intersects(Polygon(q)) for q in b] for p in a]
+        assert got.tolist() == shapely
+        assert 0 < got.sum() < got.size  # both answers occur
+    assert convex_polygons_intersect_many(np.zeros((0, 4, 2)), b).shape == (0, 7)
+    assert convex_polygons_intersect_many(a, np.zeros((0, 4, 2))).shape == (30, 0)
+
+
+def test_convex_polygons_intersect_many_touching_counts() -> None:
+    unit = rectangle_corners(0.5, 0.5, 1.0, 1.0, 0.0)
+    beside = [unit + np.array(shift) for shift in ((1.0, 0.0), (1.0 + 1e-9, 0.0), (1.0, 1.0))]
+    beside.append(np.array([[1.0, 0.5], [1.5, 0.0], [2.0, 0.5], [1.5, 1.0]]))
+    got = convex_polygons_intersect_many([unit], beside)
+    assert got.tolist() == [[True, False, True, True]]  # an edge, apart, a corner, a vertex
+    assert got.tolist() == [[Polygon(unit).intersects(Polygon(q)) for q in beside]]
+
+
+def test_box_corners_have_rectangle_corners_bits() -> None:
+    rng = np.random.default_rng(12)
+    for _ in range(300):
+        cx, cy, yaw = rng.uniform(-60.0, 60.0), rng.uniform(-60.0, 60.0), rng.uniform(-7, 7)
+        length, width = rng.uniform(0.1, 8.0, 2)
+        box = OrientedBox((float(cx), float(cy)), float(length), float(width), float(yaw))
+        assert _same_bits(box.corners(),
+                          rectangle_corners(np.array([cx]), cy, length, width, yaw)[0])

@@ -328,6 +328,23 @@ def test_a_return_in_front_of_the_other_lane_hides_it() -> None:
     assert _view([], returns=far).visible
 
 
+def test_a_tracked_box_takes_the_places_of_the_other_lane_it_covers() -> None:
+    """Known answer: the wall across the road at x = 7 hides the other lane beyond it; a
+    tracked object's box that covers the lane from there on takes every place a car could
+    stand unseen, and so does one that leaves a gap shorter than a car (2.5 m: a 3 m car
+    there would reach out in front of the wall, its end in view, or into the box); a gap of
+    4.5 m does not. Checked independently with shapely: a 3 m x 1.5 m car on the lane's centre
+    line fits into that gap, behind the wall and clear of the box."""
+    wall = np.column_stack([np.full(41, 7.0), np.linspace(-0.9, 2.95, 41)])
+    assert not _view([], returns=wall).visible
+    assert _view([_static(5, 7.0, 1.0, 40.0, 3.0)], returns=wall).visible
+    assert _view([_static(5, 9.5, 1.0, 40.0, 3.0)], returns=wall).visible
+    gap = _static(5, 11.5, 1.0, 40.0, 3.0)
+    assert not _view([gap], returns=wall).visible
+    car = box(7.8, 1.25, 10.8, 2.75)
+    assert not car.intersects(Polygon(gap.box.corners())) and car.bounds[0] > 7.0
+
+
 # the obstacle the detour passes (x 10..12.5) and a van close ahead of the ego in its lane
 VAN = (6.0, -0.9, 12.5, 0.9)
 

@@ -347,6 +347,30 @@ def convex_polygons_intersect(a: ArrayLike, b: ArrayLike) -> bool:
     return True
 
 
+def convex_polygons_intersect_many(a: ArrayLike, b: ArrayLike) -> NDArray[np.bool_]:
+    """(K, M) :func:`convex_polygons_intersect` of every polygon of ``a`` (K, n, 2) with every
+    polygon of ``b`` (M, m, 2), vectorised: the same separating-axis test (each polygon's edge
+    normals, touching counts as intersecting, the same 1e-12 slack)."""
+    pa = np.asarray(a, dtype=float)
+    pb = np.asarray(b, dtype=float)
+    if len(pa) == 0 or len(pb) == 0:
+        return np.zeros((len(pa), len(pb)), dtype=bool)
+    return ~(_separated_by_normals(pa, pb) | _separated_by_normals(pb, pa).T)
+
+
+def _separated_by_normals(p: FloatArray, q: FloatArray) -> NDArray[np.bool_]:
+    """(P, Q) whether an edge normal of polygon i of ``p`` (P, n, 2) separates it from
+    polygon j of ``q`` (Q, m, 2)."""
+    edges = np.concatenate([p[:, 1:], p[:, :1]], axis=1) - p
+    normals = edges[..., ::-1] * np.array([-1.0, 1.0])  # (-ey, ex)
+    own = np.matmul(normals, p.transpose(0, 2, 1))  # (P, axis, vertex)
+    other = np.matmul(normals.reshape(-1, 2), q.reshape(-1, 2).T).reshape(
+        p.shape[0], p.shape[1], q.shape[0], q.shape[1])  # (P, axis, Q, vertex)
+    own_lo, own_hi = own.min(axis=2)[..., None], own.max(axis=2)[..., None]
+    apart = (own_hi < other.min(axis=3) - 1e-12) | (other.max(axis=3) < own_lo - 1e-12)
+    return np.asarray(apart.any(axis=1))
+
+
 def polygon_distance(a: ArrayLike, b: ArrayLike) -> float:
     """Euclidean distance between two closed polygons (0 when they touch or overlap)."""
     pa = np.asarray(a, dtype=float).reshape(-1, 2)

@@ -36,7 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..control import TrackPath
-from ..geometry import FloatArray, Pose
+from ..geometry import FloatArray, Pose, convex_polygons_intersect_many, rectangle_corners
 from ..perception import Track
 from ..vehicle import VehicleGeometry
 from .behaviour import LaneView
@@ -239,7 +239,7 @@ def _following(reference: TrackPath, rear_s: float, half_lane_m: float,
     nor to back out of the other lane towards it."""
     if not tracks:
         return []
-    pts = _track_corners(tracks).reshape(-1, 2)
+    pts = np.array([tr.box.corners() for tr in tracks]).reshape(-1, 2)
     s_c, dist = reference.project_points(pts)
     # behind the reference's start (where the ego set off; a follower is there): the
     # offset from its first segment continued backwards
@@ -311,41 +311,6 @@ def _meets(exposed: FloatArray, t_at: FloatArray, geom: VehicleGeometry,
     return meets, meets and standing
 
 
-def _box_corners(centre: FloatArray, yaw: FloatArray, length: float | FloatArray,
-                 width: float | FloatArray) -> FloatArray:
-    """(K, 4, 2) corners (counter-clockwise) of boxes centred at (K, 2) ``centre``."""
-    u = 0.5 * np.asarray(length, dtype=float).reshape(-1, 1) * np.array([-1.0, 1.0, 1.0, -1.0])
-    v = 0.5 * np.asarray(width, dtype=float).reshape(-1, 1) * np.array([-1.0, -1.0, 1.0, 1.0])
-    c, s = np.cos(yaw)[:, None], np.sin(yaw)[:, None]
-    return np.stack([centre[:, 0:1] + c * u - s * v, centre[:, 1:2] + s * u + c * v], axis=2)
-
-
-def _track_corners(tracks: Sequence[Track]) -> FloatArray:
-    """(K, 4, 2) corners of the tracks' boxes."""
-    boxes = [tr.box for tr in tracks]
-    return _box_corners(np.asarray([b.center for b in boxes], dtype=float).reshape(-1, 2),
-                        np.asarray([b.yaw for b in boxes], dtype=float),
-                        np.asarray([b.length for b in boxes], dtype=float),
-                        np.asarray([b.width for b in boxes], dtype=float))
-
-
-def _overlap(a: FloatArray, b: FloatArray) -> np.ndarray:
-    """(K,) whether box k of ``a`` (K, 4, 2) overlaps any box of ``b`` (M, 4, 2): no
-    separating axis among the edge normals of either box."""
-    if len(a) == 0 or len(b) == 0:
-        return np.zeros(len(a), dtype=bool)
-    axes = np.concatenate([
-        np.broadcast_to((a[:, 1] - a[:, 0])[:, None], (len(a), len(b), 2)),
-        np.broadcast_to((a[:, 3] - a[:, 0])[:, None], (len(a), len(b), 2)),
-        np.broadcast_to((b[:, 1] - b[:, 0])[None], (len(a), len(b), 2)),
-        np.broadcast_to((b[:, 3] - b[:, 0])[None], (len(a), len(b), 2))], axis=2
-    ).reshape(len(a), len(b), 4, 2)  # (K, M, axis, xy)
-    pa = np.einsum("kmxd,kcd->kmxc", axes, a)  # a's corners on each axis
-    pb = np.einsum("kmxd,mcd->kmxc", axes, b)
-    apart = (pa.max(axis=3) < pb.min(axis=3)) | (pb.max(axis=3) < pa.min(axis=3))
-    return np.asarray((~apart.any(axis=2)).any(axis=1))
-
-
 @functools.lru_cache(maxsize=8)
 def _outline(length: float, width: float, step: float) -> tuple[FloatArray, FloatArray,
                                                                FloatArray]:
@@ -398,9 +363,11 @@ def _visible(exposed: FloatArray, reference: TrackPath, half_lane_m: float, expo
     yaw = np.interp(ss, reference.s, np.unwrap(reference.yaw))
     normal = np.stack([-np.sin(yaw), np.cos(yaw)], axis=1)
     centre = pts + side * 2.0 * half_lane_m * normal
-    cand = _box_corners(centre, yaw, p.unseen_length_m, p.unseen_width_m)
     if tracks:
-        keep = ~_overlap(cand, _track_corners(tracks))
+        cand = rectangle_corners(centre[:, 0], centre[:, 1], p.unseen_length_m,
+                                 p.unseen_width_m, yaw)
+        taken = convex_polygons_intersect_many(cand, [tr.box.corners() for tr in tracks])
+        keep = ~taken.any(axis=1)
         centre, yaw = centre[keep], yaw[keep]
     if len(centre) == 0:
         return True
