@@ -200,3 +200,56 @@ def test_poses_first_pivots_give_the_stepwise_verdict(
     checker = _checker(problem)
     poses = np.array([[x, y, yaw + k * turn / steps] for k in range(steps + 1)])
     assert checker.motion_free(poses) == _stepwise_free(checker, poses)
+
+
+@settings(max_examples=400, deadline=None)
+@given(problem=_roads(), x=st.floats(-1.0, 21.0), y=st.floats(0.5, 9.5),
+       yaw=st.floats(-4.0, 4.0))
+def test_exact_pose_check_agrees_with_shapely_beside_boundaries(
+        problem: PlanningProblem, x: float, y: float, yaw: float) -> None:
+    """The exact pose check (boundary segments first rejected by their lines) says what
+    shapely says of the footprint grown by each margin, wherever it is not within 1 mm of
+    touching."""
+    checker = _checker(problem)
+    ccfg, _, _, _, geo, gidx = checker.kernel_args
+    got = K.exact_pose_free(x, y, yaw, ccfg, geo, gidx)
+    v = problem.vehicle
+    params = PlannerParams()
+
+    def grown(m: float) -> Polygon:
+        fp = box(-v.rear_overhang - m, -0.5 * v.width - m, v.length - v.rear_overhang + m,
+                 0.5 * v.width + m)
+        return affinity.translate(affinity.rotate(fp, yaw, origin=(0, 0), use_radians=True),
+                                  x, y)
+
+    to_obstacles, to_boundaries = grown(params.safety_margin_m), grown(params.boundary_margin_m)
+    obstacles = [Polygon(o) for o in problem.obstacles]
+    if problem.points is not None:
+        obstacles += [Point(p) for p in problem.points]
+    gap = min(min(to_obstacles.distance(o) for o in obstacles),
+              min(to_boundaries.distance(LineString(b)) for b in problem.boundaries))
+    x0, y0, x1, y1 = problem.bounds
+    b = to_boundaries.bounds
+    inside = min(b[0] - x0, b[1] - y0, x1 - b[2], y1 - b[3])
+    if gap > 1e-3 and abs(inside) > 1e-3:
+        assert got == (inside > 0)
+    elif gap == 0.0 and not to_obstacles.within(obstacles[0]):
+        assert not got
+
+
+@settings(max_examples=300, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), m=st.integers(3, 8), n=st.integers(2, 40),
+       length=st.floats(0.2, 3.0), backwards=st.booleans())
+def test_bend_end_pose_gives_the_bent_curves_bits(seed: int, m: int, n: int, length: float,
+                                                  backwards: bool) -> None:
+    """The bend's Newton steps use the end pose without the curve's array: the bits of
+    ``_bent(params, n)[-1]``, with and without a moved parameter."""
+    from hybrid_planner.planning import search as S
+
+    rng = np.random.default_rng(seed)
+    params = np.append(rng.uniform(-0.8, 0.8, m - 1), -length if backwards else length)
+    assert np.array_equal(S._bent_last(params, n), S._bent(params, n)[-1])
+    for j in range(m):
+        moved = params.copy()
+        moved[j] += 1e-7
+        assert np.array_equal(np.array(S._bent_end(params, n, j, 1e-7)), S._bent(moved, n)[-1])

@@ -196,6 +196,7 @@ def _boundary_touches(cx: float, cy: float, c: float, s: float, hl: float, hw: f
             return True
     reach = math.hypot(hl, hw)
     os_ = gidx[G_OBSEG]
+    on = gidx[G_OBNORM]
     for j in range(gidx[G_NBSEG]):
         e = os_ + 4 * j
         ax = geo[e] - cx
@@ -205,6 +206,14 @@ def _boundary_touches(cx: float, cy: float, c: float, s: float, hl: float, hw: f
         # Cheap rejection: the segment's bounding box against the enclosing circle.
         if (min(ax, bx) > reach or max(ax, bx) < -reach or min(ay, by) > reach
                 or max(ay, by) < -reach):
+            continue
+        # and the rectangle wholly on one side of the segment's line (with _LB_EPS to spare:
+        # then the clipping below finds nothing either), as beside a long road boundary.
+        f = on + 3 * j
+        nx = geo[f]
+        ny = geo[f + 1]
+        if (abs(nx * cx + ny * cy - geo[f + 2]) - abs(nx * c + ny * s) * hl
+                - abs(ny * c - nx * s) * hw > _LB_EPS):
             continue
         if _segment_meets(cx, cy, c, s, hl, hw, geo[e], geo[e + 1], geo[e + 2], geo[e + 3]):
             return True

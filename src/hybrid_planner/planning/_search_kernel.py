@@ -50,7 +50,7 @@ from ._kernels import (
 # _kernels revision 7 (bare checks, NEED_TILE; cheap rejections before square roots; cos,
 # sin once per pose; one root per rectangle-segment distance; remainders only out of range;
 # geometry in two flat arrays; the obstacles' box; lower bounds of the clearances; chains
-# checked poses first)
+# checked poses first; revision 8: a line test per boundary segment in the exact check)
 
 _TWO_PI = 2.0 * math.pi
 _PI = math.pi
@@ -801,7 +801,10 @@ def search_run(
             if hkeys[slot] == nk and g >= hg[slot]:
                 continue
             ok = True
-            for j in range(n_samples):
+            for jj in range(n_samples):
+                # From the primitive's end back: where it runs into something, its far end
+                # usually does, and one check rejects it.
+                j = n_samples - 1 - jj
                 lx = prim_samples[i, j, 0]
                 ly = prim_samples[i, j, 1]
                 px = x + c * lx - s * ly

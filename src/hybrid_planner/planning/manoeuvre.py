@@ -35,8 +35,9 @@ from .curves import CurvePath
 # this file: _kernels revision 7 (cheap rejections before square roots; cos, sin once per
 # pose; one root per rectangle-segment distance; remainders only out of range; geometry in
 # two flat arrays; the obstacles' box; lower bounds of the clearances; chains checked poses
-# first); _field revision 7 (holonomic neighbours tested
-# inline; rows swept; integer envelope; rows straight into the tiles; bucket-queue flood)
+# first; revision 8: a line test per boundary segment in the exact check); _field revision
+# 7 (holonomic neighbours tested inline; rows swept; integer envelope; rows straight into
+# the tiles; bucket-queue flood)
 
 _STEP_M = 0.02  # grid step along and across the pocket pose (m)
 _STEP_DEG = 1.0  # grid step in heading (deg)

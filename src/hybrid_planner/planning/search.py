@@ -298,6 +298,36 @@ def _bent(params: np.ndarray, n: int) -> np.ndarray:
 
 
 @_jit
+def _bent_end(params: np.ndarray, n: int, moved: int, delta: float
+              ) -> tuple[float, float, float]:
+    """The last pose of ``_bent(params, n)`` with ``delta`` added to ``params[moved]``
+    (-1: none), bit for bit (the same operations in the same order), without its array or a
+    copy of the parameters; the cosine and sine of each heading once."""
+    m = len(params) - 1
+    length = params[m] + delta if moved == m else params[m]
+    ds = length / n
+    kprev = params[0] + delta if moved == 0 else params[0]
+    x = y = th = 0.0
+    c0, s0 = 1.0, 0.0  # cos, sin of the heading 0.0
+    for i in range(1, n + 1):
+        t = i / n * (m - 1)  # position among the knots
+        j = min(int(t), m - 2)
+        f = t - j
+        a = params[j] + delta if moved == j else params[j]
+        b = params[j + 1] + delta if moved == j + 1 else params[j + 1]
+        k = a * (1.0 - f) + b * f
+        theta = th + 0.5 * (kprev + k) * ds
+        c1 = math.cos(theta)
+        s1 = math.sin(theta)
+        x = x + 0.5 * (c0 + c1) * ds
+        y = y + 0.5 * (s0 + s1) * ds
+        th = theta
+        c0, s0 = c1, s1
+        kprev = k
+    return x, y, th
+
+
+@_jit
 def _bent_jacobian(params: np.ndarray, n: int, end: np.ndarray) -> np.ndarray:
     """Forward differences (3, len(params)) of the end pose of ``_bent(params, n)`` (whose
     value is ``end``), each parameter moved by 1e-7: the Jacobian of the bend's Newton steps
@@ -305,12 +335,17 @@ def _bent_jacobian(params: np.ndarray, n: int, end: np.ndarray) -> np.ndarray:
     m = len(params)
     jac = np.empty((3, m))
     for j in range(m):
-        moved = params.copy()
-        moved[j] += 1e-7
-        e = _bent(moved, n)[-1]
+        e = _bent_end(params, n, j, 1e-7)
         for i in range(3):
             jac[i, j] = (e[i] - end[i]) / 1e-7
     return jac
+
+
+@_jit
+def _bent_last(params: np.ndarray, n: int) -> np.ndarray:
+    """``_bent(params, n)[-1]`` (``_bent_end``)."""
+    x, y, th = _bent_end(params, n, -1, 0.0)
+    return np.array([x, y, th])
 
 
 def bend_onto(parent: Pose3, goal: Pose3, primitive: Primitive, kappa_max: float,
@@ -358,7 +393,7 @@ def _bend_solve(u: np.ndarray, target: np.ndarray, length0: float, kappa_max: fl
     rcond = np.finfo(np.float64).eps * max(3, u.shape[0])  # numpy's lstsq default
     done = False
     for _ in range(15):
-        end = _bent(u, n)[-1]
+        end = _bent_last(u, n)
         r = end - target
         if np.abs(r).max() < 1e-10:
             done = True
@@ -375,7 +410,7 @@ def _bend_solve(u: np.ndarray, target: np.ndarray, length0: float, kappa_max: fl
     for _ in range(20):
         if np.abs(u[:-1]).max() <= kappa_max * (1.0 + 1e-6):
             break
-        end = _bent(u, n)[-1]
+        end = _bent_last(u, n)
         jac = _bent_jacobian(u, n, end)
         pinv = np.linalg.pinv(jac)  # once: the projections below reuse this Jacobian
         grad = np.zeros(m)
@@ -386,11 +421,11 @@ def _bend_solve(u: np.ndarray, target: np.ndarray, length0: float, kappa_max: fl
             return u, False
         u = u - 0.1 * kappa_max * step / norm
         for _ in range(5):
-            r = _bent(u, n)[-1] - target
+            r = _bent_last(u, n) - target
             if np.abs(r).max() < 1e-10:
                 break
             u = u - pinv @ r
-        if np.abs(_bent(u, n)[-1] - target).max() > 1e-8:
+        if np.abs(_bent_last(u, n) - target).max() > 1e-8:
             return u, False
         if not (lo <= u[-1] * sign <= hi):
             return u, False
