@@ -463,10 +463,13 @@ def compute_tile(fld: Any, t: int) -> None:
     occ = _rasterise(fcfg, poly_xy, poly_start, segments, points, _bucket(k, I_PB, t),
                      _bucket(k, I_SB, t), _bucket(k, I_QB, t), r0, c0, size, size)
     d2 = squared_edt(occ)
-    for i in range(TILE):
+    ut = U(t)
+    for i in range(TILE):  # (unsigned indices: no negative-index fix-ups)
+        ui, ri = U(i), U(pad + i)
         for j in range(TILE):
-            d = math.sqrt(d2[pad + i, pad + j]) * res if d2[pad + i, pad + j] < _INF else _INF
-            tiles[t, i, j] = d if d < cap else cap
+            v = d2[ri, U(pad + j)]
+            d = math.sqrt(v) * res if v < _INF else _INF
+            tiles[ut, ui, U(j)] = d if d < cap else cap
     k[k[I_DONE] + t] = 1
 
 
@@ -517,11 +520,12 @@ def window_values(fld: Any, r0: int, c0: int, h: int, w: int, pad: int, polys: n
                      r0 - pad, c0 - pad, h + 2 * pad, w + 2 * pad)
     d2 = squared_edt(occ)
     out = np.empty((h, w))
-    for i in range(h):
+    for i in range(h):  # (unsigned indices: no negative-index fix-ups)
+        ui, ri = U(i), U(pad + i)
         for j in range(w):
-            v = d2[pad + i, pad + j]
+            v = d2[ri, U(pad + j)]
             d = math.sqrt(v) * res if v < _INF else _INF
-            out[i, j] = d if d < cap else cap
+            out[ui, U(j)] = d if d < cap else cap
     return out
 
 
@@ -553,13 +557,14 @@ def field_at_points(fld: Any, xy: np.ndarray) -> np.ndarray:
     nx, ny, ntx = int(fcfg[F_NX]), int(fcfg[F_NY]), int(fcfg[F_NTX])
     done0 = k[I_DONE]
     out = np.empty(xy.shape[0])
-    for i in range(xy.shape[0]):
-        col = min(max(math.floor((xy[i, 0] - ox) / res), 0), nx - 1)
-        row = min(max(math.floor((xy[i, 1] - oy) / res), 0), ny - 1)
+    for i in range(xy.shape[0]):  # (unsigned indices: no negative-index fix-ups)
+        ui = U(i)
+        col = min(max(math.floor((xy[ui, U(0)] - ox) / res), 0), nx - 1)
+        row = min(max(math.floor((xy[ui, U(1)] - oy) / res), 0), ny - 1)
         t = (row // TILE) * ntx + col // TILE
-        if k[done0 + t] == 0:
+        if k[U(done0 + t)] == 0:
             compute_tile(fld, t)
-        out[i] = tiles[t, row % TILE, col % TILE]
+        out[ui] = tiles[U(t), U(row % TILE), U(col % TILE)]
     return out
 
 
