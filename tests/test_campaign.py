@@ -115,6 +115,13 @@ class SlowWarmUpThreads(SlowWarmUp):
         super().warm_up()
 
 
+def fake_hang_then_pid(scenario: Any, seed: int) -> dict[str, Any]:
+    """Index 1 hangs (the alarm stops it); every other record names its process."""
+    if int(scenario.name[-4:]) == 1:
+        time.sleep(60)
+    return {**fake_result(scenario, seed), "pid": os.getpid()}
+
+
 class DyingWarmUp:
     """A runner whose warm-up kills its process."""
 
@@ -219,6 +226,17 @@ def test_a_warm_up_that_kills_its_worker_fails_the_tasks_not_the_campaign(
     run = run_campaign(tasks, tmp_path, runner=DyingWarmUp(), workers=1, time_limit_s=5.0)
     assert [r["outcome"] for r in run.records] == ["error", "error"]
     assert all("died while starting, 3 times in a row" in r["error"] for r in run.records)
+
+
+def test_a_worker_stopped_by_the_alarm_is_replaced(tmp_path: Path) -> None:
+    """The alarm may have cut anything short in that process (a numba compile: its next
+    scenarios failed): the scenario after it runs in a new worker."""
+    tasks = tasks_from_generator("unstructured", 4, 9)
+    run = run_campaign(tasks, tmp_path, runner=fake_hang_then_pid, workers=1, time_limit_s=0.5)
+    by_index = {int(r["scenario"][-4:]): r for r in run.records}
+    assert by_index[1]["outcome"] == "error" and "time limit" in by_index[1]["error"]
+    assert "worker killed" not in by_index[1]["error"]  # the alarm's, not the kill's
+    assert by_index[0]["pid"] != by_index[2]["pid"] == by_index[3]["pid"]
 
 
 def test_summary_is_consistent_with_the_lines(tmp_path: Path) -> None:

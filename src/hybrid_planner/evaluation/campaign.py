@@ -15,8 +15,9 @@ never ``fork``: a forked copy of a parent holding threads and locks can hang). T
 each worker one task at a time, so it always knows which scenario a worker held: a scenario
 that raises is recorded with ``outcome: error`` and its message; one that runs past the time
 limit is stopped by an alarm in the worker (soft) or by killing the worker (hard, when the
-scenario does not return to Python); a worker that dies (a signal, ``os._exit``) is recorded
-as an error of the scenario it held and replaced, and the campaign goes on.
+scenario does not return to Python), and that worker is replaced either way; a worker that
+dies (a signal, ``os._exit``) is recorded as an error of the scenario it held and replaced,
+and the campaign goes on.
 
 Durability. Only the parent writes the file: one JSON object per line, written with one
 ``write`` call, flushed and ``os.fsync``'d before the next. A kill can therefore tear at most
@@ -352,6 +353,9 @@ class TimeLimitExceeded(Exception):
     """Raised inside a worker when a scenario runs past its time limit."""
 
 
+TIME_LIMIT_ERROR = "exceeded the time limit"  # how the error of a scenario stopped there begins
+
+
 def _plain(value: Any) -> Any:
     """JSON-ready plain values: numpy scalars and arrays unwrapped, NaN and infinity None."""
     if isinstance(value, Mapping):
@@ -456,7 +460,7 @@ def execute(task: Task, runner: Runner = simulate_runner,
         if artifacts is not None:
             rec[ARTIFACTS_KEY] = artifacts
     except TimeLimitExceeded:
-        return error_record(task, f"exceeded the time limit of {time_limit_s:g} s",
+        return error_record(task, f"{TIME_LIMIT_ERROR} of {time_limit_s:g} s",
                             time.perf_counter() - t0)
     except Exception as exc:
         return error_record(task, f"{type(exc).__name__}: {exc}", time.perf_counter() - t0)
@@ -921,11 +925,17 @@ def _run_local(todo: Iterator[Task], runner: Runner, time_limit_s: float | None,
                         rec = error_record(task, _death_message(w.proc.exitcode))
                         replace_worker = True
                     elif time.monotonic() >= w.deadline:
-                        rec = error_record(task, f"exceeded the time limit of {time_limit_s:g} s"
+                        rec = error_record(task, f"{TIME_LIMIT_ERROR} of {time_limit_s:g} s"
                                            " (worker killed)", hard)
                         replace_worker = True
                     else:
                         continue
+                elif rec.get("outcome") == "error" and str(rec.get("error", "")).startswith(
+                        TIME_LIMIT_ERROR):
+                    # stopped by the alarm wherever it ran (inside numba's compiler, halfway
+                    # through filling a cache): what the process holds may be broken (a
+                    # compile cut short failed the worker's next scenarios), so a new one
+                    replace_worker = True
                 w.task = None
                 emit(rec)
                 if replace_worker:
