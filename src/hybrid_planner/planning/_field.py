@@ -191,10 +191,10 @@ def _squared_edt_rows(occ: np.ndarray, d2: np.ndarray, tiles: np.ndarray, res: f
             last[uj] = i if occ[ui, uj] else last[uj]
             g[ui, uj] = i - last[uj]
     below = np.full(w, h + far, dtype=np.int32)  # the nearest occupied row at or below
-    v = np.empty(w + 1, dtype=np.int64)  # the hull below its top: sites,
-    fv = np.empty(w + 1, dtype=np.int64)  # their g^2 + p^2,
-    zn = np.empty(w + 1, dtype=np.int64)  # where each takes over from the one below it:
-    zd = np.empty(w + 1, dtype=np.int64)  # zn / zd (zd = 0: from -inf)
+    # The hull below its top, one row of four per site (32 bytes together, where four arrays
+    # cost 5-15 % more): the site p, its g^2 + p^2, and where it takes over from the site
+    # below it, zn / zd (zd = 0: from -inf).
+    hull = np.empty((w + 1, 4), dtype=np.int64)
     out = np.empty(w)
     for i in range(h - 1, -1, -1):
         ui = U(i)
@@ -224,11 +224,13 @@ def _squared_edt_rows(occ: np.ndarray, d2: np.ndarray, tiles: np.ndarray, res: f
                 while tzd != 0 and num * tzd <= tzn * den:
                     k -= 1
                     uk = U(k)
-                    tv, tfv, tzn, tzd = v[uk], fv[uk], zn[uk], zd[uk]
+                    tv, tfv, tzn, tzd = hull[uk, U(0)], hull[uk, U(1)], hull[uk, U(2)], \
+                        hull[uk, U(3)]
                     num = a - tfv
                     den = 2 * (q - tv)
                 uk = U(k)
-                v[uk], fv[uk], zn[uk], zd[uk] = tv, tfv, tzn, tzd
+                hull[uk, U(0)], hull[uk, U(1)], hull[uk, U(2)], hull[uk, U(3)] = \
+                    tv, tfv, tzn, tzd
                 k += 1
                 tv, tfv, tzn, tzd = q, a, num, den
             if k < 0:  # no occupied cell in the grid: every value is inf
@@ -241,14 +243,14 @@ def _squared_edt_rows(occ: np.ndarray, d2: np.ndarray, tiles: np.ndarray, res: f
                         tiles[U(base + j // TILE), U(i % TILE), U(j % TILE)] = _INF
                 continue
             uk = U(k)
-            v[uk], fv[uk], zn[uk], zd[uk] = tv, tfv, tzn, tzd
+            hull[uk, U(0)], hull[uk, U(1)], hull[uk, U(2)], hull[uk, U(3)] = tv, tfv, tzn, tzd
             j = 0
             for q in range(w):
-                while j < k and zn[U(j + 1)] < q * zd[U(j + 1)]:
+                while j < k and hull[U(j + 1), U(2)] < q * hull[U(j + 1), U(3)]:
                     j += 1
                 uj = U(j)
-                p = v[uj]
-                out[U(q)] = float((q - p) * (q - p) + (fv[uj] - p * p))
+                p = hull[uj, U(0)]
+                out[U(q)] = float((q - p) * (q - p) + (hull[uj, U(1)] - p * p))
         if ntx == 0:
             for q in range(w):
                 d2[ui, U(q)] = out[U(q)]
