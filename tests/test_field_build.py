@@ -150,3 +150,37 @@ def test_the_field_configuration_entries() -> None:
     assert list(c[_kernels.C_OX0:_kernels.C_OY1 + 1]) == [
         -0.5 - 1e-9, 1.0 - 1e-9, 11.0 + 1e-9, 6.0 + 1e-9]
     assert (c[_kernels.C_OY1 + 1:] == 0.0).all()
+
+
+def test_the_geometry_key_tells_apart_what_the_field_tells_apart() -> None:
+    """The cache key of a field: equal for equal geometry, different whenever the same
+    coordinates are grouped otherwise (polygons split differently, a polygon's vertices as
+    points or as a boundary) or anything moves, or the resolution or the bounds change."""
+    from hybrid_planner.planning.collision import geometry_key
+
+    sq = np.array([[1.0, 1.0], [2.0, 1.0], [2.0, 2.0], [1.0, 2.0]])
+    tri = np.array([[4.0, 4.0], [5.0, 4.0], [4.5, 5.0]])
+    both = np.vstack([sq, tri])
+    start, goal = Pose(0.5, 0.5, 0.0), Pose(6.0, 6.0, 0.0)
+
+    def key(res: float = 0.1, bounds: tuple[float, ...] = (0.0, 0.0, 8.0, 8.0),
+            **geometry: object) -> bytes:
+        return geometry_key(PlanningProblem(start=start, goal=goal, bounds=bounds,
+                                            **geometry), res)  # type: ignore[arg-type]
+
+    base = key(obstacles=(sq, tri))
+    assert key(obstacles=(sq.copy(), tri.copy())) == base
+    # another start, goal or vehicle: the same field
+    assert geometry_key(PlanningProblem(start=goal, goal=start, bounds=(0.0, 0.0, 8.0, 8.0),
+                                        obstacles=(sq, tri)), 0.1) == base
+    others = [key(obstacles=(both,)),  # one heptagon, the same vertices
+              key(obstacles=(tri, sq)),
+              key(obstacles=(sq,), points=tri),
+              key(obstacles=(sq,), boundaries=(tri,)),
+              key(boundaries=(sq, tri)),
+              key(obstacles=(sq, tri + np.array([0.0, 1e-9]))),
+              key(res=0.25, obstacles=(sq, tri)),
+              key(bounds=(0.0, 0.0, 8.0, 9.0), obstacles=(sq, tri)),
+              key(obstacles=(sq, tri), points=np.zeros((1, 2)))]
+    assert len({base, *others}) == len(others) + 1
+    assert key(obstacles=(sq, tri), points=np.zeros((0, 2))) == base  # no points = none

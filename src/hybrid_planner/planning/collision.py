@@ -51,7 +51,9 @@ class DistanceField:
     EAGER_CELLS = 250_000
 
     def __init__(self, problem: PlanningProblem, resolution_m: float, pad_cells: int = 3,
-                 reach_m: float = 2.0, eager: bool | None = None) -> None:
+                 reach_m: float = 2.0, eager: bool | None = None, *,
+                 geometry: tuple[np.ndarray, ...] | None = None) -> None:
+        """``geometry``: ``geometry_arrays(problem)`` when the caller has them already."""
         x0, y0, x1, y1 = problem.bounds
         self.problem = problem
         self.resolution = resolution_m
@@ -74,13 +76,7 @@ class DistanceField:
         # boundaries' segments, every segment (the obstacle
         # edges first) with its bounding box, the obstacle vertices (polygons', then the
         # points) and their bounding box.
-        obstacles, boundaries = problem.obstacles, problem.boundaries
-        xy = _concat(obstacles)
-        counts = np.array([len(o) for o in obstacles], dtype=np.int64)
-        bxy = _concat(boundaries)
-        bcounts = np.array([len(b) for b in boundaries], dtype=np.int64)
-        points = _contiguous(problem.points) if problem.points is not None \
-            and len(problem.points) else np.zeros((0, 2))
+        xy, counts, bxy, bcounts, points = geometry or geometry_arrays(problem)
         (poly_start, edges, owner, poly_boxes, self.boundary_segments, segments, seg_boxes,
          self.obstacle_vertices, self.vertex_boxes, self.obstacle_box) = _field.build_geometry(
             xy, counts, bxy, bcounts, points)
@@ -175,20 +171,30 @@ _FIELD_CACHE: dict[bytes, DistanceField] = {}
 _FIELD_CACHE_SIZE = 4
 
 
-def geometry_key(problem: PlanningProblem, resolution_m: float) -> bytes:
+def geometry_arrays(problem: PlanningProblem) -> tuple[np.ndarray, ...]:
+    """The obstacle geometry as flat arrays: the polygons' vertices one polygon after the
+    other (K, 2) and each one's vertex count, the same for the road boundaries, and the points
+    (Q, 2; none: (0, 2)). Fresh contiguous float / int64 arrays."""
+    obstacles, boundaries = problem.obstacles, problem.boundaries
+    points = _contiguous(problem.points) if problem.points is not None \
+        and len(problem.points) else np.zeros((0, 2))
+    return (_concat(obstacles), np.array([len(o) for o in obstacles], dtype=np.int64),
+            _concat(boundaries), np.array([len(b) for b in boundaries], dtype=np.int64),
+            points)
+
+
+def geometry_key(problem: PlanningProblem, resolution_m: float,
+                 geometry: tuple[np.ndarray, ...] | None = None) -> bytes:
     """A digest of everything a distance field depends on: the bounds, the resolution and
-    every obstacle, boundary and point (not the start, goal, vehicle or margins)."""
-    h = hashlib.blake2b(digest_size=20)
-    h.update(np.asarray([*problem.bounds, resolution_m], dtype=float).tobytes())
-    for tag, items in ((b"o", problem.obstacles), (b"b", problem.boundaries)):
-        h.update(tag + len(items).to_bytes(8, "little"))
-        for a in items:
-            arr = np.ascontiguousarray(a, dtype=float)
-            h.update(len(arr).to_bytes(8, "little") + arr.tobytes())
-    pts = np.zeros((0, 2)) if problem.points is None else np.ascontiguousarray(
-        problem.points, dtype=float)
-    h.update(b"p" + len(pts).to_bytes(8, "little") + pts.tobytes())
-    return h.digest()
+    every obstacle, boundary and point (not the start, goal, vehicle or margins), from
+    ``geometry_arrays`` (``geometry``, when the caller has them): the counts fix where each
+    polygon's and polyline's vertices end, the points' count where they start."""
+    xy, counts, bxy, bcounts, points = geometry or geometry_arrays(problem)
+    return hashlib.blake2b(b"".join((
+        np.asarray([*problem.bounds, resolution_m], dtype=float).tobytes(),
+        len(counts).to_bytes(8, "little"), counts.tobytes(), xy.tobytes(),
+        len(bcounts).to_bytes(8, "little"), bcounts.tobytes(), bxy.tobytes(),
+        len(points).to_bytes(8, "little"), points.tobytes())), digest_size=20).digest()
 
 
 def cached_field(problem: PlanningProblem, resolution_m: float,
@@ -198,10 +204,11 @@ def cached_field(problem: PlanningProblem, resolution_m: float,
     obstacles but another start, goal or margin shares it): at most ``_FIELD_CACHE_SIZE``
     fields, the least recently used dropped. A cached field exact to a smaller reach is
     replaced. Its tiles, once computed, are the same for every plan on that geometry."""
-    key = geometry_key(problem, resolution_m)
+    geometry = geometry_arrays(problem)
+    key = geometry_key(problem, resolution_m, geometry)
     field = _FIELD_CACHE.pop(key, None)
     if field is None or field.reach < reach_m:
-        field = DistanceField(problem, resolution_m, reach_m=reach_m)
+        field = DistanceField(problem, resolution_m, reach_m=reach_m, geometry=geometry)
     else:
         field.timings = {"rasterise_s": 0.0, "distance_s": 0.0}  # nothing computed now
     _FIELD_CACHE[key] = field  # most recently used last
