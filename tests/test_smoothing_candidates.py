@@ -355,3 +355,19 @@ def test_cost_skips_atan2_only_where_the_curvature_term_is_zero(
     want_cost, want_grad = _python_cost(pts, rho, d_obs, grid, w)
     assert cost == want_cost or (math.isnan(cost) and math.isnan(want_cost))
     assert grad.tobytes() == want_grad.tobytes()
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.integers(0, 2**31 - 1), st.integers(1, 40), st.integers(1, 40),
+       st.sampled_from([0.05, 0.3, 0.55, 0.9]))
+def test_labelling_is_scipys(seed: int, h: int, w: int, fill: float) -> None:
+    """``_label4`` by runs: scipy.ndimage.label's 4-connected labels and count exactly."""
+    from scipy import ndimage
+
+    from hybrid_planner.planning.smoothing import _label4
+
+    occ = np.random.default_rng(seed).random((h, w)) < fill
+    labels, count = _label4(occ)
+    want, want_count = ndimage.label(occ)
+    assert count == want_count
+    np.testing.assert_array_equal(labels, want)

@@ -138,31 +138,61 @@ def _voronoi_rho_scipy(d_obs: FloatArray, cell_m: float, reach_m: float,
 @_jit
 def _label4(occ: np.ndarray) -> tuple[np.ndarray, int]:
     """4-connected components of ``occ`` (scipy.ndimage.label's default structure): a label
-    >= 1 per occupied cell (0 elsewhere) and their count."""
+    >= 1 per occupied cell (0 elsewhere) and their count, numbered as scipy numbers them (in
+    the order of each component's first cell, row by row; tests). By runs: each row's runs
+    of occupied cells, joined (union-find) with the runs of the row above that they touch."""
     h, w = occ.shape
-    labels = np.zeros((h, w), dtype=np.int64)
-    stack = np.empty(h * w, dtype=np.int64)
-    count = 0
-    for i0 in range(h):
-        for j0 in range(w):
-            if not occ[i0, j0] or labels[i0, j0] != 0:
+    cap = h * ((w + 1) // 2)  # at most this many runs
+    parent = np.empty(cap, dtype=np.int64)
+    r0 = np.empty(cap, dtype=np.int64)
+    r1 = np.empty(cap, dtype=np.int64)
+    rows = np.empty(h + 1, dtype=np.int64)  # each row's first run
+    n = 0
+    for i in range(h):
+        rows[i] = n
+        k = rows[i - 1] if i > 0 else 0  # the runs of the row above: k .. rows[i] - 1
+        j = 0
+        while j < w:
+            if not occ[i, j]:
+                j += 1
                 continue
-            count += 1
-            labels[i0, j0] = count
-            top = 0
-            stack[0] = i0 * w + j0
-            while top >= 0:
-                idx = stack[top]
-                top -= 1
-                i, j = idx // w, idx % w
-                for k in range(4):
-                    ii = i + (1 if k == 0 else (-1 if k == 1 else 0))
-                    jj = j + (1 if k == 2 else (-1 if k == 3 else 0))
-                    if 0 <= ii < h and 0 <= jj < w and occ[ii, jj] and labels[ii, jj] == 0:
-                        labels[ii, jj] = count
-                        top += 1
-                        stack[top] = ii * w + jj
+            start = j
+            while j < w and occ[i, j]:
+                j += 1
+            parent[n], r0[n], r1[n] = n, start, j
+            while k < rows[i] and r1[k] <= start:  # ends before this run starts
+                k += 1
+            q = k
+            while q < rows[i] and r0[q] < j:  # shares a column: one component
+                a, b = _run_root(parent, q), _run_root(parent, n)
+                if a < b:
+                    parent[b] = a
+                elif b < a:
+                    parent[a] = b
+                q += 1
+            n += 1
+    rows[h] = n
+    labels = np.zeros((h, w), dtype=np.int64)
+    number = np.zeros(n, dtype=np.int64)
+    count = 0
+    for i in range(h):
+        for r in range(rows[i], rows[i + 1]):
+            root = _run_root(parent, r)
+            if number[root] == 0:
+                count += 1
+                number[root] = count
+            for j in range(r0[r], r1[r]):
+                labels[i, j] = number[root]
     return labels, count
+
+
+@_jit_bare
+def _run_root(parent: np.ndarray, r: int) -> int:
+    """The root of run ``r`` in ``_label4``'s union-find (paths halved on the way)."""
+    while parent[r] != r:
+        parent[r] = parent[parent[r]]
+        r = parent[r]
+    return r
 
 
 @_jit
@@ -859,9 +889,9 @@ def _next_consistent(candidates: tuple[np.ndarray, np.ndarray, np.ndarray, np.nd
     when none does."""
     head, tail = piece[:a + 1], piece[b:]
     for k in range(k0, 4):
-        dense = _spline_dense(candidates[k], direction, head, tail, spacing)
-        poses, ok = _resample_checked(dense, spacing, direction, True, piece[0],
-                                      piece[piece.shape[0] - 1], kappa_max, spacing * 1.001)
+        dense, dtheta, seg = _spline_dense(candidates[k], direction, head, tail, spacing)
+        poses, ok = _resample_arcs(dense, dtheta, seg, spacing, direction, True, piece[0],
+                                   piece[piece.shape[0] - 1], kappa_max, spacing * 1.001)
         if ok:
             return k, poses
     return -1, np.empty((0, 3))
@@ -956,15 +986,18 @@ def _spline_poses_kernel(pts: np.ndarray, direction: float, head: np.ndarray,
     one, ``head`` + curve + ``tail[1:]`` wrapped (``_spline_dense``) and respaced
     (``_resample_piece``); the same operations as the numpy code it replaced, the same
     bits."""
-    return _resample_piece(_spline_dense(pts, direction, head, tail, spacing), spacing,
-                           direction)
+    dense, dtheta, seg = _spline_dense(pts, direction, head, tail, spacing)
+    dummy = np.empty(3)
+    return _resample_arcs(dense, dtheta, seg, spacing, direction, False, dummy, dummy, 0.0,
+                          0.0)[0]
 
 
 @_jit
 def _spline_dense(pts: np.ndarray, direction: float, head: np.ndarray, tail: np.ndarray,
-                  spacing: float) -> np.ndarray:
+                  spacing: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``_spline_poses_kernel``'s poses before the respacing: ``head``, the spline every
-    quarter ``spacing`` and ``tail[1:]``, headings wrapped."""
+    quarter ``spacing`` and ``tail[1:]``, headings wrapped; and their heading changes and
+    arc lengths (``_arcs``, computed as each pose is placed)."""
     first = head[head.shape[0] - 1]
     last = tail[0]
     flip = math.pi if direction < 0 else 0.0
@@ -1024,9 +1057,15 @@ def _spline_dense(pts: np.ndarray, direction: float, head: np.ndarray, tail: np.
         dense[nh + n + i - 1, 0] = tail[i, 0]
         dense[nh + n + i - 1, 1] = tail[i, 1]
         dense[nh + n + i - 1, 2] = tail[i, 2]
-    for i in range(dense.shape[0]):
+    m = dense.shape[0]
+    dtheta = np.empty(m - 1)
+    seg = np.empty(m - 1)
+    dense[0, 2] = _wrap_angle(dense[0, 2])
+    for i in range(1, m):
         dense[i, 2] = _wrap_angle(dense[i, 2])
-    return dense
+        _, dtheta[i - 1], seg[i - 1] = _arc(dense[i - 1, 0], dense[i - 1, 1], dense[i - 1, 2],
+                                            dense[i, 0], dense[i, 1], dense[i, 2])
+    return dense, dtheta, seg
 
 
 @_jit
@@ -1047,10 +1086,20 @@ def _resample_checked(path: np.ndarray, step_m: float, sign: float, check: bool,
     kappa_max, check_step)`` of its poses, each step tested as soon as its pose is placed:
     False at the first failing step (the poses then incomplete), the same verdict (the check
     is an AND over the steps and the spacing). Without ``check`` the verdict is True."""
-    n = path.shape[0]
-    if n < 2:
+    if path.shape[0] < 2:
         return path.copy(), not check
     _, dtheta, seg = _arcs(path)
+    return _resample_arcs(path, dtheta, seg, step_m, sign, check, start, goal, kappa_max,
+                          check_step)
+
+
+@_jit
+def _resample_arcs(path: np.ndarray, dtheta: np.ndarray, seg: np.ndarray, step_m: float,
+                   sign: float, check: bool, start: np.ndarray, goal: np.ndarray,
+                   kappa_max: float, check_step: float) -> tuple[np.ndarray, bool]:
+    """``_resample_checked`` of a path (at least two poses) with its heading changes and arc
+    lengths (``_arcs``) given."""
+    n = path.shape[0]
     any_arc = False
     for i in range(n - 1):
         if seg[i] > 1e-12:
