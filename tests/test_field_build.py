@@ -184,3 +184,28 @@ def test_the_geometry_key_tells_apart_what_the_field_tells_apart() -> None:
               key(obstacles=(sq, tri), points=np.zeros((1, 2)))]
     assert len({base, *others}) == len(others) + 1
     assert key(obstacles=(sq, tri), points=np.zeros((0, 2))) == base  # no points = none
+
+
+def test_warm_up_compiles_every_field_kernel_a_plan_uses() -> None:
+    """After ``planning.warm_up`` a plan compiles no ``_field`` kernel (a compile inside a
+    budgeted plan eats its deadline on a cold numba cache): the peer layouts, among them a
+    60 m world whose field is computed in lazy tiles and read by the smoother's window."""
+    import pytest
+
+    import hybrid_planner as hp
+    from hybrid_planner.planning import plan_path, warm_up
+    from hybrid_planner.planning.api import params_for, problem_from_scenario
+
+    from ._paths import data_files
+
+    if not _kernels.HAVE_NUMBA:
+        pytest.skip("numba not installed: nothing is compiled")
+    warm_up()
+    kernels = {name: getattr(_field, name) for name in dir(_field)
+               if hasattr(getattr(_field, name), "signatures")}
+    before = {name: len(k.signatures) for name, k in kernels.items()}
+    clear_field_cache()
+    for path in data_files("peer", "*.yaml", at_least=4):
+        sc = hp.load_scenario(path)
+        assert plan_path(problem_from_scenario(sc), params_for(sc)).found
+    assert {name: len(k.signatures) for name, k in kernels.items()} == before

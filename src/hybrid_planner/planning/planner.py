@@ -261,6 +261,12 @@ def warm_up() -> None:
                                params.sweep_tolerance_m)
     escape_path(problem.goal.as_array(), checker, 2.0, 8, 2)  # the manoeuvre's kernel
     checker.exact_free(problem.start.as_array())  # pose_valid's verdict on a colliding start
+    from .collision import DistanceField
+
+    # A field in lazy tiles (worlds over 250,000 cells) read further than its reach: the
+    # smoother's window transform (``at_within``: _field.window_values).
+    lazy = DistanceField(problem, params.distance_resolution_m, reach_m=1.0, eager=False)
+    lazy.at_within(problem.start.as_array()[None, :2], 2.5)
     from .search import _bend_solve
 
     knots = np.array([0.4, 0.4, 0.4, 0.4, 0.4, 1.0])  # the bent last motion's kernels, with
