@@ -253,3 +253,11 @@ def test_bend_end_pose_gives_the_bent_curves_bits(seed: int, m: int, n: int, len
         moved = params.copy()
         moved[j] += 1e-7
         assert np.array_equal(np.array(S._bent_end(params, n, j, 1e-7)), S._bent(moved, n)[-1])
+
+
+def test_warm_up_loads_the_bends_python_side_kernel() -> None:
+    """``bend_onto`` calls ``_bent`` from Python: warm_up must have loaded it, or the first
+    bend of a process pays for loading it (milliseconds) inside a plan's budget."""
+    from hybrid_planner.planning import search as S
+
+    assert S._bent.signatures  # compiled or loaded by the module fixture's warm_up()

@@ -267,10 +267,11 @@ def warm_up() -> None:
     # smoother's window transform (``at_within``: _field.window_values).
     lazy = DistanceField(problem, params.distance_resolution_m, reach_m=1.0, eager=False)
     lazy.at_within(problem.start.as_array()[None, :2], 2.5)
-    from .search import _bend_solve
+    from .search import _bend_solve, _bent
 
     knots = np.array([0.4, 0.4, 0.4, 0.4, 0.4, 1.0])  # the bent last motion's kernels, with
     _bend_solve(knots, np.array([0.9, 0.3, 0.45]), 1.0, 0.2, 4)  # the curvature trading
+    _bent(knots, 4)  # and its poses (bend_onto calls it from Python: ~3-15 ms to load)
     from .smoothing import _clamped_spline, _piece_consistent, _resample_piece
 
     _clamped_spline(np.array([0.0, 1.0, 2.0]), np.zeros((3, 2)), 1.0, 0.0, 1.0, 0.0,
