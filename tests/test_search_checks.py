@@ -261,3 +261,24 @@ def test_warm_up_loads_the_bends_python_side_kernel() -> None:
     from hybrid_planner.planning import search as S
 
     assert S._bent.signatures  # compiled or loaded by the module fixture's warm_up()
+
+
+@settings(max_examples=200, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(0, 6), scale=st.floats(-3.0, 3.0),
+       point=st.booleans())
+def test_boundary_lines_give_the_numpy_bits(seed: int, n: int, scale: float,
+                                            point: bool) -> None:
+    """The boundary segments' lines (compiled, in pack_geometry) against the numpy code they
+    replaced: unit normals (zero for a segment of no length) and offsets, bit for bit."""
+    rng = np.random.default_rng(seed)
+    bs = rng.normal(size=(n, 2, 2)) * 10.0 ** scale
+    if n and point:
+        bs[0, 1] = bs[0, 0]
+    d = bs[:, 1] - bs[:, 0]
+    norm = np.sqrt(d[:, 0] ** 2 + d[:, 1] ** 2)
+    safe = np.where(norm > 0.0, norm, 1.0)
+    nx = np.where(norm > 0.0, -d[:, 1] / safe, 0.0)
+    ny = np.where(norm > 0.0, d[:, 0] / safe, 0.0)
+    expect = np.column_stack([nx, ny, nx * bs[:, 0, 0] + ny * bs[:, 0, 1]]).ravel()
+    got = K._boundary_lines(np.ascontiguousarray(bs.ravel()))
+    assert got.tobytes() == expect.tobytes()

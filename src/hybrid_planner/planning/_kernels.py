@@ -149,6 +149,26 @@ G_OBNORM = 11  # the boundary segments' unit normals and offsets (nx, ny, n . a)
 G_SIZE = 12
 
 
+@_jit
+def _boundary_lines(flat: np.ndarray) -> np.ndarray:
+    """(nx, ny, n . a) per boundary segment of ``flat`` (ax, ay, bx, by per segment): the
+    unit normal of the segment's line (zero for a segment of no length) and its offset."""
+    n = flat.shape[0] // 4
+    out = np.empty(3 * n)
+    for j in range(n):
+        ax = flat[4 * j]
+        ay = flat[4 * j + 1]
+        dx = flat[4 * j + 2] - ax
+        dy = flat[4 * j + 3] - ay
+        norm = math.sqrt(dx * dx + dy * dy)
+        nx = -dy / norm if norm > 0.0 else 0.0
+        ny = dx / norm if norm > 0.0 else 0.0
+        out[3 * j] = nx
+        out[3 * j + 1] = ny
+        out[3 * j + 2] = nx * ax + ny * ay
+    return out
+
+
 def pack_geometry(obs_segments: np.ndarray, obs_vertices: np.ndarray,
                   bnd_segments: np.ndarray, bnd_vertices: np.ndarray, seg_start: np.ndarray,
                   seg_items: np.ndarray, vert_start: np.ndarray, vert_items: np.ndarray
@@ -159,14 +179,7 @@ def pack_geometry(obs_segments: np.ndarray, obs_vertices: np.ndarray,
              for a in (obs_segments, obs_vertices, bnd_segments, bnd_vertices)]
     # Each boundary segment's line (unit normal n, offset n . a; zero for a point): the
     # distance of a footprint to that line bounds its distance to the segment from below.
-    bs = np.asarray(bnd_segments, dtype=float).reshape(-1, 2, 2)
-    d = bs[:, 1] - bs[:, 0]
-    norm = np.sqrt(d[:, 0] ** 2 + d[:, 1] ** 2)
-    safe = np.where(norm > 0.0, norm, 1.0)
-    nx = np.where(norm > 0.0, -d[:, 1] / safe, 0.0)
-    ny = np.where(norm > 0.0, d[:, 0] / safe, 0.0)
-    lines = np.column_stack([nx, ny, nx * bs[:, 0, 0] + ny * bs[:, 0, 1]]).ravel()
-    geo = np.concatenate([*parts, lines])
+    geo = np.concatenate([*parts, _boundary_lines(parts[2])])
     head = np.zeros(G_SIZE, dtype=np.int64)
     head[G_NSEG], head[G_NVERT] = len(obs_segments), len(obs_vertices)
     head[G_NBSEG], head[G_NBVERT] = len(bnd_segments), len(bnd_vertices)

@@ -272,6 +272,17 @@ def warm_up() -> None:
     knots = np.array([0.4, 0.4, 0.4, 0.4, 0.4, 1.0])  # the bent last motion's kernels, with
     _bend_solve(knots, np.array([0.9, 0.3, 0.45]), 1.0, 0.2, 4)  # the curvature trading
     _bent(knots, 4)  # and its poses (bend_onto calls it from Python: ~3-15 ms to load)
+    from . import _search_kernel as K
+
+    # The goal region's gentler curves, built and checked from Python (search.try_analytic).
+    shot = np.zeros((5, 2))
+    word = K.dubins_word(1.0, 4.0, 0.0, 9.0, 4.5, 0.0, 2.0)
+    for i in range(3):
+        shot[i, 0], shot[i, 1] = word[i], word[3 + i]
+    K.curve_free(1.0, 4.0, 0.0, shot, 3, 2.0, params.collision_step_m, *checker.kernel_args)
+    n_rs = K.reeds_shepp_word(1.0, 4.0, 0.0, 9.0, 4.5, 0.0, 2.0, shot)
+    K.curve_free(1.0, 4.0, 0.0, shot, max(n_rs, 0), 2.0, params.collision_step_m,
+                 *checker.kernel_args)
     from .smoothing import _clamped_spline, _piece_consistent, _resample_piece
 
     _clamped_spline(np.array([0.0, 1.0, 2.0]), np.zeros((3, 2)), 1.0, 0.0, 1.0, 0.0,
