@@ -283,6 +283,7 @@ def warm_up() -> None:
     n_rs = K.reeds_shepp_word(1.0, 4.0, 0.0, 9.0, 4.5, 0.0, 2.0, shot)
     K.curve_free(1.0, 4.0, 0.0, shot, max(n_rs, 0), 2.0, params.collision_step_m,
                  *checker.kernel_args)
+    K.grown_cell_table(*K.new_cell_table(8), 16)  # a search that outgrows its node arrays
     from .smoothing import _clamped_spline, _piece_consistent, _resample_piece
 
     _clamped_spline(np.array([0.0, 1.0, 2.0]), np.zeros((3, 2)), 1.0, 0.0, 1.0, 0.0,
