@@ -612,10 +612,6 @@ def _conjugate_gradient(pts: np.ndarray, rho: np.ndarray, d_obs: np.ndarray, gco
     return x
 
 
-def _resample(points: FloatArray, spacing: float) -> FloatArray:
-    return points[_resample_index(points, spacing)]
-
-
 def _resample_index(points: FloatArray, spacing: float) -> NDArray[np.intp]:
     """Every point (pose) of the dense polyline (path) kept whose arc length passes a
     multiple of ``spacing``, the last one always: the index of the first point at or beyond
